@@ -1,0 +1,41 @@
+# laseralign — build, run and test. Only python3 and make are needed on a fresh machine.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: setup run test lint bench lock clean
+
+$(STAMP): requirements.lock pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -r requirements.lock
+	$(BIN)/python -m pip install -q --no-deps -e .
+	touch $(STAMP)
+
+## setup: create .venv and install exactly what requirements.lock pins (idempotent)
+setup: $(STAMP)
+
+## run: start the service on the embedded default (simulated transmitter, SQLite file)
+run: setup
+	$(BIN)/laseralign serve
+
+## lint: ruff and the import-linter layer contracts of STYLE.md
+lint: setup
+	$(BIN)/ruff check .
+	$(BIN)/lint-imports
+
+## test: lint, then the whole test suite
+test: lint
+	$(BIN)/python -m pytest
+
+## bench: every speed benchmark, each against a baseline measured in the same run
+bench: setup
+	$(BIN)/laseralign bench sim
+
+## lock: re-resolve requirements.lock from pyproject.toml (needs uv)
+lock:
+	uv pip compile pyproject.toml --extra dev -o requirements.lock --python-version 3.11
+
+clean:
+	rm -rf $(VENV) .pytest_cache
