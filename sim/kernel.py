@@ -48,7 +48,7 @@ N_OUT = 7
 HIST_LEN = 4096  # command history ring (delays up to HIST_LEN - 2 control periods)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def shape_command(u, cfg):
     """Supply saturation, then driver dead zone (order of the H-bridge electronics)."""
     sat = cfg[C_SAT]
@@ -67,7 +67,7 @@ def shape_command(u, cfg):
     return u
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def measure_theta(x, cfg):
     """Encoder reading of the head angle (rad): floor-quantized at the shaft the encoder sits on."""
     n_gear = cfg[C_N]
@@ -80,20 +80,17 @@ def measure_theta(x, cfg):
     return th if at_head else th / n_gear
 
 
-@njit(cache=True)
-def friction_levels(w, cfg):
-    """Kinetic level at speed w (eq 4.16 magnitude) and static level, both >= 0."""
-    fc = cfg[C_FRIC_COULOMB]
-    fk = cfg[C_FRIC_STR_K]
-    fs = cfg[C_FRIC_STR_S]
-    ws = cfg[C_FRIC_STR_WS]
-    r = w / ws
-    kinetic = fc + fk + (fs - fk) * math.exp(-r * r) + cfg[C_FRIC_MV] * abs(w)
-    static = fc + fs
-    return kinetic, static
+@njit(cache=True, error_model="numpy", inline="always")
+def friction_level(w, fric):
+    """Friction magnitude at speed w (eq 4.16 plus Coulomb); fric = [f_c, f_k, f_max, w_s, m_v].
+
+    At w = 0 this is the static (breakaway) level f_c + f_max."""
+    r = w / fric[3]
+    return fric[0] + fric[1] + (fric[2] - fric[1]) * math.exp(-r * r) + fric[4] * abs(w)
 
 
-@njit(cache=True)
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _linear_step(m, i0, th0, w0, v, t):
     """Exact ZOH transition of [i, theta, omega] with inputs [V, T]; m = [Phi | Gamma] (3x5)."""
     i1 = m[0, 0] * i0 + m[0, 1] * th0 + m[0, 2] * w0 + m[0, 3] * v + m[0, 4] * t
@@ -102,15 +99,16 @@ def _linear_step(m, i0, th0, w0, v, t):
     return i1, th1, w1
 
 
-@njit(cache=True)
-def _body_step(m, i0, th0, w0, v, t_ext, cfg, has_friction):
+@njit(cache=True, error_model="numpy", inline="always")
+def _body_step(m, i0, th0, w0, v, t_ext, fric, has_friction):
     """One substep of a body with implicit dry friction. Returns i, theta, omega, friction torque."""
     i1, th1, w1 = _linear_step(m, i0, th0, w0, v, t_ext)
     if not has_friction:
         return i1, th1, w1, 0.0
     g = m[2, 4]  # speed change per unit torque held over the substep
     f_needed = w1 / g
-    kinetic, static = friction_levels(w0, cfg)
+    static = fric[0] + fric[2]
+    kinetic = friction_level(w0, fric) if w0 != 0.0 else static
     hold = max(static, kinetic)
     if w0 == 0.0 or (w1 > 0.0) != (w0 > 0.0) or abs(f_needed) <= kinetic:
         if abs(f_needed) <= hold:
@@ -127,7 +125,7 @@ def _body_step(m, i0, th0, w0, v, t_ext, cfg, has_friction):
     return i1 - m[0, 4] * f, th1 - m[1, 4] * f, w1 - g * f, f
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def advance(x, hist, cfg, mats, u_cmd, noise, out):
     """Advance len(u_cmd) control periods. out[k] holds the sensors sampled at the start of
     period k (before u_cmd[k] is applied), as the firmware samples then computes.
@@ -150,6 +148,14 @@ def advance(x, hist, cfg, mats, u_cmd, noise, out):
     decay_l = math.exp(-h * b_l / j_l) if j_l > 0.0 else 1.0
     ripple = cfg[C_RIPPLE]
     cog = cfg[C_COG_AMP]
+    fric = np.empty(5)
+    fric[0] = cfg[C_FRIC_COULOMB]
+    fric[1] = cfg[C_FRIC_STR_K]
+    fric[2] = cfg[C_FRIC_STR_S]
+    fric[3] = cfg[C_FRIC_STR_WS]
+    fric[4] = cfg[C_FRIC_MV]
+    m_lumped = mats[0]
+    m_motor = mats[1]
     n_steps = u_cmd.shape[0]
     for k in range(n_steps):
         kg = int(x[X_K])
@@ -178,7 +184,7 @@ def advance(x, hist, cfg, mats, u_cmd, noise, out):
             if ripple != 0.0:
                 v_eff -= ke * wm * ripple * math.sin(cfg[C_RIPPLE_SEG] * tm)
             if gap <= 0.0:
-                i1, tm1, wm1, _f = _body_step(mats[0], i0, tm, wm, v_eff, t_ext, cfg, has_friction)
+                i1, tm1, wm1, _f = _body_step(m_lumped, i0, tm, wm, v_eff, t_ext, fric, has_friction)
                 x[X_I] = i1
                 x[X_TM] = tm1
                 x[X_WM] = wm1
@@ -190,7 +196,7 @@ def advance(x, hist, cfg, mats, u_cmd, noise, out):
             tl = x[X_TL]
             wl = x[X_WL]
             if side != 0.0:
-                i1, tm1, wm1, _f = _body_step(mats[0], i0, tm, wm, v_eff, t_ext, cfg, has_friction)
+                i1, tm1, wm1, _f = _body_step(m_lumped, i0, tm, wm, v_eff, t_ext, fric, has_friction)
                 # torque the contact must pass to the head to follow the motor side
                 t_contact = j_l * (wm1 - wm) / h + b_l * wm
                 if t_contact * side >= 0.0:
@@ -202,7 +208,7 @@ def advance(x, hist, cfg, mats, u_cmd, noise, out):
                     continue
                 side = 0.0
             # free flight across the gap
-            i1, tm1, wm1, _f = _body_step(mats[1], i0, tm, wm, v_eff, t_ext, cfg, has_friction)
+            i1, tm1, wm1, _f = _body_step(m_motor, i0, tm, wm, v_eff, t_ext, fric, has_friction)
             wl1 = wl * decay_l
             if b_l > 0.0:
                 tl1 = tl + wl * (1.0 - decay_l) * j_l / b_l
@@ -225,7 +231,7 @@ def advance(x, hist, cfg, mats, u_cmd, noise, out):
         x[X_K] = kg + 1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_pi_position(x, hist, cfg, mats, theta_ref, kp, ki, u_max, noise, out, u_log):
     """A 500 Hz PI position loop on the measured head angle around the plant (benchmark
     workload). Integrator clamped so that ki * integral stays within +-u_max (anti-windup)."""

@@ -7,7 +7,7 @@ import argparse
 import importlib
 import sys
 
-COMMANDS = ["bench", "serve"]
+COMMANDS = ["bench", "flatness"]
 
 
 def build_parser() -> argparse.ArgumentParser:
