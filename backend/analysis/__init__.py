@@ -1,0 +1,1 @@
+"""Pure analysis of measured data (flatness, ...): numbers in, plain dataclasses out, no I/O."""
