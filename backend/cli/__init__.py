@@ -7,7 +7,7 @@ import argparse
 import importlib
 import sys
 
-COMMANDS = ["bench", "flatness"]
+COMMANDS = ["bench", "serve", "flatness"]
 
 
 def build_parser() -> argparse.ArgumentParser:
