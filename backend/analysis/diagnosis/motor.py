@@ -1,0 +1,274 @@
+"""Short-horizon prediction and replay of a ``dc_motor_gear`` log through the simulator.
+
+The head angle integrates every model error, so an open-loop replay of the measured voltage
+drifts away and its error says little about *where* the model is wrong. The short-horizon
+predictor re-initialises the simulated state from the log every ``horizon`` samples and scores
+the next ``horizon`` samples only:
+
+* angle from ``theta_rad`` (shifted to the centre of the encoder cell when the candidate rig
+  quantizes: the reading is a floor, sim/kernel.py ``measure_theta``);
+* speed from a causal (past samples only) quadratic least-squares derivative of ``theta_rad``,
+  so no scored sample leaks into the initial state;
+* current from ``current_a`` (minus a candidate sensor offset); the electrical pole (L/R ~ 13 us)
+  forgets it within a substep anyway;
+* the command history (for ``input_delay``) from the logged voltages, shaped by the candidate
+  saturation / dead zone as the kernel does.
+
+The error metric: ``short_horizon_nrmse`` = sqrt((nrmse_theta^2 + nrmse_current^2) / 2), with
+theta normalised by the RMS motion within a horizon and current by the RMS current of the whole
+log (both fixed per log, so errors before and after an effect compare).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+from scipy.signal import savgol_coeffs
+
+from api_schema.diagnosis import DcMotorGearModel
+from sim import kernel as K
+from sim.effects import Rig
+from sim.params import NOMINAL, DriveParams
+from sim.plant import Plant, substep_matrices
+
+SPEED_WINDOW = 15  # longest causal-derivative window (first start of a segment)
+HIST_BACK = 64  # command-history samples restored at each re-initialisation (delays < 128 ms)
+
+
+def drive_from_model(model: DcMotorGearModel) -> DriveParams:
+    frac = model.head_inertia_fraction if model.head_inertia_fraction is not None \
+        else NOMINAL.head_inertia_fraction
+    return DriveParams(
+        resistance_ohm=model.resistance_ohm, inductance_h=model.inductance_h,
+        torque_constant_nm_per_a=model.torque_constant_nm_per_a,
+        back_emf_constant_v_s_per_rad=model.back_emf_constant_v_s_per_rad,
+        inertia_kg_m2=model.inertia_kg_m2, viscous_damping_nm_s_per_rad=model.viscous_damping_nm_s_per_rad,
+        gear_ratio=model.gear_ratio, supply_voltage_v=model.supply_voltage_v, head_inertia_fraction=frac)
+
+
+def resolution_rad(theta: np.ndarray) -> float:
+    """Smallest step between consecutive readings that is clearly above rounding (the encoder
+    quantum of a quantized log; tiny for a continuous one)."""
+    d = np.abs(np.diff(theta))
+    d = d[d > 1e-9 * max(float(np.max(np.abs(theta))), 1e-12)]
+    if not d.size:
+        return 0.0
+    q = float(np.min(d))
+    ratio = d / q
+    on_grid = np.mean(np.abs(ratio - np.round(ratio)) < 0.01)
+    return q if on_grid > 0.95 else float(np.percentile(d, 1))
+
+
+def speed_window(theta: np.ndarray) -> int:
+    """Past samples used by the causal derivative: short for a fine sensor, long for a coarse one
+    (the quadratic's noise gain falls as window^-1.5)."""
+    step = np.sqrt(np.mean(np.diff(theta) ** 2))
+    r = resolution_rad(theta) / max(step, 1e-15)
+    return 5 if r < 0.02 else (9 if r < 0.1 else 15)
+
+
+def causal_speed(theta: np.ndarray, dt_s: float, window: int | None = None) -> np.ndarray:
+    """d theta/dt at sample k from a quadratic fit through samples k-window+1 .. k (past only).
+    Three equal readings in a row mean standstill (a stop by dry friction is abrupt and a
+    polynomial through the past would still see the motion before it)."""
+    window = speed_window(theta) if window is None else window
+    c = savgol_coeffs(window, 2, deriv=1, delta=dt_s, pos=window - 1, use="dot")
+    w = np.zeros_like(theta)
+    w[window - 1:] = np.convolve(theta, c[::-1], mode="valid")
+    still = np.zeros(theta.shape, dtype=bool)
+    still[2:] = (theta[2:] == theta[1:-1]) & (theta[1:-1] == theta[:-2])
+    w[still] = 0.0
+    return w
+
+
+def smooth_speed(theta: np.ndarray, dt_s: float) -> np.ndarray:
+    """Zero-phase derivative for classifying operating regimes (not used in any prediction)."""
+    from scipy.signal import savgol_filter
+
+    return savgol_filter(theta, 15, 2, deriv=1, delta=dt_s, mode="interp")
+
+
+@njit(cache=True)
+def _shape_all(u, cfg):
+    out = np.empty_like(u)
+    for k in range(u.shape[0]):
+        out[k] = K.shape_command(u[k], cfg)
+    return out
+
+
+@njit(cache=True)
+def _predict_segments(cfg, mats, u, shaped, starts, horizon, warmup, x0s, angle0, angle_at_head, out):
+    """For each start k0: state x0s[s] at k0 - warmup, command history from ``shaped``; run the
+    warm-up (the stable speed dynamics forget the crude initial speed), move the angle to
+    angle0[s] (motor-shaft units) keeping speed, current and gear play; then simulate
+    horizon + 1 samples: out[s, j] = sensors at sample k0 + j."""
+    hist = np.zeros(K.HIST_LEN)
+    x = np.zeros(K.N_STATE)
+    noise = np.zeros(horizon + 1 + warmup)
+    buf = np.zeros((horizon + 1, K.N_OUT))
+    wbuf = np.zeros((max(warmup, 1), K.N_OUT))
+    for s in range(starts.shape[0]):
+        k0 = starts[s]
+        kw = k0 - warmup
+        for j in range(K.N_STATE):
+            x[j] = x0s[s, j]
+        x[K.X_K] = kw
+        nb = min(kw, HIST_BACK)
+        for b in range(1, nb + 1):
+            hist[(kw - b) % K.HIST_LEN] = shaped[kw - b]
+        if warmup > 0:
+            K.advance(x, hist, cfg, mats, u[kw:k0], noise[:warmup], wbuf)
+        shift = angle0[s] - (x[K.X_TL] if angle_at_head else x[K.X_TM])
+        x[K.X_TM] += shift
+        x[K.X_TL] += shift
+        K.advance(x, hist, cfg, mats, u[k0:k0 + horizon + 1], noise[:horizon + 1], buf)
+        for j in range(horizon + 1):
+            out[s, j, 0] = buf[j, K.O_THETA_MEAS]
+            out[s, j, 1] = buf[j, K.O_CURRENT_MEAS]
+
+
+@dataclass
+class MotorData:
+    """A transmitter log prepared for prediction."""
+
+    t_s: np.ndarray
+    voltage_v: np.ndarray
+    current_a: np.ndarray
+    theta_rad: np.ndarray
+    dt_s: float
+
+    @classmethod
+    def from_log(cls, log) -> MotorData:
+        return cls(t_s=log["t_s"], voltage_v=np.ascontiguousarray(log["voltage_v"]),
+                   current_a=log["current_a"], theta_rad=log["theta_rad"], dt_s=log.dt_s)
+
+    def __len__(self) -> int:
+        return len(self.t_s)
+
+    @property
+    def theta_causal_fit_rad(self) -> np.ndarray:
+        """Quadratic fit through the past SPEED_WINDOW readings, evaluated at the last one: a
+        sub-quantum angle estimate for a quantized encoder (still past samples only)."""
+        if not hasattr(self, "_th"):
+            c = savgol_coeffs(SPEED_WINDOW, 2, deriv=0, pos=SPEED_WINDOW - 1, use="dot")
+            th = self.theta_rad.copy()
+            th[SPEED_WINDOW - 1:] = np.convolve(self.theta_rad, c[::-1], mode="valid")
+            self._th = th
+        return self._th
+
+    @property
+    def speed_causal_rad_s(self) -> np.ndarray:
+        if not hasattr(self, "_w"):
+            self._w = causal_speed(self.theta_rad, self.dt_s)
+        return self._w
+
+
+def segment_starts(ranges: list[tuple[int, int]], horizon: int, warmup: int = 25) -> np.ndarray:
+    """Starts k0 of the prediction segments inside each [a, b): the warm-up and the speed
+    window lie inside the block too (k0 - warmup - SPEED_WINDOW >= a), k0 + horizon < b."""
+    starts = []
+    for a, b in ranges:
+        k0 = a + warmup + SPEED_WINDOW
+        while k0 + horizon < b:
+            starts.append(k0)
+            k0 += horizon
+    return np.array(starts, dtype=np.int64)
+
+
+def scored_indices(starts: np.ndarray, horizon: int) -> np.ndarray:
+    return (starts[:, None] + np.arange(1, horizon + 1)[None, :]).ravel()
+
+
+class Predictor:
+    """Short-horizon predictions of one log for any candidate rig (nominal drive + effects)."""
+
+    def __init__(self, data: MotorData, drive: DriveParams, horizon: int = 50, warmup: int = 25,
+                 substeps: int = 8):
+        self.data = data
+        self.drive = drive
+        self.horizon = int(horizon)
+        self.warmup = int(warmup)
+        self.substeps = substeps
+        all_starts = segment_starts([(0, len(data))], self.horizon, self.warmup)
+        idx = scored_indices(all_starts, self.horizon)
+        motion = data.theta_rad[idx] - np.repeat(data.theta_rad[all_starts], self.horizon)
+        self.scale_theta_rad = max(float(np.sqrt(np.mean(motion**2))), 1e-12)
+        self.scale_current_a = max(float(np.sqrt(np.mean(data.current_a**2))), 1e-12)
+
+    def rig(self, effects=()) -> Rig:
+        return Rig(drive=self.drive, effects=tuple(effects), substeps=self.substeps)
+
+    def angle_estimate_rad(self, cfg: np.ndarray, k: np.ndarray) -> np.ndarray:
+        """Head angle at samples k from the readings, inside the encoder cell of a quantizing rig
+        (the reading is floor(angle / q) q, sim/kernel.py measure_theta)."""
+        d = self.data
+        th = d.theta_rad[k].copy()
+        counts = cfg[K.C_ENC_COUNTS]
+        if counts > 0:
+            q = 2 * np.pi / counts * (1.0 if cfg[K.C_ENC_AT_HEAD] > 0 else 1.0 / cfg[K.C_N])
+            th = np.clip(d.theta_causal_fit_rad[k] + 0.5 * q, th, th + q)
+        return th
+
+    def initial_states(self, cfg: np.ndarray, k: np.ndarray) -> np.ndarray:
+        d = self.data
+        n = cfg[K.C_N]
+        th = self.angle_estimate_rad(cfg, k)
+        at_head = cfg[K.C_ENC_AT_HEAD] > 0
+        w_m = d.speed_causal_rad_s[k] * n
+        x0 = np.zeros((len(k), K.N_STATE))
+        x0[:, K.X_I] = d.current_a[k] - cfg[K.C_CUR_OFFSET]
+        x0[:, K.X_WM] = w_m
+        x0[:, K.X_WL] = w_m
+        gap = 0.5 * cfg[K.C_BACKLASH]
+        side = np.where(np.abs(w_m) > 1e-3, np.sign(w_m), 0.0) if gap > 0 else np.zeros(len(k))
+        if at_head:
+            x0[:, K.X_TL] = th * n
+            x0[:, K.X_TM] = th * n + side * gap
+        else:
+            x0[:, K.X_TM] = th * n
+            x0[:, K.X_TL] = th * n - side * gap
+        x0[:, K.X_SIDE] = side
+        return x0
+
+    def predict(self, effects, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Predicted (theta_rad, current_a) at scored_indices(starts) for the rig with ``effects``."""
+        rig = self.rig(effects)
+        cfg = rig.config_vector(self.data.dt_s)
+        mats = substep_matrices(cfg)
+        u = self.data.voltage_v
+        shaped = _shape_all(u, cfg)
+        x0 = self.initial_states(cfg, starts - self.warmup)
+        angle0 = self.angle_estimate_rad(cfg, starts) * cfg[K.C_N]
+        # A quantizing encoder is predicted by the mean of its reading, angle - q/2: the floor of
+        # an uncertain prediction scores worse than its mean (a reading one count off costs q).
+        q_head = 0.0
+        sim_cfg = cfg
+        if cfg[K.C_ENC_COUNTS] > 0:
+            q_head = 2 * np.pi / cfg[K.C_ENC_COUNTS] * (1.0 if cfg[K.C_ENC_AT_HEAD] > 0 else 1.0 / cfg[K.C_N])
+            sim_cfg = cfg.copy()
+            sim_cfg[K.C_ENC_COUNTS] = 0.0
+        out = np.zeros((len(starts), self.horizon + 1, 2))
+        _predict_segments(sim_cfg, mats, u, shaped, starts, self.horizon, self.warmup, x0, angle0,
+                          bool(cfg[K.C_ENC_AT_HEAD] > 0), out)
+        return out[:, 1:, 0].ravel() - 0.5 * q_head, out[:, 1:, 1].ravel()
+
+    def residuals(self, effects, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Normalised residuals (theta, current) at scored_indices(starts)."""
+        idx = scored_indices(starts, self.horizon)
+        th, cur = self.predict(effects, starts)
+        return ((th - self.data.theta_rad[idx]) / self.scale_theta_rad,
+                (cur - self.data.current_a[idx]) / self.scale_current_a)
+
+    def replay(self, effects=()) -> dict[str, np.ndarray]:
+        """Open-loop replay of the measured voltage from the log's first sample."""
+        d = self.data
+        plant = Plant(self.rig(effects), seed=0, dt_s=d.dt_s)
+        plant.reset(float(d.theta_rad[0]))
+        plant.cfg[K.C_CUR_NOISE] = 0.0
+        return plant.run(d.voltage_v)
+
+
+def combined_error(r_theta: np.ndarray, r_current: np.ndarray) -> float:
+    return float(np.sqrt(0.5 * (np.mean(r_theta**2) + np.mean(r_current**2))))

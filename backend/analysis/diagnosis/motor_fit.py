@@ -1,0 +1,270 @@
+"""Fitting the catalog effects to a ``dc_motor_gear`` log by repeated short-horizon prediction.
+
+Each effect has a small specification: its free continuous parameters (with a typical scale and
+bounds derived from the log), the parameters held fixed, and for discrete parameters a grid.
+Continuous parameters are fitted with ``scipy.optimize.least_squares`` on the normalised
+prediction residuals of the fit segments only; the 1-sigma uncertainty is the cluster-robust
+(sandwich) covariance with one cluster per prediction segment, because residuals inside a
+segment are strongly correlated. Grid parameters report half a grid step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from sim.effects import make_effect
+
+from .motor import Predictor, resolution_rad
+
+
+@dataclass
+class Fit:
+    names: tuple[str, ...]
+    params: dict[str, dict[str, float | str]]
+    uncertainty: dict[str, dict[str, float]]
+    fit_error: float
+    effects: tuple = field(default_factory=tuple)
+
+
+@dataclass
+class ParamSpec:
+    name: str
+    scale: float
+    lo: float
+    hi: float
+    starts: tuple[float, ...]  # in units of scale
+
+
+def _scales(pred: Predictor) -> dict[str, float]:
+    d, p = pred.data, pred.drive
+    v_max = float(np.max(np.abs(d.voltage_v)))
+    return {
+        "v_max": v_max,
+        "torque": p.torque_constant_nm_per_a * v_max / p.resistance_ohm,  # stall torque at v_max
+        "w_motor": float(np.max(np.abs(d.speed_causal_rad_s))) * p.gear_ratio + 1e-9,
+        "i_max": float(np.max(np.abs(d.current_a))),
+    }
+
+
+def continuous_specs(name: str, pred: Predictor) -> tuple[list[ParamSpec], dict[str, float | str]]:
+    """Free parameters and fixed parameters of an effect (grid effects return no free ones)."""
+    s = _scales(pred)
+    t, v = s["torque"], s["v_max"]
+    if name == "coulomb_friction":
+        return [ParamSpec("torque_nm", t, 0.0, 0.9 * t, (0.03, 0.15))], {}
+    if name == "stribeck_friction":
+        return [ParamSpec("coulomb_nm", t, 0.0, 0.9 * t, (0.03, 0.1)),
+                ParamSpec("static_extra_nm", t, 0.0, 0.9 * t, (0.1, 0.3)),
+                ParamSpec("stribeck_velocity_rad_s", s["w_motor"], 1e-3 * s["w_motor"], s["w_motor"],
+                          (0.05, 0.2))], {"viscous_nm_s_per_rad": 0.0}
+    if name in ("viscous_mismatch", "inertia_mismatch"):
+        return [ParamSpec("scale", 1.0, 0.05, 20.0, (0.7, 1.5))], {}
+    if name == "backlash":
+        return [ParamSpec("width_head_rad", 1e-2, 0.0, 0.5, (0.2, 1.0))], {"head_damping_fraction": 0.1}
+    if name == "input_deadzone":
+        return [ParamSpec("voltage_v", v, 0.0, 0.9 * v, (0.05, 0.15))], {}
+    if name == "input_saturation":
+        return [ParamSpec("limit_v", v, 0.05 * v, 1.2 * v, (0.6, 0.9))], {}
+    if name == "current_sensor_offset":
+        return [ParamSpec("offset_a", max(s["i_max"], 1e-6), -0.5 * s["i_max"], 0.5 * s["i_max"], (0.0,))], {}
+    if name == "cogging_torque":
+        return [ParamSpec("amplitude_nm", t, 0.0, 0.9 * t, (0.05,)),
+                ParamSpec("phase_rad", 1.0, -4 * np.pi, 4 * np.pi, (0.0,))], {}
+    return [], {}
+
+
+def _effect_from(name: str, free: dict[str, float], fixed: dict[str, float | str]):
+    kw = {**fixed, **free}
+    if name == "stribeck_friction":
+        kw["static_nm"] = kw["coulomb_nm"] + kw.pop("static_extra_nm")
+    if name == "cogging_torque":
+        kw["periods_per_rev"] = int(kw["periods_per_rev"])
+    if name == "encoder_quantization":
+        kw["counts_per_rev"] = int(kw["counts_per_rev"])
+    return make_effect(name, **kw)
+
+
+def grid_candidates(name: str, pred: Predictor) -> list[dict[str, float | str]]:
+    """Discrete parameter sets to try (fixed per local fit)."""
+    if name == "input_delay":
+        h = pred.data.dt_s / pred.substeps
+        return [{"delay_s": k * h} for k in range(0, 8 * pred.substeps + 1)]
+    if name == "encoder_quantization":
+        # The readings sit on a grid q (data-driven); the prediction error hardly depends on q
+        # (sub-quantum angle estimate, mean reading = angle - q/2), so the grid itself decides
+        # the count and the location: the one whose counts per turn come out an integer.
+        q = resolution_rad(pred.data.theta_rad)
+        if q <= 0:
+            return []
+        cands = [(2 * np.pi / q, "head"), (2 * np.pi / (q * pred.drive.gear_ratio), "motor")]
+        cands = [(c, loc) for c, loc in cands if 2 <= c <= 2**24]
+        if not cands:
+            return []
+        c, loc = min(cands, key=lambda cl: abs(cl[0] - round(cl[0])) / cl[0])
+        return [{"counts_per_rev": int(round(c)), "location": loc}]
+    if name == "cogging_torque":
+        return [{"periods_per_rev": p} for p in range(1, 17)]
+    return [{}]
+
+
+class EffectFitter:
+    """Fits single effects and pairs on the fit segments of one predictor."""
+
+    def __init__(self, pred: Predictor, fit_starts: np.ndarray):
+        self.pred = pred
+        self.starts = fit_starts
+        self.n_evals = 0
+        self.diff_step = 1e-3
+
+    def residual_vector(self, effects) -> np.ndarray:
+        self.n_evals += 1
+        rt, ri = self.pred.residuals(effects, self.starts)
+        return np.concatenate([rt, ri]) / np.sqrt(2 * rt.size)
+
+    def error(self, effects) -> float:
+        return float(np.sqrt(np.sum(self.residual_vector(effects) ** 2)))
+
+    # ---- one local fit over the free parameters of one or more effects -------------------
+    def _local(self, items, base=()):
+        """items: list of (name, specs, fixed, x0 in scale units). Returns (effects, x, jac, cost)."""
+        sizes = [len(it[1]) for it in items]
+        all_specs = [sp for it in items for sp in it[1]]
+
+        def build(x):
+            effs, pos = [], 0
+            for (name, specs, fixed, _), n in zip(items, sizes, strict=True):
+                free = {sp.name: float(x[pos + j] * sp.scale) for j, sp in enumerate(specs)}
+                effs.append(_effect_from(name, free, fixed))
+                pos += n
+            return tuple(base) + tuple(effs)
+
+        x0 = np.concatenate([np.asarray(it[3], float) for it in items]) if all_specs else np.zeros(0)
+        if not all_specs:
+            effs = build(x0)
+            return effs, x0, None, 0.5 * self.error(effs) ** 2
+        lo = np.array([sp.lo / sp.scale for sp in all_specs])
+        hi = np.array([sp.hi / sp.scale for sp in all_specs])
+        x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
+        res = least_squares(lambda x: self.residual_vector(build(x)), x0, bounds=(lo, hi),
+                            diff_step=self.diff_step, xtol=1e-4, ftol=1e-5, max_nfev=60)
+        return build(res.x), res.x, res.jac, res.cost
+
+    def _uncertainty(self, items, x, jac) -> dict[str, dict[str, float]]:
+        out: dict[str, dict[str, float]] = {}
+        if jac is None or jac.size == 0:
+            return out
+        r = self.residual_vector(self._rebuild(items, x))
+        h, n_seg = self.pred.horizon, len(self.starts)
+        jt = jac.reshape(2, n_seg, h, -1).transpose(1, 0, 2, 3).reshape(n_seg, 2 * h, -1)
+        rt = r.reshape(2, n_seg, h).transpose(1, 0, 2).reshape(n_seg, 2 * h)
+        bread = np.linalg.pinv(jac.T @ jac)
+        meat = sum(np.outer(jt[s].T @ rt[s], jt[s].T @ rt[s]) for s in range(n_seg))
+        cov = bread @ meat @ bread
+        pos = 0
+        for name, specs, _fixed, _ in items:
+            out[name] = {sp.name: float(np.sqrt(max(cov[pos + j, pos + j], 0.0)) * sp.scale)
+                         for j, sp in enumerate(specs)}
+            pos += len(specs)
+        return out
+
+    def _rebuild(self, items, x):
+        effs, pos = [], 0
+        for name, specs, fixed, _ in items:
+            free = {sp.name: float(x[pos + j] * sp.scale) for j, sp in enumerate(specs)}
+            effs.append(_effect_from(name, free, fixed))
+            pos += len(specs)
+        return tuple(effs)
+
+    # ---- single effects -------------------------------------------------------------------
+    def fit_single(self, name: str) -> Fit:
+        specs, fixed = continuous_specs(name, self.pred)
+        grid = grid_candidates(name, self.pred)
+        if not grid:
+            return Fit((name,), {name: {}}, {}, self.error(()), ())
+        if name == "cogging_torque":
+            grid = self._cogging_grid(specs, fixed)
+        if name == "backlash":
+            grid = self._backlash_grid(specs, fixed)
+        best = None
+        for g in grid:
+            fx = {**fixed, **{k: v for k, v in g.items() if k != "_x0"}}
+            starts = [g["_x0"]] if "_x0" in g else _start_points(specs)
+            for x0 in starts:
+                items = [(name, specs, fx, x0)]
+                effs, x, jac, cost = self._local(items)
+                if best is None or cost < best[3]:
+                    best = (items, x, jac, cost, fx)
+        items, x, jac, cost, fx = best
+        items = [(name, specs, fx, x)]
+        effs = self._rebuild(items, x)
+        params = {name: _public_params(effs[0])}
+        unc = self._uncertainty(items, x, jac)
+        if name == "stribeck_friction" and name in unc:
+            unc[name]["static_nm"] = float(np.hypot(unc[name].pop("static_extra_nm"), unc[name]["coulomb_nm"]))
+        if name == "input_delay":
+            unc[name] = {"delay_s": 0.5 * self.pred.data.dt_s / self.pred.substeps}
+        return Fit((name,), params, unc, float(np.sqrt(2 * cost)), effs)
+
+    def _cogging_grid(self, specs, fixed) -> list[dict]:
+        """Cogging is strongly non-linear in (periods, phase): a Gauss-Newton step on the
+        linearised torque a sin(p th) + b cos(p th) gives an amplitude per period count p, then
+        8 phases per p are tried; the best three (p, phase) seed the local fits."""
+        r0 = self.residual_vector(())
+        scale = specs[0].scale
+        amp = 0.02 * scale
+        scored = []
+        for p in range(1, 17):
+            cols = []
+            for ph in (0.0, np.pi / 2):
+                e = _effect_from("cogging_torque", {"amplitude_nm": amp, "phase_rad": ph},
+                                 {**fixed, "periods_per_rev": p})
+                cols.append((self.residual_vector((e,)) - r0) / amp)
+            ab, *_ = np.linalg.lstsq(np.column_stack(cols), -r0, rcond=None)
+            a_nm = float(np.clip(np.hypot(*ab), 0.01 * scale, 0.3 * scale))
+            for ph in np.arange(8) * np.pi / 4:
+                e = _effect_from("cogging_torque", {"amplitude_nm": a_nm, "phase_rad": ph},
+                                 {**fixed, "periods_per_rev": p})
+                scored.append((self.error((e,)), p, a_nm, ph))
+        scored.sort()
+        return [{"periods_per_rev": p, "_x0": [a / scale, ph]} for _, p, a, ph in scored[:3]]
+
+    def _backlash_grid(self, specs, fixed) -> list[dict]:
+        """The error has a sharp minimum in the play width: a log grid, best two seed local fits."""
+        widths = np.geomspace(2e-4, 0.2, 31)
+        errs = [self.error((_effect_from("backlash", {"width_head_rad": w}, fixed),)) for w in widths]
+        order = np.argsort(errs)[:2]
+        return [{"_x0": [widths[i] / specs[0].scale]} for i in order]
+
+    # ---- pairs ------------------------------------------------------------------------------
+    def fit_pair(self, a: Fit, b: Fit) -> Fit:
+        items = []
+        for f in (a, b):
+            name = f.names[0]
+            specs, fixed = continuous_specs(name, self.pred)
+            pub = f.params[name]
+            fx = {**fixed, **{k: v for k, v in pub.items() if k not in {sp.name for sp in specs}}}
+            if name == "stribeck_friction":
+                x0 = [pub["coulomb_nm"] / specs[0].scale, (pub["static_nm"] - pub["coulomb_nm"]) / specs[1].scale,
+                      pub["stribeck_velocity_rad_s"] / specs[2].scale]
+                fx.pop("static_nm", None)
+            else:
+                x0 = [float(pub[sp.name]) / sp.scale for sp in specs]
+            items.append((name, specs, fx, x0))
+        effs, x, jac, cost = self._local(items)
+        params = {e.name: _public_params(e) for e in effs}
+        unc = self._uncertainty(items, x, jac)
+        return Fit(tuple(e.name for e in effs), params, unc, float(np.sqrt(2 * cost)), effs)
+
+
+def _start_points(specs: list[ParamSpec]) -> list[list[float]]:
+    if not specs:
+        return [[]]
+    n = max(len(sp.starts) for sp in specs)
+    return [[sp.starts[min(i, len(sp.starts) - 1)] for sp in specs] for i in range(n)]
+
+
+def _public_params(effect) -> dict[str, float | str]:
+    return {k: (v if isinstance(v, str) else float(v)) for k, v in effect.params().items()}
