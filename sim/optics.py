@@ -263,6 +263,7 @@ class DetectorOutput:
 
     events: list[BeamEvent]
     reading: PSDReading | None
+    readings: list[PSDReading] = field(default_factory=list)  # every reading arrived since the last call
 
 
 class DetectorSim:
@@ -326,9 +327,11 @@ class DetectorSim:
         events = []
         while self._events and self._events[0].t_arrival_s <= self._now_s:
             events.append(self._events.popleft())
+        readings = []
         while self._readings and self._readings[0].t_arrival_s <= self._now_s:
             self.latest_reading = self._readings.popleft()
-        return DetectorOutput(events, self.latest_reading)
+            readings.append(self.latest_reading)
+        return DetectorOutput(events, self.latest_reading, readings)
 
     def _try_raise(self, limit_s: float, tt: np.ndarray, thh: np.ndarray) -> None:
         if self._t_enter is None or self._raised or self._t_enter + self.detector.min_dwell_s > limit_s:
