@@ -1,0 +1,104 @@
+"""The message vocabulary plans yield to their runner (the transmitter/detector interface).
+
+Each message is a small frozen dataclass; ``yield msg`` returns the runner's answer:
+
+| message | answer |
+|---|---|
+| MoveTo(theta_rad) | None (command accepted; a ``move_done`` notice arrives later) |
+| Sweep(omega_rad_s, end_rad) | None (``sweep_done`` arrives when the end is reached) |
+| Stop() / Laser(on) / SetController(name, gains) / EStop() | None |
+| Wait(dt_s) | Arrivals: everything that reached the host during the wait |
+| WaitFor(kinds, timeout_s) | Arrivals up to and including the first item of one of ``kinds`` (or the timeout) |
+| Now() | float: the runner's clock in s |
+| Checkpoint() | None; raises Cancelled in the plan when the job is being cancelled |
+
+Kinds are notice kinds (``move_done``, ``sweep_done``, ``fault``) and detector event kinds
+(``entry``, ``exit``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+class Cancelled(Exception):
+    """Raised into a plan at a checkpoint when its job is cancelled."""
+
+
+class DetectorLost(Exception):
+    """The detector stopped answering or is not where the plan expected it."""
+
+
+@dataclass(frozen=True)
+class MoveTo:
+    theta_rad: float
+
+
+@dataclass(frozen=True)
+class Sweep:
+    omega_rad_s: float
+    end_rad: float
+
+
+@dataclass(frozen=True)
+class Stop:
+    pass
+
+
+@dataclass(frozen=True)
+class EStop:
+    pass
+
+
+@dataclass(frozen=True)
+class Laser:
+    on: bool
+
+
+@dataclass(frozen=True)
+class SetController:
+    name: str
+    gains: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Wait:
+    dt_s: float
+
+
+@dataclass(frozen=True)
+class WaitFor:
+    kinds: tuple[str, ...]
+    timeout_s: float
+
+
+@dataclass(frozen=True)
+class Now:
+    pass
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    pass
+
+
+@dataclass
+class Arrivals:
+    """What arrived at the host during a wait. Items are the sim/driver records:
+    telemetry samples (t_s, theta_rad, theta_ref_rad, voltage_v, current_a, mode), notices
+    (kind, t_s, theta_rad, detail), beam events (kind, t_true_s, t_detector_s, t_arrival_s,
+    h_mm, v_mm) and PSD readings (t_sample_s, t_arrival_s, h_mm, v_mm, on)."""
+
+    t_s: float
+    telemetry: list = field(default_factory=list)
+    notices: list = field(default_factory=list)
+    events: list = field(default_factory=list)
+    readings: list = field(default_factory=list)
+    matched: object | None = None  # the item that ended a WaitFor, None on timeout
+
+    def extend(self, other: Arrivals) -> None:
+        self.t_s = other.t_s
+        self.telemetry += other.telemetry
+        self.notices += other.notices
+        self.events += other.events
+        self.readings += other.readings
