@@ -141,6 +141,8 @@ class PairResult(BaseModel):
     error_before: float
     error_after: float
     shrink: float
+    significance: float = Field(default=0.0, description="paired t over held-out segments against the "
+                                                          "best single effect")
 
 
 class Advice(BaseModel):

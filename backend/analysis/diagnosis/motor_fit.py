@@ -179,22 +179,23 @@ class EffectFitter:
         return tuple(effs)
 
     # ---- single effects -------------------------------------------------------------------
-    def fit_single(self, name: str) -> Fit:
+    def fit_single(self, name: str, base: tuple = ()) -> Fit:
+        """Fit one effect; ``base``: effects held fixed on top of the nominal model."""
         specs, fixed = continuous_specs(name, self.pred)
         grid = grid_candidates(name, self.pred)
         if not grid:
-            return Fit((name,), {name: {}}, {}, self.error(()), ())
+            return Fit((name,), {name: {}}, {}, self.error(base), ())
         if name == "cogging_torque":
-            grid = self._cogging_grid(specs, fixed)
+            grid = self._cogging_grid(specs, fixed, base)
         if name == "backlash":
-            grid = self._backlash_grid(specs, fixed)
+            grid = self._backlash_grid(specs, fixed, base)
         best = None
         for g in grid:
             fx = {**fixed, **{k: v for k, v in g.items() if k != "_x0"}}
             starts = [g["_x0"]] if "_x0" in g else _start_points(specs)
             for x0 in starts:
                 items = [(name, specs, fx, x0)]
-                effs, x, jac, cost = self._local(items)
+                effs, x, jac, cost = self._local(items, base)
                 if best is None or cost < best[3]:
                     best = (items, x, jac, cost, fx)
         items, x, jac, cost, fx = best
@@ -208,11 +209,11 @@ class EffectFitter:
             unc[name] = {"delay_s": 0.5 * self.pred.data.dt_s / self.pred.substeps}
         return Fit((name,), params, unc, float(np.sqrt(2 * cost)), effs)
 
-    def _cogging_grid(self, specs, fixed) -> list[dict]:
+    def _cogging_grid(self, specs, fixed, base=()) -> list[dict]:
         """Cogging is strongly non-linear in (periods, phase): a Gauss-Newton step on the
         linearised torque a sin(p th) + b cos(p th) gives an amplitude per period count p, then
         8 phases per p are tried; the best three (p, phase) seed the local fits."""
-        r0 = self.residual_vector(())
+        r0 = self.residual_vector(base)
         scale = specs[0].scale
         amp = 0.02 * scale
         scored = []
@@ -221,20 +222,20 @@ class EffectFitter:
             for ph in (0.0, np.pi / 2):
                 e = _effect_from("cogging_torque", {"amplitude_nm": amp, "phase_rad": ph},
                                  {**fixed, "periods_per_rev": p})
-                cols.append((self.residual_vector((e,)) - r0) / amp)
+                cols.append((self.residual_vector(base + (e,)) - r0) / amp)
             ab, *_ = np.linalg.lstsq(np.column_stack(cols), -r0, rcond=None)
             a_nm = float(np.clip(np.hypot(*ab), 0.01 * scale, 0.3 * scale))
             for ph in np.arange(8) * np.pi / 4:
                 e = _effect_from("cogging_torque", {"amplitude_nm": a_nm, "phase_rad": ph},
                                  {**fixed, "periods_per_rev": p})
-                scored.append((self.error((e,)), p, a_nm, ph))
+                scored.append((self.error(base + (e,)), p, a_nm, ph))
         scored.sort()
         return [{"periods_per_rev": p, "_x0": [a / scale, ph]} for _, p, a, ph in scored[:3]]
 
-    def _backlash_grid(self, specs, fixed) -> list[dict]:
+    def _backlash_grid(self, specs, fixed, base=()) -> list[dict]:
         """The error has a sharp minimum in the play width: a log grid, best two seed local fits."""
         widths = np.geomspace(2e-4, 0.2, 31)
-        errs = [self.error((_effect_from("backlash", {"width_head_rad": w}, fixed),)) for w in widths]
+        errs = [self.error(base + (_effect_from("backlash", {"width_head_rad": w}, fixed),)) for w in widths]
         order = np.argsort(errs)[:2]
         return [{"_x0": [widths[i] / specs[0].scale]} for i in order]
 
@@ -267,4 +268,5 @@ def _start_points(specs: list[ParamSpec]) -> list[list[float]]:
 
 
 def _public_params(effect) -> dict[str, float | str]:
-    return {k: (v if isinstance(v, str) else float(v)) for k, v in effect.params().items()}
+    # Effect.params() walks __dataclass_fields__, which also lists the ClassVar ``name``
+    return {k: (v if isinstance(v, str) else float(v)) for k, v in effect.params().items() if k != "name"}

@@ -1,0 +1,99 @@
+"""Ranking of the fitted effects, the final verdict, and the excitation advisor.
+
+Effects are ranked by their held-out error after fitting, with a small parsimony penalty per
+free parameter (2 % of the error each), so that a nested, richer effect (Stribeck contains
+Coulomb) does not win on noise alone. A pair is preferred to the best single effect only when it
+removes a further ``PAIR_GAIN`` of the remaining held-out error *and* does so consistently: the
+paired t statistic of the per-segment squared errors exceeds ``PAIR_T``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from api_schema.diagnosis import Advice, EffectResult, PairResult
+
+PARSIMONY = 0.02
+PAIR_GAIN = 0.08
+PAIR_T = 3.0
+EXPLAINED_SHRINK = 0.2
+ALIKE_CORR = 0.9
+
+N_FREE = {"coulomb_friction": 1, "stribeck_friction": 3, "viscous_mismatch": 1, "backlash": 1,
+          "input_deadzone": 1, "input_saturation": 1, "input_delay": 1, "encoder_quantization": 2,
+          "cogging_torque": 3, "inertia_mismatch": 1, "current_sensor_offset": 1}
+
+EXPERIMENTS: dict[frozenset, str] = {
+    frozenset({"coulomb_friction", "viscous_mismatch"}):
+        "hold constant-speed plateaus at 4+ speeds in both directions: Coulomb friction is a step at "
+        "zero speed, a viscous error grows with speed",
+    frozenset({"coulomb_friction", "stribeck_friction"}):
+        "slow voltage ramps from standstill (about 0.1 V/s) in both directions: breakaway above the "
+        "running level means Stribeck/static friction",
+    frozenset({"coulomb_friction", "input_deadzone"}):
+        "small voltage steps at standstill while logging current: a dead zone gives no current, "
+        "friction gives current without motion",
+    frozenset({"stribeck_friction", "input_deadzone"}):
+        "small voltage steps at standstill while logging current: a dead zone gives no current, "
+        "static friction gives current without motion",
+    frozenset({"inertia_mismatch", "viscous_mismatch"}):
+        "steps of several amplitudes held to steady state plus a chirp past the mechanical pole: "
+        "the steady speed fixes damping, the rise time then fixes inertia",
+    frozenset({"inertia_mismatch", "input_delay"}):
+        "a fast PRBS or chirp up to 100 Hz: a delay adds phase lag linearly in frequency and shows "
+        "in the current at once, inertia only filters the speed",
+    frozenset({"backlash", "coulomb_friction"}):
+        "slow reversals with a dwell at zero speed and an encoder on the output (head) side: play "
+        "shows as lost motion at each reversal",
+    frozenset({"backlash", "cogging_torque"}):
+        "slow constant-speed crawl over several motor turns: cogging repeats with motor angle, play "
+        "appears only at reversals",
+    frozenset({"input_saturation", "viscous_mismatch"}):
+        "steps at moderate and at full voltage: saturation flattens only the top of the range",
+    frozenset({"current_sensor_offset", "coulomb_friction"}):
+        "log the current at zero command with the motor at rest: an offset reads non-zero there",
+}
+GENERIC_EXPERIMENT = ("widen the excitation: slow ramps through zero speed, steps of several amplitudes to steady "
+                      "state, and a chirp past the mechanical pole, in both directions")
+
+
+def rank_key(e: EffectResult) -> float:
+    return e.error_after * (1.0 + PARSIMONY * N_FREE.get(e.name, 1))
+
+
+def rank(effects: list[EffectResult]) -> list[EffectResult]:
+    return sorted(effects, key=rank_key)
+
+
+def verdict(ranked: list[EffectResult], pairs: list[PairResult]) -> tuple[list[str], bool, float]:
+    """(found effect names, explained?, final held-out shrink)."""
+    best = ranked[0]
+    found, shrink = [best.name], best.shrink
+    if pairs:
+        bp = min(pairs, key=lambda p: p.error_after * (1.0 + PARSIMONY * sum(N_FREE.get(n, 1) for n in p.names)))
+        if bp.error_after < (1.0 - PAIR_GAIN) * best.error_after and bp.significance >= PAIR_T:
+            found, shrink = list(bp.names), bp.shrink
+    explained = shrink >= EXPLAINED_SHRINK
+    return found, explained, shrink
+
+
+def alike_warnings(deltas: dict[str, np.ndarray], ranked: list[EffectResult],
+                   min_shrink: float = 0.1) -> tuple[list[str], list[Advice]]:
+    """Warn when two effects change the held-out prediction the same way (correlation of the
+    residual changes > ALIKE_CORR) and both shrink the error: the data cannot tell them apart."""
+    warnings, advice = [], []
+    strong = [e for e in ranked if e.shrink >= min_shrink and e.name in deltas][:5]
+    for i, a in enumerate(strong):
+        for b in strong[i + 1:]:
+            da, db = deltas[a.name], deltas[b.name]
+            den = np.linalg.norm(da) * np.linalg.norm(db)
+            corr = float(da @ db / den) if den > 0 else 0.0
+            close = abs(a.error_after - b.error_after) <= 0.15 * max(a.error_after, b.error_after)
+            if corr > ALIKE_CORR or (close and corr > 0.6):
+                pair = frozenset({a.name, b.name})
+                warnings.append(f"{a.name} and {b.name} change the prediction alike (correlation {corr:.2f}, "
+                                f"held-out errors {a.error_after:.4g} vs {b.error_after:.4g}): this log cannot "
+                                "tell them apart")
+                advice.append(Advice(effects=(a.name, b.name), reason=f"correlation {corr:.2f}",
+                                     experiment=EXPERIMENTS.get(pair, GENERIC_EXPERIMENT)))
+    return warnings, advice
