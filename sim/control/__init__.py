@@ -1,0 +1,1 @@
+"""The transmitter's control loop (thesis ch. 4) as pure code: controllers, metrics, design tools."""

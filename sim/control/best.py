@@ -1,0 +1,172 @@
+"""``best``: our controller — a proximate time-optimal servo (PTOS) on the nominal model with a
+model-based speed observer, model and friction feed-forward, and a stiction-aware final approach.
+
+Why this structure (docs/controllers.md, "Our design"): the minimum-time move of this drive is
+bang-bang (sim/control/bound.py): full voltage until the head meets the *braking curve* — the
+set of (distance, speed) from which full reverse voltage stops it exactly at the target — then
+full reverse. A time-indexed trajectory fixes that switching instant from the nominal model; a
+plant 20 % slower then lags its plan and overshoots. PTOS (Workman 1987; Franklin, Powell &
+Workman, *Digital Control*, §14.2) closes the loop *around the braking curve* instead: the speed
+command is the curve evaluated at the measured remaining distance, so each plant brakes where it
+must. Margin: the curve is computed for a braking voltage of ``brake_fraction`` x supply, leaving
+headroom for parameter spread and friction; near the target the curve is replaced by a linear
+zone (speed = k_lin x distance) whose slope matches it, so the approach is smooth.
+
+Pieces, all on the nominal model (sim/params.py) and the thesis's friction observations
+(sim/control/friction.py), no simulator truth:
+
+* observer: the reduced model omega' = (K u_eff - omega)/tau, theta' = omega, with u_eff the
+  command minus the estimated friction voltage, corrected by the encoder (read at the middle of
+  its count, +q/2), current-estimator form with poles at ``observer_pole``;
+* speed command: omega_cmd = sgn(e) w(|e|), w the braking curve / linear zone (above);
+* voltage: u = (omega_cmd + tau d/dt omega_cmd)/K  (model inverse, eq 3.9)
+  + friction feed-forward (eq 4.16-4.20, Stribeck, at the estimated speed)
+  + k_v (omega_cmd - omega_hat), saturated at the supply;
+* stiction: at rest outside the dead band the command ramps from ``ramp_start`` x breakaway
+  upwards until the encoder moves (breakaway found by the plant itself, so a plant whose
+  stiction differs from the estimate still starts), then the moving law takes over;
+* dead band: inside +-``deadband_rad`` and at rest the output is 0 and static friction holds
+  the head (no hunting; the thesis's steady-state error goal is met inside the band).
+"""
+
+from __future__ import annotations
+
+import math
+
+from sim.control.base import DT_S, ControlInput, clamp, shortest_path_error_rad, sign
+from sim.control.friction import THESIS_FRICTION, FrictionEstimate
+from sim.params import NOMINAL, DriveParams, dc_gain_head_rad_s_per_v, mechanical_time_constant_s
+
+
+def braking_distance_rad(w_rad_s: float, c_rad_s: float, tau_s: float) -> float:
+    """Distance to stop from speed w with constant reverse voltage: tau (w - c ln(1 + w/c)),
+    c = K U_brake (the first-order model of eq 3.9)."""
+    return tau_s * (w_rad_s - c_rad_s * math.log1p(w_rad_s / c_rad_s))
+
+
+def braking_speed_rad_s(d_rad: float, c_rad_s: float, tau_s: float) -> float:
+    """Inverse of ``braking_distance_rad`` (Newton, started from the small-distance sqrt law)."""
+    if d_rad <= 0.0:
+        return 0.0
+    w = math.sqrt(2.0 * c_rad_s * d_rad / tau_s)
+    w = min(w, d_rad / tau_s + c_rad_s)  # large-distance asymptote d ~ tau w
+    for _ in range(30):
+        f = braking_distance_rad(w, c_rad_s, tau_s) - d_rad
+        df = tau_s * w / (c_rad_s + w)
+        step = f / df
+        w = max(w - step, 0.5 * w)
+        if abs(step) < 1e-12 * (1.0 + w):
+            break
+    return w
+
+
+class BestController:
+    def __init__(self, name: str = "best", drive: DriveParams = NOMINAL,
+                 friction: FrictionEstimate = THESIS_FRICTION, brake_fraction: float = 0.75,
+                 k_lin_per_s: float = 90.0, k_v_v_per_rad_s: float = 2.0, observer_pole: float = 0.4,
+                 deadband_rad: float = 12e-6, ramp_start: float = 0.8, ramp_v_per_s: float = 150.0,
+                 encoder_quantum_rad: float | None = None, dt_s: float = DT_S):
+        self.name = name
+        self.dt_s = dt_s
+        self.v_max = drive.supply_voltage_v
+        self.k = dc_gain_head_rad_s_per_v(drive)
+        self.tau = mechanical_time_constant_s(drive)
+        self.friction = friction
+        self.c_brake = self.k * brake_fraction * drive.supply_voltage_v
+        self.k_lin = k_lin_per_s
+        # linear zone up to where its line meets the braking curve
+        lo, hi = 1e-9, 10.0
+        for _ in range(80):
+            mid = math.sqrt(lo * hi)
+            if braking_speed_rad_s(mid, self.c_brake, self.tau) > k_lin_per_s * mid:
+                lo = mid
+            else:
+                hi = mid
+        self.d_lin = hi
+        self.k_v = k_v_v_per_rad_s
+        if encoder_quantum_rad is None:
+            from sim.rig import ENCODER_COUNTS_PER_MOTOR_REV
+
+            encoder_quantum_rad = 2.0 * math.pi / (ENCODER_COUNTS_PER_MOTOR_REV * drive.gear_ratio)
+        self.q = encoder_quantum_rad
+        self.deadband = deadband_rad
+        self.ramp_start = ramp_start
+        self.ramp_rate = ramp_v_per_s
+        # observer on the reduced model, exact ZOH; current-estimator gains by pole placement
+        a_w = math.exp(-dt_s / self.tau)
+        self._a_w = a_w
+        self._b_w = self.k * (1.0 - a_w)
+        self._c_th = self.tau * (1.0 - a_w)
+        self._d_th = self.k * (dt_s - self.tau * (1.0 - a_w))
+        # (I - L C) Phi, Phi = [[1, c], [0, a]], C = [1, 0]: det = (1 - l1) a, trace = 1 - l1 + a - l2 c;
+        # both eigenvalues at observer_pole p: l1 = 1 - p^2/a, l2 = (1 - l1 + a - 2p)/c
+        p = observer_pole
+        self.l1 = 1.0 - p * p / a_w
+        self.l2 = (1.0 - self.l1 + a_w - 2.0 * p) / self._c_th
+        self.reset(0.0)
+
+    def reset(self, theta_rad: float) -> None:
+        self.theta_hat = theta_rad + 0.5 * self.q
+        self.omega_hat = 0.0
+        self.u_prev = 0.0
+        self.theta_meas_prev = theta_rad
+        self.ramp_v = 0.0
+        self.stuck = True
+
+    def _friction_v(self, direction: float) -> float:
+        """Friction voltage the last command had to overcome (for the observer)."""
+        if abs(self.omega_hat) > 1e-3:
+            return self.friction.level_v(self.omega_hat) * sign(self.omega_hat)
+        return clamp(self.u_prev, self.friction.breakaway_v) if direction == 0.0 else 0.0
+
+    def _observe(self, theta_meas: float) -> None:
+        # predict with the command applied over the last period, minus estimated friction
+        if abs(self.omega_hat) > 1e-3:
+            u_eff = self.u_prev - self.friction.level_v(self.omega_hat) * sign(self.omega_hat)
+        else:
+            u_eff = self.u_prev - clamp(self.u_prev, self.friction.breakaway_v)
+        th = self.theta_hat + self._c_th * self.omega_hat + self._d_th * u_eff
+        w = self._a_w * self.omega_hat + self._b_w * u_eff
+        nu = shortest_path_error_rad(theta_meas + 0.5 * self.q, th)
+        self.theta_hat = th + self.l1 * nu
+        self.omega_hat = w + self.l2 * nu
+        moved = theta_meas != self.theta_meas_prev
+        self.theta_meas_prev = theta_meas
+        if moved:
+            self.stuck = False
+        elif abs(self.omega_hat) < 0.02 and abs(self.u_prev) <= self.friction.breakaway_v * 1.05:
+            self.stuck = True
+
+    def update(self, inp: ControlInput) -> float:
+        self._observe(inp.theta_rad)
+        if self.stuck:
+            self.omega_hat = 0.0
+            self.theta_hat = inp.theta_rad + 0.5 * self.q
+        e = shortest_path_error_rad(inp.theta_ref_rad, self.theta_hat)
+        d, s = abs(e), sign(e)
+        if d <= self.deadband and (self.stuck or abs(self.omega_hat) < 0.01):
+            self.ramp_v = 0.0
+            self.u_prev = 0.0
+            return 0.0
+        if d < self.d_lin:
+            w_cmd, slope = self.k_lin * d, self.k_lin
+        else:
+            w_cmd = braking_speed_rad_s(d, self.c_brake, self.tau)
+            slope = (self.c_brake + w_cmd) / (self.tau * w_cmd)
+        omega_cmd = s * w_cmd
+        u_model = (omega_cmd - self.tau * slope * self.omega_hat) / self.k
+        if self.stuck:
+            # breakaway search: ramp from below the estimated breakaway until the encoder moves
+            if self.ramp_v == 0.0:
+                self.ramp_v = self.ramp_start * self.friction.breakaway_v
+            else:
+                self.ramp_v += self.ramp_rate * self.dt_s
+            u = s * self.ramp_v + u_model + self.k_v * omega_cmd
+        else:
+            self.ramp_v = 0.0
+            w_f = self.omega_hat if abs(self.omega_hat) > 1e-3 else omega_cmd
+            u_fric = self.friction.level_v(w_f) * sign(w_f)
+            u = u_model + u_fric + self.k_v * (omega_cmd - self.omega_hat)
+        u = clamp(u, self.v_max)
+        self.u_prev = u
+        return u
