@@ -63,8 +63,9 @@ def braking_speed_rad_s(d_rad: float, c_rad_s: float, tau_s: float) -> float:
 class BestController:
     def __init__(self, name: str = "best", drive: DriveParams = NOMINAL,
                  friction: FrictionEstimate = THESIS_FRICTION, brake_fraction: float = 0.75,
-                 k_lin_per_s: float = 90.0, k_v_v_per_rad_s: float = 2.0, observer_pole: float = 0.4,
-                 deadband_rad: float = 12e-6, ramp_start: float = 0.8, ramp_v_per_s: float = 150.0,
+                 k_lin_per_s: float = 250.0, k_v_v_per_rad_s: float = 3.0, observer_pole: float = 0.4,
+                 deadband_rad: float = 12e-6, ramp_start: float = 0.85, ramp_v_per_s: float = 50.0,
+                 coast_friction_fraction: float = 0.8, fine_zone_rad: float = 5e-4,
                  encoder_quantum_rad: float | None = None, dt_s: float = DT_S):
         self.name = name
         self.dt_s = dt_s
@@ -92,6 +93,9 @@ class BestController:
         self.deadband = deadband_rad
         self.ramp_start = ramp_start
         self.ramp_rate = ramp_v_per_s
+        # coasting (u = 0) is braked by friction: the same braking law with c = K F_coast
+        self.c_coast = self.k * coast_friction_fraction * friction.breakaway_v
+        self.fine_zone = fine_zone_rad
         # observer on the reduced model, exact ZOH; current-estimator gains by pole placement
         a_w = math.exp(-dt_s / self.tau)
         self._a_w = a_w
@@ -162,6 +166,11 @@ class BestController:
             else:
                 self.ramp_v += self.ramp_rate * self.dt_s
             u = s * self.ramp_v + u_model + self.k_v * omega_cmd
+        elif d < self.fine_zone and s * self.omega_hat > 0.0 and (
+                braking_distance_rad(abs(self.omega_hat), self.c_coast, self.tau) >= d):
+            # final approach: friction alone stops the head within the remaining distance
+            self.ramp_v = 0.0
+            u = 0.0
         else:
             self.ramp_v = 0.0
             w_f = self.omega_hat if abs(self.omega_hat) > 1e-3 else omega_cmd
