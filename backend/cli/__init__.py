@@ -7,7 +7,7 @@ import argparse
 import importlib
 import sys
 
-COMMANDS = ["bench", "serve", "flatness"]
+COMMANDS = ["bench", "serve", "flatness", "diagnose"]  # diagnose registers diagnose and diagnose-benchmark
 
 
 def build_parser() -> argparse.ArgumentParser:
