@@ -102,3 +102,35 @@ class Arrivals:
         self.notices += other.notices
         self.events += other.events
         self.readings += other.readings
+
+
+# ---- job-level messages (handled by the job runner, not by a device) ----------------------
+
+
+@dataclass(frozen=True)
+class AskOperator:
+    """Ask the operator to place the detector at a point; returns when they confirm."""
+
+    point_index: int
+    x_mm: float
+    y_mm: float
+    text: str
+
+
+@dataclass(frozen=True)
+class RecordPoint:
+    """Persist one point's result, readings [(t_s, h_mm, v_mm)] and trace documents atomically."""
+
+    index: int
+    state: str
+    values: dict
+    readings: list
+    documents: list
+    attempts: int
+
+
+@dataclass(frozen=True)
+class Emit:
+    """A live document for the stream (telemetry, progress); not persisted by itself."""
+
+    document: dict

@@ -1,0 +1,126 @@
+"""Job, grid, point and reading shapes (REST bodies and stored records). Units in names."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+JobKind = Literal["localize", "align", "measure", "flatness_grid"]
+JobState = Literal["queued", "running", "waiting_for_operator", "paused", "completed", "failed", "cancelled"]
+ACTIVE_STATES = ("queued", "running", "waiting_for_operator", "paused")
+FINAL_STATES = ("completed", "failed", "cancelled")
+
+
+class GridPoint(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    x_mm: float
+    y_mm: float
+    label: str | None = None
+
+
+class RectangularGrid(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["rectangular"] = "rectangular"
+    rows: int = Field(ge=1, le=100)
+    columns: int = Field(ge=1, le=100)
+    spacing_x_mm: float = Field(gt=0)
+    spacing_y_mm: float = Field(gt=0)
+    origin_x_mm: float = 0.0
+    origin_y_mm: float = 0.0
+
+
+class CircularGrid(BaseModel):
+    """Flange: points on concentric rings (radii in mm), equally spaced, starting at start_angle."""
+
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["circular"] = "circular"
+    radii_mm: list[Annotated[float, Field(gt=0)]] = Field(min_length=1, max_length=20)
+    points_per_ring: int = Field(ge=3, le=360)
+    centre_x_mm: float = 0.0
+    centre_y_mm: float = 0.0
+    start_angle_rad: float = 0.0
+
+
+class FreeGrid(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["free"] = "free"
+    points: list[GridPoint] = Field(min_length=1, max_length=2000)
+
+
+Grid = Annotated[RectangularGrid | CircularGrid | FreeGrid, Field(discriminator="kind")]
+
+
+class SimOperator(BaseModel):
+    """Simulated operator (sim only): where the detector really lands relative to the plan."""
+
+    model_config = ConfigDict(extra="forbid")
+    placement_error_mm: float = Field(default=20.0, ge=0, le=500, description="uniform in a disc of this radius")
+    yaw_error_rad: float = Field(default=0.02, ge=0, le=0.5)
+    seed: int = 0
+
+
+class QualityGate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    max_spread_mm: float = Field(default=0.05, gt=0, description="std of the PSD readings in the window")
+    max_centring_residual_mm: float = Field(default=0.5, gt=0)
+    window_s: float = Field(default=0.5, gt=0, le=10)
+    max_attempts: int = Field(default=3, ge=1, le=10)
+
+
+class JobCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    kind: JobKind
+    device: str = "default"
+    grid: Grid | None = None
+    point: GridPoint | None = Field(default=None, description="target point for localize/align/measure")
+    tolerance_mm: float | None = Field(default=None, gt=0)
+    unattended: bool = Field(default=False, description="sim: the simulated operator confirms each placement")
+    operator: SimOperator = Field(default_factory=SimOperator)
+    quality: QualityGate = Field(default_factory=QualityGate)
+    drift_check_every: int | None = Field(default=None, ge=1, description="revisit point 0 every k points")
+    transmitter_x_mm: float = 0.0
+    transmitter_y_mm: float = 0.0
+    transmitter_heading_rad: float = 0.0
+
+
+class PointPublic(BaseModel):
+    index: int
+    x_mm: float
+    y_mm: float
+    label: str | None = None
+    state: Literal["pending", "measuring", "measured", "failed", "skipped"] = "pending"
+    height_mm: float | None = None
+    spread_mm: float | None = None
+    centring_residual_mm: float | None = None
+    distance_m: float | None = None
+    bearing_rad: float | None = None
+    attempts: int = 0
+    n_readings: int = 0
+
+
+class Prompt(BaseModel):
+    point_index: int
+    x_mm: float
+    y_mm: float
+    text: str
+
+
+class JobPublic(BaseModel):
+    id: int
+    kind: JobKind
+    state: JobState
+    device: str
+    created_at: str
+    updated_at: str
+    points_total: int
+    points_done: int
+    current_point: int | None = None
+    prompt: Prompt | None = None
+    error: str | None = None
+    spec: JobCreate
+
+
+class JobsPublic(BaseModel):
+    data: list[JobPublic]
+    count: int
