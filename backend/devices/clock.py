@@ -1,0 +1,62 @@
+"""Host clocks for the drivers and the executor: how the host's time passes.
+
+* ``RealTimeClock``: the monotonic wall clock; ``sleep`` really waits (and wakes early when told).
+* ``LockstepClock``: simulator only. Time passes only when the host says so: ``sleep(dt)`` sends
+  ``sim_advance(dt)`` to the emulator, waits for the transmitter's ack and the detector's
+  ``sim_sync``, and sets the host time to the device time. Deterministic and as fast as the
+  simulation; the factory picks it (never chosen anywhere else).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import time
+from typing import Protocol
+
+
+class Clock(Protocol):
+    def now(self) -> float: ...
+
+    async def sleep(self, dt_s: float, wake: asyncio.Event | None = None) -> None:
+        """Let ``dt_s`` pass; a real-time clock may return early once ``wake`` is set."""
+        ...
+
+
+class RealTimeClock:
+    def __init__(self) -> None:
+        self._t0 = time.monotonic()
+
+    def now(self) -> float:
+        return time.monotonic() - self._t0
+
+    async def sleep(self, dt_s: float, wake: asyncio.Event | None = None) -> None:
+        if wake is None:
+            await asyncio.sleep(max(0.0, dt_s))
+            return
+        with contextlib.suppress(TimeoutError):
+            await asyncio.wait_for(wake.wait(), max(0.0, dt_s))
+
+
+class LockstepClock:
+    """Host time = the emulator's world time, advanced by the host. ``attach`` the drivers first."""
+
+    def __init__(self) -> None:
+        self._t_s = 0.0
+        self._tx = self._det = None
+
+    def attach(self, transmitter, detector) -> None:
+        self._tx, self._det = transmitter, detector
+
+    def now(self) -> float:
+        return self._t_s
+
+    async def sleep(self, dt_s: float, wake: asyncio.Event | None = None) -> None:
+        if dt_s <= 0:
+            return
+        if self._tx is None:
+            raise RuntimeError("LockstepClock: attach(transmitter, detector) before sleeping")
+        self._t_s += dt_s  # frames that arrive during the advance are received at its end
+        t_device_s = await self._tx.sim_advance(dt_s)
+        await self._det.wait_synced(int(round(t_device_s * 1e6)))
+        self._t_s = t_device_s

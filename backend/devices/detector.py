@@ -1,0 +1,85 @@
+"""The detector driver: beam entry/exit events, PSD readings, battery and faults, over any Transport.
+
+Besides the link latency of every frame it records the age of each event on arrival at the host,
+``event_age:<kind>`` = host receive time - the detector's decision time, and ``psd_age`` for
+readings: the detector-to-host latency the service owns now that it replaces the tablet console's
+relay (thesis §5.3).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+from dataclasses import replace
+
+from api_schema import protocol as p
+from backend.devices.codec import Frame
+from backend.devices.link import DeviceLink, DeviceTimeout
+from backend.devices.records import BeamEvent, DetectorStatus, PSDReading
+
+
+class DetectorDriver(DeviceLink):
+    device_name = "detector"
+
+    def __init__(self, transport, now, timeout_s: float | None = None):
+        super().__init__(transport, now, **({} if timeout_s is None else {"timeout_s": timeout_s}))
+        self._status = DetectorStatus()
+        self._events: list[BeamEvent] = []
+        self._readings: list[PSDReading] = []
+        self._sync_us = -1
+        self._synced = asyncio.Event()
+
+    @property
+    def status(self) -> DetectorStatus:
+        return replace(self._status, connected=self.connected)
+
+    async def connect(self) -> DetectorStatus:
+        await super().connect()
+        return self.status
+
+    async def get_status(self) -> DetectorStatus:
+        await self.request(p.GetStatus())
+        return self.status
+
+    def drain(self) -> tuple[list[BeamEvent], list[PSDReading]]:
+        """Beam events and PSD readings received since the last call."""
+        ev, rd = self._events, self._readings
+        self._events, self._readings = [], []
+        return ev, rd
+
+    async def wait_synced(self, t_us: int, timeout_s: float | None = None) -> None:
+        """Simulator only (lockstep): wait for the detector's ``sim_sync`` stamped at ``t_us`` or later."""
+        timeout_s = self.timeout_s if timeout_s is None else timeout_s
+        while self._sync_us < t_us:
+            self._synced.clear()
+            try:
+                await asyncio.wait_for(self._synced.wait(), timeout_s)
+            except TimeoutError:
+                raise DeviceTimeout(f"detector sent no sim_sync for t = {t_us} us within {timeout_s:g} s "
+                                    f"(last {self._sync_us} us); link: {self.transport.name}") from None
+
+    def _on_message(self, frame: Frame, rx_s: float) -> None:
+        msg, st = frame.msg, self._status
+        if isinstance(msg, p.DetStatus):
+            st.firmware, st.placed, st.battery_pct = msg.firmware, msg.placed, msg.battery_pct
+        elif isinstance(msg, p.Beam):
+            t_det = self.to_host_s(msg.t_detector_us)
+            self._events.append(BeamEvent(msg.kind, None, t_det, self.to_host_s(frame.t_us), msg.h_mm, msg.v_mm,
+                                          rx_s))
+            self.latency.record(f"event_age:{msg.kind}", rx_s - t_det)
+            self._notify()
+        elif isinstance(msg, p.PsdBatch):
+            t_arr = self.to_host_s(frame.t_us)
+            for t_us, h, v in zip(msg.t_sample_us, msg.h_mm, msg.v_mm, strict=True):
+                on = h is not None and v is not None
+                t_s = self.to_host_s(t_us)
+                self._readings.append(PSDReading(t_s, t_arr, h if on else math.nan, v if on else math.nan, on))
+                self.latency.record("psd_age", rx_s - t_s)
+        elif isinstance(msg, p.Battery):
+            st.battery_pct = msg.pct
+        elif isinstance(msg, p.Fault):
+            st.fault = msg.code
+            self._notify()
+        elif isinstance(msg, p.SimSync):
+            self._sync_us = max(self._sync_us, frame.t_us)
+            self._synced.set()

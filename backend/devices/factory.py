@@ -1,0 +1,122 @@
+"""The ONE place where "simulated or real devices" is decided, from the ``device`` setting.
+
+    sim                          in-process simulator, real time
+    sim#lockstep                 in-process simulator, time advanced by the host (tests, batch work)
+    URL_TX,URL_DET               two serial links: device paths (/dev/ttyUSB0, a pty's /dev/pts/N),
+                                 socket://host:port, loop:// -- anything serial.serial_for_url opens
+    socket://host:PORT           shorthand for socket://host:PORT,socket://host:PORT+1
+                                 (``laseralign emulate --tcp PORT`` serves exactly that)
+    ...#lockstep                 the emulator at the other end runs in lockstep (emulate --lockstep)
+
+Everything else in the service sees only ``Devices``: two drivers and a clock.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from urllib.parse import urlsplit
+
+from backend.devices.clock import Clock, LockstepClock, RealTimeClock
+from backend.devices.detector import DetectorDriver
+from backend.devices.emulator import EmulatorCore
+from backend.devices.executor import DeviceExecutor
+from backend.devices.inprocess import InProcessEmulator
+from backend.devices.transmitter import TransmitterDriver
+from backend.devices.transport import SerialTransport
+
+LOCKSTEP_SUFFIX = "#lockstep"
+DEFAULT_DETECTOR_AT_MM = (10000.0 * math.cos(0.05), 10000.0 * math.sin(0.05))  # 10 m, bearing 0.05 rad
+
+
+@dataclass(frozen=True)
+class DeviceSetting:
+    kind: str  # "sim" or "serial"
+    lockstep: bool
+    urls: tuple[str, str] | None = None
+
+
+def parse_device_setting(setting: str) -> DeviceSetting:
+    text = setting.strip()
+    lockstep = text.endswith(LOCKSTEP_SUFFIX)
+    if lockstep:
+        text = text[: -len(LOCKSTEP_SUFFIX)]
+    if text == "sim":
+        return DeviceSetting("sim", lockstep)
+    parts = [s.strip() for s in text.split(",")]
+    if len(parts) == 2 and all(parts):
+        return DeviceSetting("serial", lockstep, (parts[0], parts[1]))
+    if len(parts) == 1 and parts[0].startswith("socket://"):
+        u = urlsplit(parts[0])
+        if u.port is None:
+            raise ValueError(f"device setting {setting!r}: socket:// needs a port")
+        return DeviceSetting("serial", lockstep, (parts[0], f"socket://{u.hostname}:{u.port + 1}"))
+    raise ValueError(f"device setting {setting!r}: expected 'sim', 'URL_TX,URL_DET' or 'socket://host:PORT' "
+                     f"(optionally with {LOCKSTEP_SUFFIX}); two links are needed, one per device")
+
+
+def sim_world(seed: int = 0, controller: str = "best", detector_at_mm=DEFAULT_DETECTOR_AT_MM):
+    """The default simulated world: the reference rig, and the operator has placed the detector."""
+    from sim.world import Placement, make_world
+
+    world = make_world(seed, controller=controller)
+    if detector_at_mm is not None:
+        world.place_detector(Placement(*detector_at_mm))
+    return world
+
+
+@dataclass
+class Devices:
+    transmitter: TransmitterDriver
+    detector: DetectorDriver
+    clock: Clock
+    description: str
+    emulator: InProcessEmulator | None = None
+    _connected: bool = field(default=False, repr=False)
+
+    async def connect(self) -> None:
+        if self.emulator is not None:
+            self.emulator.start()
+        await self.transmitter.connect()
+        try:
+            await self.detector.connect()
+        except Exception:
+            await self.transmitter.close()
+            raise
+        self._connected = True
+
+    async def close(self) -> None:
+        await self.detector.close()
+        await self.transmitter.close()
+        if self.emulator is not None:
+            await self.emulator.close()
+
+    def executor(self, chunk_s: float = 0.01) -> DeviceExecutor:
+        return DeviceExecutor(self.transmitter, self.detector, self.clock, chunk_s=chunk_s)
+
+    async def __aenter__(self) -> Devices:
+        await self.connect()
+        return self
+
+    async def __aexit__(self, *exc) -> None:
+        await self.close()
+
+
+def open_devices(setting: str, *, world=None, seed: int = 0, timeout_s: float | None = None,
+                 baudrate: int = 115200) -> Devices:
+    """Build (not yet connect) both drivers for ``setting``; ``world`` is used by "sim" only."""
+    cfg = parse_device_setting(setting)
+    clock = LockstepClock() if cfg.lockstep else RealTimeClock()
+    emulator = None
+    if cfg.kind == "sim":
+        core = EmulatorCore(world if world is not None else sim_world(seed), lockstep=cfg.lockstep)
+        emulator = InProcessEmulator(core)
+        tx_transport, det_transport = emulator.transports["tx"], emulator.transports["det"]
+    else:
+        tx_transport = SerialTransport(cfg.urls[0], baudrate=baudrate)
+        det_transport = SerialTransport(cfg.urls[1], baudrate=baudrate)
+    tx = TransmitterDriver(tx_transport, clock.now, timeout_s)
+    det = DetectorDriver(det_transport, clock.now, timeout_s)
+    if isinstance(clock, LockstepClock):
+        clock.attach(tx, det)
+    return Devices(tx, det, clock, setting, emulator)

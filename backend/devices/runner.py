@@ -1,0 +1,209 @@
+"""Serve an EmulatorCore over real byte streams: two ptys or two TCP ports, one select loop.
+
+``laseralign emulate`` uses it; the tests run it on a thread. Real-time pacing lives here (never
+in sim/): each loop turn advances the world by the whole 2 ms periods of wall-clock time elapsed.
+In lockstep mode the loop only moves bytes; time passes on the host's ``sim_advance``.
+
+Ptys: the emulator holds the master and keeps the slave open (so the line survives the host
+closing and reopening it); the host opens the slave's path like any serial device. TCP: the
+transmitter listens on PORT and the detector on PORT+1 (docs/protocol.md); one client per link,
+a new client replaces the old one.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import socket
+import threading
+import time
+import tty
+
+from backend.devices.emulator import LINKS, EmulatorCore
+
+PERIOD_S = 0.002
+MAX_BACKLOG_BYTES = 1 << 20  # output held for a link nobody reads; beyond this it is dropped
+MAX_LAG_S = 1.0  # real time: if the loop falls this far behind, skip ahead instead of racing
+
+
+class _PtyEnd:
+    def __init__(self) -> None:
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.slave)
+        os.set_blocking(self.master, False)
+        self.path = os.ttyname(self.slave)
+
+    def read_fds(self):
+        return [self.master]
+
+    def on_readable(self, fd) -> bytes:
+        try:
+            return os.read(self.master, 65536)
+        except (BlockingIOError, OSError):
+            return b""
+
+    def write_fd(self):
+        return self.master
+
+    def write(self, data: bytes) -> int:
+        try:
+            return os.write(self.master, data)
+        except (BlockingIOError, OSError):
+            return 0
+
+    def close(self) -> None:
+        for fd in (self.master, self.slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+
+class _TcpEnd:
+    def __init__(self, host: str, port: int) -> None:
+        self.listener = socket.create_server((host, port))
+        self.listener.setblocking(False)
+        self.port = self.listener.getsockname()[1]
+        self.client: socket.socket | None = None
+
+    def read_fds(self):
+        return [self.listener] + ([self.client] if self.client else [])
+
+    def on_readable(self, fd) -> bytes:
+        if fd is self.listener:
+            conn, _ = self.listener.accept()
+            conn.setblocking(False)
+            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            self._drop_client()
+            self.client = conn
+            return b""
+        try:
+            data = self.client.recv(65536)
+        except (BlockingIOError, InterruptedError):
+            return b""
+        except OSError:
+            data = b""
+        if not data:
+            self._drop_client()
+        return data
+
+    def write_fd(self):
+        return self.client
+
+    def write(self, data: bytes) -> int:
+        if self.client is None:
+            return len(data)  # nobody listening: the bytes are gone, as on a real line
+        try:
+            return self.client.send(data)
+        except (BlockingIOError, InterruptedError):
+            return 0
+        except OSError:
+            self._drop_client()
+            return len(data)
+
+    def _drop_client(self) -> None:
+        if self.client is not None:
+            self.client.close()
+            self.client = None
+
+    def close(self) -> None:
+        self._drop_client()
+        self.listener.close()
+
+
+class EmulatorRunner:
+    def __init__(self, core: EmulatorCore, realtime: bool):
+        self.core, self.realtime = core, realtime
+        self.ends: dict = {}
+        self._out = {link: bytearray() for link in LINKS}
+        self._lock = threading.Lock()
+        self._injected: list[tuple[str, bytes]] = []
+        self._wake_r, self._wake_w = os.pipe()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    # ---- endpoints ---------------------------------------------------------------------------------
+    def open_ptys(self) -> dict[str, str]:
+        """Two ptys; returns the slave path per link ({"tx": "/dev/pts/N", "det": ...})."""
+        self.ends = {link: _PtyEnd() for link in LINKS}
+        return {link: end.path for link, end in self.ends.items()}
+
+    def listen_tcp(self, host: str = "127.0.0.1", port: int = 0) -> dict[str, int]:
+        """Transmitter on ``port``, detector on ``port + 1`` (port 0: two free ports)."""
+        tx = _TcpEnd(host, port)
+        det = _TcpEnd(host, port + 1 if port else 0)
+        self.ends = {"tx": tx, "det": det}
+        return {"tx": tx.port, "det": det.port}
+
+    # ---- control (any thread) -----------------------------------------------------------------------
+    def inject(self, link: str, data: bytes) -> None:
+        """Send raw bytes on a link as if the device wrote them (tests: garbled frames)."""
+        with self._lock:
+            self._injected.append((link, bytes(data)))
+        os.write(self._wake_w, b"x")
+
+    def start(self) -> threading.Thread:
+        self._thread = threading.Thread(target=self.serve, name="emulator", daemon=True)
+        self._thread.start()
+        return self._thread
+
+    def stop(self) -> None:
+        self._stop.set()
+        os.write(self._wake_w, b"x")
+        if self._thread is not None:
+            self._thread.join(5.0)
+            self._thread = None
+
+    def close(self) -> None:
+        self.stop()
+        for end in self.ends.values():
+            end.close()
+        for fd in (self._wake_r, self._wake_w):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+    # ---- the loop ------------------------------------------------------------------------------------
+    def _queue(self, outs: dict[str, bytes]) -> None:
+        for link, data in outs.items():
+            buf = self._out[link]
+            buf += data
+            if len(buf) > MAX_BACKLOG_BYTES:
+                buf.clear()
+
+    def serve(self) -> None:
+        t_last = time.monotonic()
+        while not self._stop.is_set():
+            owners = {}
+            for link, end in self.ends.items():
+                for fd in end.read_fds():
+                    owners[fd] = (link, end)
+            writers = {end.write_fd(): link for link, end in self.ends.items()
+                       if self._out[link] and end.write_fd() is not None}
+            timeout = max(0.0, t_last + 5 * PERIOD_S - time.monotonic()) if self.realtime else None
+            readable, writable, _ = select.select([self._wake_r, *owners], list(writers), [], timeout)
+            for fd in readable:
+                if fd == self._wake_r:
+                    os.read(self._wake_r, 4096)
+                    continue
+                link, end = owners[fd]
+                data = end.on_readable(fd)
+                if data:
+                    self._queue(self.core.feed(link, data))
+            with self._lock:
+                injected, self._injected = self._injected, []
+            for link, data in injected:
+                self._queue({link: data})
+            if self.realtime:
+                now = time.monotonic()
+                if now - t_last > MAX_LAG_S:
+                    t_last = now - PERIOD_S
+                n = int((now - t_last) / PERIOD_S)
+                if n > 0:
+                    self._queue(self.core.advance(n * PERIOD_S))
+                    t_last += n * PERIOD_S
+            for link, end in self.ends.items():
+                if self._out[link]:
+                    sent = end.write(bytes(self._out[link]))
+                    del self._out[link][:sent]
