@@ -29,6 +29,14 @@ def _sim(args) -> int:
                                progress=_progress(args)))
 
 
+def _localize(args) -> int:
+    from backend.bench import localize
+
+    return _emit(args, localize.run(distance_m=args.distance_m, prior=args.prior, detector=args.detector,
+                                    trials=args.trials, seed=args.seed, workers=args.workers,
+                                    progress=_progress(args)))
+
+
 def register(sub) -> None:
     p = sub.add_parser("bench", help="run a benchmark")
     bsub = p.add_subparsers(dest="what", required=True)
@@ -39,3 +47,13 @@ def register(sub) -> None:
     s.add_argument("--json", action="store_true")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=_sim)
+    lo = bsub.add_parser("localize", help="find, centre and range the detector in the simulated world")
+    lo.add_argument("--distance-m", type=float, default=40.0)
+    lo.add_argument("--prior", choices=("grid", "none"), default="grid")
+    lo.add_argument("--detector", choices=("thesis", "fast"), default="thesis")
+    lo.add_argument("--trials", type=int, default=200)
+    lo.add_argument("--seed", type=int, default=0)
+    lo.add_argument("--workers", type=int, default=1, help="worker processes for the trials")
+    lo.add_argument("--json", action="store_true")
+    lo.add_argument("--quiet", action="store_true")
+    lo.set_defaults(func=_localize)
