@@ -1,4 +1,5 @@
-"""FastAPI application factory. The lifespan owns the long-lived collaborators."""
+"""FastAPI application factory. The lifespan owns the service container (storage, devices,
+job runner, stream) and closes it in reverse order."""
 
 from __future__ import annotations
 
@@ -6,19 +7,29 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 
-from backend.api import health
+from backend.api import devices, health, jobs, sim, stream
+from backend.jobs.sim_devices import sim_devices
+from backend.plans.jobs import job_plan
+from backend.service import Service
 from backend.settings import Settings
 
 
-def create_app(settings: Settings | None = None) -> FastAPI:
+def create_app(settings: Settings | None = None, devices_factory=None, plan_factory=None) -> FastAPI:
     settings = settings or Settings()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
-        app.state.settings = settings
-        yield
+        service = Service(settings, devices_factory or sim_devices, plan_factory or job_plan)
+        await service.start()
+        app.state.service = service
+        try:
+            yield
+        finally:
+            await service.stop()
 
-    app = FastAPI(title="laseralign", version="0.1.0", lifespan=lifespan)
+    app = FastAPI(title="laseralign", version="0.1.0", lifespan=lifespan,
+                  description="Automated laser alignment and flatness measurement")
     app.state.settings = settings
-    app.include_router(health.router)
+    for r in (health.router, devices.router, jobs.router, sim.router, stream.router):
+        app.include_router(r)
     return app

@@ -16,3 +16,10 @@ class Settings(BaseSettings):
     device: str = "sim"  # "sim" or a serial URL (issue 5)
     db_url: str = f"sqlite:///{Path('var') / 'laseralign.sqlite'}"
     sim_seed: int = 0
+    sim_realtime: bool = True  # the simulated device runs in real time for operation
+    sim_surface_kind: str = "mixed"
+    sim_surface_size_mm: float = 10000.0
+    sim_surface_amplitude_mm: float = 1.0
+    sim_tx_x_mm: float = -1500.0  # where the simulated transmitter really stands on the floor
+    sim_tx_y_mm: float = -1500.0
+    sim_tx_heading_rad: float = 0.0

@@ -7,7 +7,8 @@ import argparse
 import importlib
 import sys
 
-COMMANDS = ["bench", "serve", "flatness", "diagnose"]  # diagnose registers diagnose and diagnose-benchmark
+COMMANDS = ["bench", "serve", "token", "flatness", "diagnose",  # diagnose registers diagnose and diagnose-benchmark
+            "emulate"]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,37 +1,100 @@
-"""The service answers health and the simulator demo over real HTTP semantics (TestClient)."""
+"""The service over HTTP (TestClient): health, auth, jobs end to end in sim, errors."""
 
+import time
+
+import pytest
 from fastapi.testclient import TestClient
 
 from backend.app import create_app
 from backend.settings import Settings
 
 
-def client():
-    return TestClient(create_app(Settings()))
+@pytest.fixture
+def settings(tmp_path):
+    return Settings(db_url=f"sqlite:///{tmp_path / 'svc.sqlite'}", sim_realtime=False)
 
 
-def test_health_reports_the_simulated_device():
-    with client() as c:
-        r = c.get("/api/v1/health")
+@pytest.fixture
+def client(settings):
+    with TestClient(create_app(settings)) as c:
+        token = c.app.state.service.repo.create_token("test")
+        c.headers["Authorization"] = f"Bearer {token}"
+        yield c
+
+
+def wait_state(c, job_id, states, timeout_s=300):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        j = c.get(f"/api/v1/jobs/{job_id}").json()
+        if j["state"] in states:
+            return j
+        time.sleep(0.05)
+    raise AssertionError(f"job {job_id} never reached {states}: {j}")
+
+
+def test_health_reports_the_simulated_device(client):
+    r = client.get("/api/v1/health")
     assert r.status_code == 200
     assert r.json()["device"] == "sim"
 
 
-def test_step_response_reaches_the_step_on_the_reference_rig():
-    with client() as c:
-        r = c.get("/api/v1/sim/step-response", params={"step_rad": 0.4, "duration_s": 4})
+def test_step_response_reaches_the_step_on_the_reference_rig(client):
+    r = client.get("/api/v1/sim/step-response", params={"step_rad": 0.4, "duration_s": 4})
     assert r.status_code == 200
     body = r.json()
     assert len(body["t_s"]) == 2000
     assert abs(body["theta_rad"][-1] - 0.4) < 0.05  # benchmark PI; stiction leaves a residual
 
 
-def test_bad_query_is_a_4xx_naming_the_field():
-    with client() as c:
-        r = c.get("/api/v1/sim/step-response", params={"step_rad": "abc"})
+def test_bad_query_is_a_4xx_naming_the_field(client):
+    r = client.get("/api/v1/sim/step-response", params={"step_rad": "abc"})
     assert r.status_code == 422
     assert "step_rad" in r.text
 
 
+def test_writes_need_a_token(settings):
+    with TestClient(create_app(settings)) as c:
+        r = c.post("/api/v1/jobs", json={"kind": "measure", "point": {"x_mm": 1000, "y_mm": 0}})
+        assert r.status_code == 401
+        r = c.post("/api/v1/jobs", json={"kind": "measure", "point": {"x_mm": 1000, "y_mm": 0}},
+                   headers={"Authorization": "Bearer nope"})
+        assert r.status_code == 401
+
+
+def test_malformed_job_names_the_field(client):
+    r = client.post("/api/v1/jobs", json={"kind": "flatness_grid", "grid": {"kind": "rectangular", "rows": 0,
+                                                                           "columns": 3, "spacing_x_mm": 1,
+                                                                           "spacing_y_mm": 1}})
+    assert r.status_code == 422
+    assert "rows" in r.text
+
+
+def test_unknown_job_is_404(client):
+    assert client.get("/api/v1/jobs/999").status_code == 404
+
+
 def test_default_bind_is_loopback():
     assert Settings().host == "127.0.0.1"
+
+
+def test_unattended_grid_job_measures_the_true_surface(client, settings):
+    spec = {"kind": "flatness_grid", "unattended": True,
+            "grid": {"kind": "rectangular", "rows": 2, "columns": 2, "spacing_x_mm": 3000, "spacing_y_mm": 3000},
+            "transmitter_x_mm": settings.sim_tx_x_mm, "transmitter_y_mm": settings.sim_tx_y_mm,
+            "operator": {"placement_error_mm": 20.0, "seed": 1}}
+    r = client.post("/api/v1/jobs", json=spec)
+    assert r.status_code == 201, r.text
+    job_id = r.json()["id"]
+    job = wait_state(client, job_id, ("completed", "failed"))
+    assert job["state"] == "completed", job
+    pts = client.get(f"/api/v1/jobs/{job_id}/points").json()
+    assert all(p["state"] == "measured" for p in pts)
+    truth = client.get("/api/v1/sim/truth", params={"job_id": job_id}).json()["points"]
+    # heights relative to the first point: placement error moves the foot by <= 20 mm
+    meas = [p["height_mm"] - pts[0]["height_mm"] for p in pts]
+    true = [t["height_mm"] - truth[0]["height_mm"] for t in truth]
+    assert max(abs(a - b) for a, b in zip(meas, true, strict=True)) < 0.1
+    res = client.get(f"/api/v1/jobs/{job_id}/results").json()
+    assert set(res["references"]) >= {"least-squares", "minimum-zone"}
+    csv = client.get(f"/api/v1/jobs/{job_id}/export", params={"format": "csv"})
+    assert csv.text.splitlines()[0].startswith("index,")

@@ -1,0 +1,96 @@
+"""Jobs: create, list, get, confirm the operator step, pause, resume, cancel; points, results,
+traces, export. Domain errors become HTTP errors here and only here."""
+
+from __future__ import annotations
+
+import csv
+import io
+from typing import Annotated, Literal
+
+from fastapi import APIRouter, HTTPException, Query, status
+from fastapi.responses import PlainTextResponse
+
+from api_schema.jobs import JobCreate, JobPublic, JobsPublic, PointPublic
+from backend.api.deps import Auth, Service
+from backend.jobs.results import job_results
+from backend.jobs.runner import JobError
+from backend.storage.repo import NotFound
+
+router = APIRouter(prefix="/api/v1/jobs", tags=["jobs"])
+
+
+def _call(fn, *args):
+    try:
+        return fn(*args)
+    except NotFound as exc:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, str(exc)) from None
+    except JobError as exc:
+        raise HTTPException(status.HTTP_409_CONFLICT, str(exc)) from None
+
+
+@router.post("", response_model=JobPublic, status_code=status.HTTP_201_CREATED)
+def create_job(body: JobCreate, service: Service, _: Auth) -> JobPublic:
+    job_id = _call(service.runner.submit, body)
+    return service.repo.job(job_id)
+
+
+@router.get("", response_model=JobsPublic)
+def list_jobs(service: Service, limit: Annotated[int, Query(ge=1, le=500)] = 100,
+              offset: Annotated[int, Query(ge=0)] = 0) -> JobsPublic:
+    return JobsPublic(data=service.repo.jobs(limit, offset), count=service.repo.count_jobs())
+
+
+@router.get("/{job_id}", response_model=JobPublic)
+def get_job(job_id: int, service: Service) -> JobPublic:
+    return _call(service.repo.job, job_id)
+
+
+def _action(name: str):
+    def route(job_id: int, service: Service, _: Auth) -> JobPublic:
+        _call(getattr(service.runner, name), job_id)
+        return service.repo.job(job_id)
+
+    route.__name__ = f"{name}_job"
+    route.__doc__ = f"{name.capitalize()} the job."
+    return route
+
+
+for _name in ("confirm", "pause", "resume", "cancel"):
+    router.add_api_route(f"/{{job_id}}/{_name}", _action(_name), methods=["POST"], response_model=JobPublic)
+
+
+@router.get("/{job_id}/points", response_model=list[PointPublic])
+def get_points(job_id: int, service: Service) -> list[PointPublic]:
+    return _call(service.repo.points, job_id)
+
+
+@router.get("/{job_id}/results")
+def get_results(job_id: int, service: Service, tolerance_mm: Annotated[float | None, Query(gt=0)] = None) -> dict:
+    job = _call(service.repo.job, job_id)
+    tol = tolerance_mm if tolerance_mm is not None else job.spec.tolerance_mm
+    return {"job_id": job_id, "state": job.state, "tolerance_mm": tol,
+            **job_results(service.repo.points(job_id), tol)}
+
+
+@router.get("/{job_id}/traces")
+def get_traces(job_id: int, service: Service, point: Annotated[int | None, Query(ge=0)] = None) -> dict:
+    _call(service.repo.job, job_id)
+    return {"job_id": job_id, "point": point, "documents": service.repo.documents(job_id, point)}
+
+
+@router.get("/{job_id}/export")
+def export(job_id: int, service: Service, format: Literal["csv", "json"] = "json"):
+    job = _call(service.repo.job, job_id)
+    points = service.repo.points(job_id)
+    if format == "csv":
+        buf = io.StringIO()
+        fields = list(PointPublic.model_fields)
+        w = csv.DictWriter(buf, fieldnames=fields)
+        w.writeheader()
+        for p in points:
+            w.writerow(p.model_dump())
+        return PlainTextResponse(buf.getvalue(), media_type="text/csv",
+                                 headers={"Content-Disposition": f'attachment; filename="job-{job_id}.csv"'})
+    return {"job": job.model_dump(), "points": [p.model_dump() for p in points],
+            "readings": service.repo.readings(job_id),
+            "results": job_results(points, job.spec.tolerance_mm)}

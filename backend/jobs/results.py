@@ -1,0 +1,51 @@
+"""Flatness results of a job's measured points, for every reference method."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from api_schema.jobs import PointPublic
+from backend.analysis.flatness import evaluate_flatness, point_standard_uncertainty_mm
+from backend.analysis.flatness_result import result_document
+
+
+def default_ref_points(x: np.ndarray, y: np.ndarray) -> tuple[int, int, int] | None:
+    """The three measured points spanning the largest triangle (a well-conditioned reference)."""
+    n = len(x)
+    if n < 3:
+        return None
+    best, best_area = None, 0.0
+    idx = range(n) if n <= 40 else np.linspace(0, n - 1, 40).astype(int)
+    for i in idx:
+        for j in idx:
+            for k in idx:
+                if i < j < k:
+                    area = abs((x[j] - x[i]) * (y[k] - y[i]) - (x[k] - x[i]) * (y[j] - y[i]))
+                    if area > best_area:
+                        best, best_area = (int(i), int(j), int(k)), area
+    return best
+
+
+def job_results(points: list[PointPublic], tolerance_mm: float | None,
+                ref_points: tuple[int, int, int] | None = None) -> dict:
+    measured = [p for p in points if p.state == "measured" and p.height_mm is not None]
+    if len(measured) < 3:
+        return {"n_measured": len(measured), "references": {}, "note": "fewer than 3 measured points"}
+    x = np.array([p.x_mm for p in measured])
+    y = np.array([p.y_mm for p in measured])
+    h = np.array([p.height_mm for p in measured])
+    u = np.array([point_standard_uncertainty_mm(p.spread_mm or 0.0, p.centring_residual_mm or 0.0,
+                                                max(p.n_readings, 1)) for p in measured])
+    rows = [p.index for p in measured]
+    out = {}
+    refs = ref_points if ref_points is not None else default_ref_points(x, y)
+    for reference in ("least-squares", "minimum-zone", "three-point"):
+        rp = None
+        if reference == "three-point":
+            if refs is None:
+                continue
+            rp = refs
+        rep = evaluate_flatness(x, y, h, reference=reference, ref_points=rp, tolerance_mm=tolerance_mm,
+                                u_mm=u, uncertainty_method="linear")
+        out[reference] = result_document(rep, rows).model_dump()
+    return {"n_measured": len(measured), "references": out}
