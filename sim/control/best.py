@@ -33,6 +33,9 @@ from __future__ import annotations
 
 import math
 
+import control as ct
+import numpy as np
+
 from sim.control.base import DT_S, ControlInput, clamp, shortest_path_error_rad, sign
 from sim.control.friction import THESIS_FRICTION, FrictionEstimate
 from sim.params import NOMINAL, DriveParams, dc_gain_head_rad_s_per_v, mechanical_time_constant_s
@@ -63,9 +66,10 @@ def braking_speed_rad_s(d_rad: float, c_rad_s: float, tau_s: float) -> float:
 class BestController:
     def __init__(self, name: str = "best", drive: DriveParams = NOMINAL,
                  friction: FrictionEstimate = THESIS_FRICTION, brake_fraction: float = 0.75,
-                 k_lin_per_s: float = 250.0, k_v_v_per_rad_s: float = 3.0, observer_pole: float = 0.4,
+                 k_lin_per_s: float = 250.0, k_v_v_per_rad_s: float = 3.0, observer_poles: tuple[float, float, float] = (0.4, 0.45, 0.7),
                  deadband_rad: float = 12e-6, ramp_start: float = 0.85, ramp_v_per_s: float = 50.0,
                  coast_friction_fraction: float = 0.8, fine_zone_rad: float = 5e-4,
+                 ff_fraction: float = 1.0, learn_breakaway: bool = False, k_iv_v_per_rad: float = 0.0, v_int_max_v: float = 1.0,
                  encoder_quantum_rad: float | None = None, dt_s: float = DT_S):
         self.name = name
         self.dt_s = dt_s
@@ -96,32 +100,36 @@ class BestController:
         # coasting (u = 0) is braked by friction: the same braking law with c = K F_coast
         self.c_coast = self.k * coast_friction_fraction * friction.breakaway_v
         self.fine_zone = fine_zone_rad
+        self.ff_fraction = ff_fraction
+        self.learn = learn_breakaway
+        self.k_iv = k_iv_v_per_rad
+        self.v_int_max = v_int_max_v
         # observer on the reduced model, exact ZOH; current-estimator gains by pole placement
         a_w = math.exp(-dt_s / self.tau)
         self._a_w = a_w
         self._b_w = self.k * (1.0 - a_w)
         self._c_th = self.tau * (1.0 - a_w)
         self._d_th = self.k * (dt_s - self.tau * (1.0 - a_w))
-        # (I - L C) Phi, Phi = [[1, c], [0, a]], C = [1, 0]: det = (1 - l1) a, trace = 1 - l1 + a - l2 c;
-        # both eigenvalues at observer_pole p: l1 = 1 - p^2/a, l2 = (1 - l1 + a - 2p)/c
-        p = observer_pole
-        self.l1 = 1.0 - p * p / a_w
-        self.l2 = (1.0 - self.l1 + a_w - 2.0 * p) / self._c_th
+        # 3-state observer [theta, omega, d]: d is the voltage the friction model misses (learned
+        # online, so a plant whose friction differs from the estimate does not bias omega_hat).
+        # Current-estimator gains: eigenvalues of (I - L C) Phi placed at observer_poles.
+        phi = np.array([[1.0, self._c_th, self._d_th], [0.0, a_w, self._b_w], [0.0, 0.0, 1.0]])
+        c_row = np.array([[1.0, 0.0, 0.0]])
+        gain = ct.place(phi.T, (c_row @ phi).T, list(observer_poles))
+        self.l1, self.l2, self.l3 = (float(v) for v in np.asarray(gain).ravel())
         self.reset(0.0)
 
     def reset(self, theta_rad: float) -> None:
         self.theta_hat = theta_rad + 0.5 * self.q
         self.omega_hat = 0.0
+        self.d_hat = 0.0
         self.u_prev = 0.0
         self.theta_meas_prev = theta_rad
         self.ramp_v = 0.0
         self.stuck = True
-
-    def _friction_v(self, direction: float) -> float:
-        """Friction voltage the last command had to overcome (for the observer)."""
-        if abs(self.omega_hat) > 1e-3:
-            return self.friction.level_v(self.omega_hat) * sign(self.omega_hat)
-        return clamp(self.u_prev, self.friction.breakaway_v) if direction == 0.0 else 0.0
+        self.still_samples = 0
+        self.v_int = 0.0
+        self.fscale = 1.0
 
     def _observe(self, theta_meas: float) -> None:
         # predict with the command applied over the last period, minus estimated friction
@@ -129,22 +137,30 @@ class BestController:
             u_eff = self.u_prev - self.friction.level_v(self.omega_hat) * sign(self.omega_hat)
         else:
             u_eff = self.u_prev - clamp(self.u_prev, self.friction.breakaway_v)
+        u_eff += self.d_hat
         th = self.theta_hat + self._c_th * self.omega_hat + self._d_th * u_eff
         w = self._a_w * self.omega_hat + self._b_w * u_eff
         nu = shortest_path_error_rad(theta_meas + 0.5 * self.q, th)
         self.theta_hat = th + self.l1 * nu
         self.omega_hat = w + self.l2 * nu
+        self.d_hat = clamp(self.d_hat + self.l3 * nu, self.friction.breakaway_v)
         moved = theta_meas != self.theta_meas_prev
         self.theta_meas_prev = theta_meas
+        self.still_samples = 0 if moved else self.still_samples + 1
         if moved:
+            if self.stuck and self.ramp_v > 0.0 and self.learn:
+                # breakaway found by the ramp: rescale the friction estimate (coast, feed-forward)
+                seen = max(self.ramp_v - 0.5 * self.ramp_rate * self.dt_s, 0.3 * self.friction.breakaway_v)
+                self.fscale = seen / self.friction.breakaway_v
             self.stuck = False
-        elif abs(self.omega_hat) < 0.02 and abs(self.u_prev) <= self.friction.breakaway_v * 1.05:
+        elif self.still_samples >= 2:  # < 1 count in 2 samples: slower than 1.3 mrad/s
             self.stuck = True
 
     def update(self, inp: ControlInput) -> float:
         self._observe(inp.theta_rad)
         if self.stuck:
             self.omega_hat = 0.0
+            self.d_hat = 0.0
             self.theta_hat = inp.theta_rad + 0.5 * self.q
         e = shortest_path_error_rad(inp.theta_ref_rad, self.theta_hat)
         d, s = abs(e), sign(e)
@@ -162,20 +178,25 @@ class BestController:
         if self.stuck:
             # breakaway search: ramp from below the estimated breakaway until the encoder moves
             if self.ramp_v == 0.0:
-                self.ramp_v = self.ramp_start * self.friction.breakaway_v
+                held = abs(self.u_prev) if self.u_prev * s > 0.0 else 0.0
+                self.ramp_v = max(self.ramp_start * self.fscale * self.friction.breakaway_v, held)
             else:
                 self.ramp_v += self.ramp_rate * self.dt_s
             u = s * self.ramp_v + u_model + self.k_v * omega_cmd
+            self.v_int = 0.0
         elif d < self.fine_zone and s * self.omega_hat > 0.0 and (
-                braking_distance_rad(abs(self.omega_hat), self.c_coast, self.tau) >= d):
+                braking_distance_rad(abs(self.omega_hat), self.c_coast * self.fscale, self.tau) >= d):
             # final approach: friction alone stops the head within the remaining distance
             self.ramp_v = 0.0
             u = 0.0
         else:
             self.ramp_v = 0.0
             w_f = self.omega_hat if abs(self.omega_hat) > 1e-3 else omega_cmd
-            u_fric = self.friction.level_v(w_f) * sign(w_f)
-            u = u_model + u_fric + self.k_v * (omega_cmd - self.omega_hat)
+            u_fric = self.fscale * self.friction.level_v(w_f) * sign(w_f)
+            w_err = omega_cmd - self.omega_hat
+            # integral of the speed error learns the friction mismatch while moving
+            self.v_int = clamp(self.v_int + self.k_iv * w_err * self.dt_s, self.v_int_max)
+            u = u_model + self.ff_fraction * u_fric - self.d_hat + self.k_v * w_err + self.v_int
         u = clamp(u, self.v_max)
         self.u_prev = u
         return u

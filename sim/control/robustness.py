@@ -1,0 +1,149 @@
+"""Robustness report: margins of the linear loops and a Monte Carlo over plant spread.
+
+Monte Carlo plants (ours; the thesis gives no tolerances): the reference rig (sim/rig.py) with
+R_a, K_T (= K_omega), J and b each scaled by an independent U(1 - s, 1 + s) and the friction's
+breakaway, kinetic level and Stribeck velocity each by another U(1 - s, 1 + s), s = 0.2 by
+default, every plant with its own noise seed. Draws come from numpy's default_rng(seed): the
+same seed gives the same plants. The controllers keep using the *nominal* model and the
+thesis's friction estimates, so the spread is model error they must tolerate.
+
+The pass criterion of the issue is judged against each plant's own physical limit: its
+minimum-time bound (the analytic bang-bang bound of its reduced model, sim/control/bound.py,
+times the nominal ratio of the 3-state LP bound to it, which is 1.000-1.006 over 1 mrad-pi).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import control as ct
+import numpy as np
+
+from sim.control.bound import bang_bang_reduced, min_time_bound_s
+from sim.control.loop import run_closed_loop
+from sim.control.metrics import step_metrics
+from sim.control.registry import make_controller
+from sim.effects import Rig, StribeckFriction
+from sim.linear import discrete_model
+from sim.params import CONTROL_PERIOD_S, NOMINAL, DriveParams
+from sim.plant import Plant
+from sim.rig import reference_rig
+
+TARGET_TIME_FACTOR = 1.3
+TARGET_TIME_SLACK_S = 0.05
+TARGET_OVERSHOOT_PCT = 0.5
+TARGET_SSE_MM_PER_M = 0.025
+
+
+@dataclass(frozen=True)
+class McPlant:
+    rig: Rig
+    seed: int
+    scales: dict
+
+
+def monte_carlo_plants(n: int, seed: int = 0, spread: float = 0.2) -> list[McPlant]:
+    rng = np.random.default_rng(seed)
+    base = reference_rig()
+    fr0 = base.effect("stribeck_friction")
+    plants = []
+    for k in range(n):
+        s = rng.uniform(1.0 - spread, 1.0 + spread, size=7)
+        drive = NOMINAL.with_changes(
+            resistance_ohm=NOMINAL.resistance_ohm * s[0],
+            torque_constant_nm_per_a=NOMINAL.torque_constant_nm_per_a * s[1],
+            back_emf_constant_v_s_per_rad=NOMINAL.back_emf_constant_v_s_per_rad * s[1],
+            inertia_kg_m2=NOMINAL.inertia_kg_m2 * s[2],
+            viscous_damping_nm_s_per_rad=NOMINAL.viscous_damping_nm_s_per_rad * s[3],
+        )
+        fr = StribeckFriction(static_nm=fr0.static_nm * s[4], coulomb_nm=fr0.coulomb_nm * s[5],
+                              stribeck_velocity_rad_s=fr0.stribeck_velocity_rad_s * s[6])
+        rig = reference_rig(drive).with_effects(fr)
+        names = ("R", "K_T", "J", "b", "breakaway", "kinetic", "stribeck_velocity")
+        plants.append(McPlant(rig=rig, seed=10_000 + seed * 1000 + k,
+                              scales={nm: float(v) for nm, v in zip(names, s, strict=True)}))
+    return plants
+
+
+def plant_bound_s(step_rad: float, drive: DriveParams, nominal_ratio: float) -> float:
+    return sum(bang_bang_reduced(step_rad, drive)) * nominal_ratio
+
+
+def meets_targets(m: dict, bound_s: float) -> bool:
+    limit = max(TARGET_TIME_FACTOR * bound_s, bound_s + TARGET_TIME_SLACK_S)
+    t = m["settling_50urad_s"]
+    return (math.isfinite(t) and t <= limit and m["overshoot_pct"] <= TARGET_OVERSHOOT_PCT
+            and m["sse_mm_per_m"] <= TARGET_SSE_MM_PER_M)
+
+
+def step_duration_s(step_rad: float) -> float:
+    """Long enough to settle and keep the 0.5 s steady-state window after the time target."""
+    return max(TARGET_TIME_FACTOR * min_time_bound_s(step_rad), 0.1) + 0.7
+
+
+def run_step(rig: Rig, seed: int, controller_name: str, step_rad: float, duration_s: float,
+             theta0_rad: float = 0.0, **options) -> tuple[dict, dict]:
+    n = int(round(duration_s / CONTROL_PERIOD_S))
+    plant = Plant(rig, seed=seed, theta0_head_rad=theta0_rad)
+    tr = run_closed_loop(plant, make_controller(controller_name, **options), np.full(n, theta0_rad + step_rad))
+    m = step_metrics(tr["t_s"], tr["theta_true_rad"], theta0_rad + step_rad, theta0_rad, tr["voltage_v"])
+    return m, tr
+
+
+def monte_carlo(controller_name: str, steps_rad, n_plants: int = 200, seed: int = 0, spread: float = 0.2,
+                progress=lambda s: None, **options) -> dict:
+    """Run every plant on every step; returns per-step pass rates and the worst cases."""
+    plants = monte_carlo_plants(n_plants, seed, spread)
+    out = {"controller": controller_name, "n_plants": n_plants, "spread": spread, "steps": []}
+    all_pass = np.ones(n_plants, dtype=bool)
+    for step in steps_rad:
+        nominal_ratio = min_time_bound_s(step) / sum(bang_bang_reduced(step))
+        dur = step_duration_s(step)
+        rows = []
+        for k, p in enumerate(plants):
+            m, _ = run_step(p.rig, p.seed, controller_name, step, dur, **options)
+            b = plant_bound_s(step, p.rig.drive, nominal_ratio)
+            ok = meets_targets(m, b)
+            all_pass[k] &= ok
+            rows.append((ok, m["settling_50urad_s"] / b if math.isfinite(m["settling_50urad_s"]) else math.inf,
+                         m["overshoot_pct"], m["sse_mm_per_m"]))
+        passed = np.array([r[0] for r in rows])
+        ratio = np.array([r[1] for r in rows])
+        out["steps"].append({
+            "step_rad": float(step),
+            "pass_rate": float(passed.mean()),
+            "settling_over_bound_median": float(np.median(ratio)),
+            "settling_over_bound_p95": float(np.percentile(ratio, 95)),
+            "overshoot_pct_max": float(max(r[2] for r in rows)),
+            "sse_mm_per_m_max": float(max(r[3] for r in rows)),
+        })
+        progress(f"  {controller_name} step {step:g} rad: pass {passed.mean() * 100:.1f} %")
+    out["pass_rate_all_steps"] = float(all_pass.mean())
+    return out
+
+
+def pid_loop_margins(gains, drive: DriveParams = NOMINAL) -> dict:
+    """Gain and phase margins of the linear cascade (§4.2.3), broken at the plant input:
+    L(z) = C_inner (C_outer P_theta - P_i) ... computed as the loop transfer seen by the voltage."""
+    sysd = discrete_model(drive)
+    p_i = ct.ss2tf(sysd[0, 0])
+    p_th = ct.ss2tf(sysd[1, 0])
+    z = ct.tf("z", CONTROL_PERIOD_S)
+    c_outer = gains.theta_p + gains.theta_i * CONTROL_PERIOD_S * z / (z - 1) + gains.theta_d * (z - 1) / z
+    c_inner = gains.i_p + (gains.i_i * CONTROL_PERIOD_S * z / (z - 1) if gains.i_i else 0)
+    loop = ct.minreal(c_inner * (c_outer * p_th + p_i), verbose=False)
+    gm, pm, wcg, wcp = ct.margin(loop)
+    return {"gain_margin_db": float(20 * np.log10(gm)) if np.isfinite(gm) else math.inf,
+            "phase_margin_deg": float(pm), "crossover_rad_s": float(wcp)}
+
+
+def lqi_loop_margins(k: np.ndarray, drive: DriveParams = NOMINAL) -> dict:
+    """Margins of the LQI loop broken at the plant input: L(z) = K_aug (zI - A_aug)^-1 B_aug."""
+    from sim.control.lqi import augmented_model
+
+    a, b = augmented_model(drive)
+    loop = ct.ss(a, b, np.atleast_2d(k), 0, CONTROL_PERIOD_S)
+    gm, pm, wcg, wcp = ct.margin(loop)
+    return {"gain_margin_db": float(20 * np.log10(gm)) if np.isfinite(gm) else math.inf,
+            "phase_margin_deg": float(pm), "crossover_rad_s": float(wcp)}
