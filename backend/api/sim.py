@@ -21,6 +21,14 @@ def truth(service: Service, job_id: Annotated[int | None, Query(ge=1)] = None) -
     out = world.truth()
     if job_id is not None:
         pts = service.repo.points(job_id)
-        out["points"] = [{"index": p.index, "x_mm": p.x_mm, "y_mm": p.y_mm,
-                          "height_mm": float(world.surface_height_mm(p.x_mm, p.y_mm))} for p in pts]
+        placed = getattr(service.devices.get("default"), "placements", {})
+        out["points"] = []
+        for p in pts:
+            row = {"index": p.index, "x_mm": p.x_mm, "y_mm": p.y_mm,
+                   "height_mm": float(world.surface_height_mm(p.x_mm, p.y_mm))}
+            if p.index in placed:  # where the simulated operator really put the detector
+                q = placed[p.index]
+                row.update(placed_x_mm=q.x_mm, placed_y_mm=q.y_mm,
+                           placed_height_mm=float(world.surface_height_mm(q.x_mm, q.y_mm)))
+            out["points"].append(row)
     return out

@@ -24,6 +24,7 @@ class SimWorldExecutor:
         self.publish = publish
         self.chunk_s = chunk_s
         self.safe_calls = 0
+        self.placements: dict[int, Placement] = {}  # point index -> where the detector really stood
 
     async def execute(self, msg):
         if isinstance(msg, (m.Wait, m.WaitFor)) and self.realtime:
@@ -78,5 +79,7 @@ class SimWorldExecutor:
         r = operator.placement_error_mm * math.sqrt(rng.random())
         a = 2 * math.pi * rng.random()
         yaw = operator.yaw_error_rad * (2 * rng.random() - 1)
-        self.world.place_detector(Placement(x_mm + r * math.cos(a), y_mm + r * math.sin(a), yaw))
+        placement = Placement(x_mm + r * math.cos(a), y_mm + r * math.sin(a), yaw)
+        self.world.place_detector(placement)
+        self.placements[point_index] = placement
 

@@ -90,10 +90,10 @@ def test_unattended_grid_job_measures_the_true_surface(client, settings):
     pts = client.get(f"/api/v1/jobs/{job_id}/points").json()
     assert all(p["state"] == "measured" for p in pts)
     truth = client.get("/api/v1/sim/truth", params={"job_id": job_id}).json()["points"]
-    # heights relative to the first point: placement error moves the foot by <= 20 mm
+    # heights relative to the first point, against the truth where the detector really stood
     meas = [p["height_mm"] - pts[0]["height_mm"] for p in pts]
-    true = [t["height_mm"] - truth[0]["height_mm"] for t in truth]
-    assert max(abs(a - b) for a, b in zip(meas, true, strict=True)) < 0.1
+    true = [t["placed_height_mm"] - truth[0]["placed_height_mm"] for t in truth]
+    assert max(abs(a - b) for a, b in zip(meas, true, strict=True)) < 0.01
     res = client.get(f"/api/v1/jobs/{job_id}/results").json()
     assert set(res["references"]) >= {"least-squares", "minimum-zone"}
     csv = client.get(f"/api/v1/jobs/{job_id}/export", params={"format": "csv"})
