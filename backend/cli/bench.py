@@ -37,6 +37,20 @@ def _localize(args) -> int:
                                     progress=_progress(args)))
 
 
+def _controllers(args) -> int:
+    from backend.bench import controllers
+
+    return _emit(args, controllers.run(mc=args.mc, quick=args.quick, png=args.png or None,
+                                       progress=_progress(args)))
+
+
+def _api(args) -> int:
+    from backend.bench import api
+
+    return _emit(args, api.run(seconds=args.seconds, rate_hz=args.rate_hz, ws_clients=args.ws_clients,
+                               e2e=not args.no_e2e, progress=_progress(args)))
+
+
 def register(sub) -> None:
     p = sub.add_parser("bench", help="run a benchmark")
     bsub = p.add_subparsers(dest="what", required=True)
@@ -57,3 +71,18 @@ def register(sub) -> None:
     lo.add_argument("--json", action="store_true")
     lo.add_argument("--quiet", action="store_true")
     lo.set_defaults(func=_localize)
+    c = bsub.add_parser("controllers", help="thesis step-response tables and our controller on the reference rig")
+    c.add_argument("--mc", type=int, default=200, help="Monte Carlo plants for the best controller (0: none)")
+    c.add_argument("--quick", action="store_true", help="shorter runs, at most 20 Monte Carlo plants")
+    c.add_argument("--png", default="bench-controllers.png", help="step-response figure ('' for none)")
+    c.add_argument("--json", action="store_true")
+    c.add_argument("--quiet", action="store_true")
+    c.set_defaults(func=_controllers)
+    a = bsub.add_parser("api", help="service p99 under load, telemetry fan-out, end-to-end flatness in sim")
+    a.add_argument("--seconds", type=float, default=10.0, help="length of each load phase")
+    a.add_argument("--rate-hz", type=float, default=100.0)
+    a.add_argument("--ws-clients", type=int, default=5)
+    a.add_argument("--no-e2e", action="store_true", help="skip the 5 x 5 grid end-to-end run")
+    a.add_argument("--json", action="store_true")
+    a.add_argument("--quiet", action="store_true")
+    a.set_defaults(func=_api)

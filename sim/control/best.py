@@ -66,10 +66,12 @@ def braking_speed_rad_s(d_rad: float, c_rad_s: float, tau_s: float) -> float:
 class BestController:
     def __init__(self, name: str = "best", drive: DriveParams = NOMINAL,
                  friction: FrictionEstimate = THESIS_FRICTION, brake_fraction: float = 0.75,
-                 k_lin_per_s: float = 250.0, k_v_v_per_rad_s: float = 3.0, observer_poles: tuple[float, float, float] = (0.4, 0.45, 0.7),
+                 k_lin_per_s: float = 250.0, k_v_v_per_rad_s: float = 3.0,
+                 observer_poles: tuple[float, float, float] = (0.4, 0.45, 0.7),
                  deadband_rad: float = 12e-6, ramp_start: float = 0.85, ramp_v_per_s: float = 50.0,
                  coast_friction_fraction: float = 0.8, fine_zone_rad: float = 5e-4,
-                 ff_fraction: float = 1.0, learn_breakaway: bool = False, k_iv_v_per_rad: float = 0.0, v_int_max_v: float = 1.0,
+                 ff_fraction: float = 1.0, learn_breakaway: bool = False, k_iv_v_per_rad: float = 0.0,
+                 v_int_max_v: float = 1.0,
                  encoder_quantum_rad: float | None = None, dt_s: float = DT_S):
         self.name = name
         self.dt_s = dt_s

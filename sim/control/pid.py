@@ -81,6 +81,10 @@ class CascadePID:
             self.prefilter.reset(0.0)
         self.i_ref_a = 0.0
 
+    def theta_i_term(self) -> float:
+        """Present outer integral term THETA_I * int e dt (A)."""
+        return self.g.theta_i * self.int_outer
+
     def _reference(self, inp: ControlInput) -> float:
         """Reference after the prefilter, unwrapped relative to the reset angle."""
         if self.prefilter is None:

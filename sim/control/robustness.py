@@ -110,6 +110,7 @@ def monte_carlo(controller_name: str, steps_rad, n_plants: int = 200, seed: int 
                          m["overshoot_pct"], m["sse_mm_per_m"]))
         passed = np.array([r[0] for r in rows])
         ratio = np.array([r[1] for r in rows])
+        ratio = np.where(np.isfinite(ratio), ratio, 1e9)  # never settled: counted as 1e9 x bound
         out["steps"].append({
             "step_rad": float(step),
             "pass_rate": float(passed.mean()),
@@ -129,12 +130,20 @@ def pid_loop_margins(gains, drive: DriveParams = NOMINAL) -> dict:
     sysd = discrete_model(drive)
     p_i = ct.ss2tf(sysd[0, 0])
     p_th = ct.ss2tf(sysd[1, 0])
-    z = ct.tf("z", CONTROL_PERIOD_S)
+    z = ct.tf([1.0, 0.0], [1.0], CONTROL_PERIOD_S)
     c_outer = gains.theta_p + gains.theta_i * CONTROL_PERIOD_S * z / (z - 1) + gains.theta_d * (z - 1) / z
     c_inner = gains.i_p + (gains.i_i * CONTROL_PERIOD_S * z / (z - 1) if gains.i_i else 0)
     loop = ct.minreal(c_inner * (c_outer * p_th + p_i), verbose=False)
-    gm, pm, wcg, wcp = ct.margin(loop)
-    return {"gain_margin_db": float(20 * np.log10(gm)) if np.isfinite(gm) else math.inf,
+    return _margins(loop)
+
+
+def _margins(loop) -> dict:
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        gm, pm, wcg, wcp = ct.margin(loop)
+    return {"gain_margin_db": float(20 * np.log10(gm)) if np.isfinite(gm) and gm > 0 else math.inf,
             "phase_margin_deg": float(pm), "crossover_rad_s": float(wcp)}
 
 
@@ -144,6 +153,4 @@ def lqi_loop_margins(k: np.ndarray, drive: DriveParams = NOMINAL) -> dict:
 
     a, b = augmented_model(drive)
     loop = ct.ss(a, b, np.atleast_2d(k), 0, CONTROL_PERIOD_S)
-    gm, pm, wcg, wcp = ct.margin(loop)
-    return {"gain_margin_db": float(20 * np.log10(gm)) if np.isfinite(gm) else math.inf,
-            "phase_margin_deg": float(pm), "crossover_rad_s": float(wcp)}
+    return _margins(loop)

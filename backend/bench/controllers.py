@@ -1,0 +1,117 @@
+"""``laseralign bench controllers``: the thesis's step-response tables on the reference rig.
+
+For each controller and step (from rest at 0 rad) the metrics of sim/control/metrics.py are
+computed on the *true* head angle (the beam; the encoder reads up to one 5.17 urad count
+lower), next to the minimum-time bound of the nominal model (sim/control/bound.py). A Monte
+Carlo over ``mc`` perturbed plants (sim/control/robustness.py) checks the ``best`` targets.
+A PNG of the step responses (like the thesis's Fig 4.12 and 4.25) is written to ``png``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from sim.control import make_controller, min_time_bound_s, run_closed_loop, step_metrics
+from sim.control.lqi import THESIS_EQ_4_32_K, lqi_gains
+from sim.control.pid import TABLE_4_2_ITAE
+from sim.control.robustness import lqi_loop_margins, meets_targets, monte_carlo, pid_loop_margins
+from sim.params import CONTROL_PERIOD_S
+from sim.plant import Plant
+from sim.rig import reference_rig
+
+STEPS_RAD = (1e-3, 0.1, 1.0, math.pi)
+BENCH_CONTROLLERS = ("pid_itae", "pid_itae_ff", "lqi", "lqi_ff", "best")
+EXTRA_CONTROLLERS = ("pid_zn", "pid_optimal_itae")
+THESIS_TABLES = {
+    "table_4_6_with_compensator": {"overshoot_pct": 2.7687, "settling_s": 1.39, "rise_s": 0.1209,
+                                   "sse_mm_per_m": 0.075},
+    "table_4_6_without_compensator": {"overshoot_pct": 1.7908, "settling_s": 5.81, "rise_s": 0.1302,
+                                      "sse_mm_per_m": 0.309},
+    "table_6_2_pid": {"overshoot_pct": 2.77, "settling_s": 1.39, "rise_s": 0.12, "sse_mm_per_m": 0.075},
+    "table_6_2_lqi": {"overshoot_pct": 0.19, "settling_s": 1.78, "rise_s": 0.18, "sse_mm_per_m": 0.075},
+}
+REPRODUCTION_STEP_RAD = 1.0
+
+
+def _finite(x):
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def _plot(traces: dict, png: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps = sorted({s for _, s in traces})
+    names = sorted({c for c, _ in traces}, key=lambda c: (c != "best", c))
+    fig, axes = plt.subplots(2, len(steps), figsize=(4.2 * len(steps), 6.5), squeeze=False)
+    for j, step in enumerate(steps):
+        for name in names:
+            tr = traces.get((name, step))
+            if tr is None:
+                continue
+            t = tr["t_s"]
+            axes[0, j].plot(t, tr["theta_true_rad"] / step, label=name, lw=1.2)
+            axes[1, j].plot(t, tr["voltage_v"], lw=0.8, label=name)
+        axes[0, j].set_title(f"step {step:g} rad")
+        axes[0, j].set_xlim(0, 2.0)
+        axes[0, j].axhline(1.0, color="k", lw=0.5)
+        axes[0, j].set_ylabel("theta / step")
+        axes[1, j].set_xlim(0, 2.0)
+        axes[1, j].set_ylabel("voltage [V]")
+        axes[1, j].set_xlabel("t [s]")
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle("Reference rig step responses (cf. thesis Fig 4.12, 4.25)")
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+
+
+def run(mc: int = 200, quick: bool = False, png: str | None = "bench-controllers.png", seed: int = 1,
+        progress: Callable[[str], None] = lambda s: None) -> dict:
+    rig = reference_rig()
+    duration_s = 3.0 if quick else 8.0
+    n = int(round(duration_s / CONTROL_PERIOD_S))
+    names = BENCH_CONTROLLERS if quick else BENCH_CONTROLLERS + EXTRA_CONTROLLERS
+    bounds = {s: min_time_bound_s(s) for s in STEPS_RAD}
+    rows, traces = [], {}
+    for name in names:
+        for step in STEPS_RAD:
+            tr = run_closed_loop(Plant(rig, seed=seed), make_controller(name), np.full(n, step))
+            m = step_metrics(tr["t_s"], tr["theta_true_rad"], step, 0.0, tr["voltage_v"])
+            row = {"controller": name, "step_rad": step, **m, "min_time_bound_s": bounds[step]}
+            if name == "best":
+                row["meets_targets"] = meets_targets(m, bounds[step])
+            rows.append({k: _finite(v) for k, v in row.items()})
+            traces[(name, step)] = tr
+            progress(f"{name:>18} {step:8.4g} rad: settle(50urad) {m['settling_50urad_s']:.3f} s, "
+                     f"overshoot {m['overshoot_pct']:.2f} %")
+    result: dict = {"rig": "reference_rig", "duration_s": duration_s, "metrics_on": "true head angle",
+                    "rows": rows}
+    rep = {r["controller"]: r for r in rows if r["step_rad"] == REPRODUCTION_STEP_RAD}
+    keys = ("overshoot_pct", "settling_s", "rise_s", "sse_mm_per_m")
+    result["reproduction"] = {
+        "step_rad": REPRODUCTION_STEP_RAD,
+        "thesis": THESIS_TABLES,
+        "sim": {c: {k: rep[c][k] for k in keys} for c in ("pid_itae_ff", "pid_itae", "lqi_ff", "lqi") if c in rep},
+    }
+    k, _, poles = lqi_gains()
+    result["lqi_gains"] = {"dlqr_K": [float(v) for v in k], "thesis_eq_4_32_K": [float(v) for v in THESIS_EQ_4_32_K],
+                           "closed_loop_pole_radius_max": float(np.max(np.abs(poles)))}
+    result["margins"] = {"pid_itae": pid_loop_margins(TABLE_4_2_ITAE), "lqi": lqi_loop_margins(k)}
+    if mc > 0:
+        n_mc = min(mc, 20) if quick else mc
+        progress(f"Monte Carlo: best on {n_mc} plants x {len(STEPS_RAD)} steps ...")
+        result["monte_carlo"] = {k2: (_finite(v) if not isinstance(v, list) else
+                                      [{a: _finite(b) for a, b in s.items()} for s in v])
+                                 for k2, v in monte_carlo("best", STEPS_RAD, n_plants=n_mc, progress=progress).items()}
+    if png:
+        _plot(traces, png)
+        result["png"] = png
+    return result
