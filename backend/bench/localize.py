@@ -37,6 +37,7 @@ from sim.optics import Detector, LaserParams, spot_on_psd
 from sim.world import Placement, World, make_world
 
 PLACEMENT_TOL_MM = 50.0
+CENTRE_DEADBAND_RAD = 4e-6  # best's default 12 urad is 0.48 mm at 40 m; centring needs < 1 count (5.17 urad)
 SPECS = {"thesis": THESIS_DETECTOR, "fast": FAST_DETECTOR}
 
 
@@ -47,16 +48,16 @@ def detector_template(kind: str) -> Detector:
                     reading_rate_hz=s.reading_rate_hz, noise_h_mm=s.noise_h_mm, noise_v_mm=s.noise_h_mm)
 
 
-def controller_names() -> tuple[str | None, str | None, dict | None]:
-    """(move, sweep, controllers): ``best``/``velocity`` from sim.control once it exports
-    ``make_controller``; until then the bench's own servo (below) for both."""
+def controller_names() -> tuple[str | None, str | None, str | None, dict | None]:
+    """(move, sweep, slow sweep, controllers): ``best`` for moves and sweeps, ``velocity`` for
+    sweeps <= 0.015 rad/s (it holds 0.002-0.01 rad/s within +-10 %, but stick-slips above
+    0.03 rad/s, where ``best`` tracks within 2 %); the bench's own servo until sim.control
+    exports ``make_controller``."""
     try:
         from sim.control import CONTROLLER_NAMES, make_controller  # noqa: F401
     except ImportError:
-        return None, None, {"dev_servo": DevServo}
-    if "velocity" in CONTROLLER_NAMES:
-        return "best", "velocity", None
-    return None, None, None
+        return None, None, None, {"dev_servo": DevServo}
+    return "best", "best", ("velocity" if "velocity" in CONTROLLER_NAMES else None), None
 
 
 class DevServo:
@@ -86,12 +87,14 @@ class DevServo:
 
 
 def build_world(seed: int, kind: str, tx_x_mm=0.0, tx_y_mm=0.0, heading_rad=0.0) -> tuple[World, LocalizeConfig]:
-    move_c, sweep_c, controllers = controller_names()
+    move_c, sweep_c, slow_c, controllers = controller_names()
     name = move_c or "dev_servo"
     world = make_world(seed=seed, controllers=controllers, controller=name, detector_template=detector_template(kind),
                        laser=LaserParams(heading_rad=heading_rad), tx_x_mm=tx_x_mm, tx_y_mm=tx_y_mm)
     world.tx.telemetry_on = True
-    return world, LocalizeConfig(spec=SPECS[kind], move_controller=move_c, sweep_controller=sweep_c)
+    return world, LocalizeConfig(spec=SPECS[kind], move_controller=move_c, sweep_controller=sweep_c,
+                                 slow_sweep_controller=slow_c,
+                                 centre_gains={"deadband_rad": CENTRE_DEADBAND_RAD} if move_c == "best" else {})
 
 
 def _disc(rng, radius):

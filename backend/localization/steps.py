@@ -70,10 +70,10 @@ def now(log: ArrivalLog):
     return float(t)
 
 
-def move(log: ArrivalLog, theta_rad: float, controller: str | None = None):
+def move(log: ArrivalLog, theta_rad: float, controller: str | None = None, gains: dict | None = None):
     """Position move; returns True when ``move_done`` arrived within the timeout."""
     if controller is not None:
-        yield m.SetController(controller)
+        yield m.SetController(controller, dict(gains or {}))
     yield m.MoveTo(float(theta_rad))
     hit = yield from wait_for(log, ("move_done", "fault"), MOVE_TIMEOUT_S)
     return hit is not None and hit.kind == "move_done"

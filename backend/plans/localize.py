@@ -71,7 +71,16 @@ class LocalizeConfig:
     measure_readings: int = 20
     encoder_step_rad: float = REFERENCE_ENCODER_STEP_RAD
     move_controller: str | None = None  # e.g. "best"; None: keep the firmware's present one
-    sweep_controller: str | None = None  # e.g. "velocity"
+    sweep_controller: str | None = None  # e.g. "best"
+    slow_sweep_controller: str | None = None  # e.g. "velocity", used at or below slow_sweep_rad_s
+    slow_sweep_rad_s: float = 0.015
+    centre_gains: dict = field(default_factory=dict)  # e.g. a tighter dead band for the centring moves
+
+    def sweep_controller_for(self, omega_abs_rad_s: float) -> str | None:
+        """The slow-sweep loop holds speed below ~0.01 rad/s despite stiction, the general one above."""
+        if self.slow_sweep_controller is not None and omega_abs_rad_s <= self.slow_sweep_rad_s:
+            return self.slow_sweep_controller
+        return self.sweep_controller
 
 
 @dataclass
@@ -147,7 +156,7 @@ def _crossing(log: ArrivalLog, bearing_rad: float, distance_m: float, cfg: Local
     omega = min(2.0 * a * spec.reading_rate_hz / cfg.crossing_readings,
                 float(dwell_limited_speed_rad_s(distance_m, spec.min_dwell_s, spec.width_mm, cfg.safety)))
     p = yield from sweep_pass(log, bearing_rad - a, bearing_rad + a, omega, spec, stop_on_entry=False,
-                              move_controller=cfg.move_controller, sweep_controller=cfg.sweep_controller)
+                              move_controller=cfg.move_controller, sweep_controller=cfg.sweep_controller_for(omega))
     lat = spec.latency_s if cfg.timebase == "arrival" else 0.0
     t, h, _ = log.on_readings(p.t_start_s, p.t_end_s, cfg.timebase, lat)
     if t.size < 5:
@@ -165,7 +174,7 @@ def _centre(log: ArrivalLog, bearing_rad: float, distance_m: float, cfg: Localiz
     target = bearing_rad
     for k in range(cfg.max_centring):
         res.centring_iterations = k + 1
-        yield from move(log, target, cfg.move_controller)
+        yield from move(log, target, cfg.move_controller, cfg.centre_gains)
         theta, h, v = yield from hold_readings(log, spec, 4, cfg.timebase)
         if h.size == 0:
             return None
@@ -190,7 +199,8 @@ def localize(prior: Prior, cfg: LocalizeConfig = LocalizeConfig()):
         for start, end, omega in search_schedule(prior, cfg):
             res.passes += 1
             p = yield from sweep_pass(log, start, end, omega, cfg.spec, stop_on_entry=True,
-                                      move_controller=cfg.move_controller, sweep_controller=cfg.sweep_controller)
+                                      move_controller=cfg.move_controller,
+                                      sweep_controller=cfg.sweep_controller_for(omega))
             if p.entry is not None:
                 hit = p
                 break
