@@ -31,6 +31,14 @@ class DetectorSpec:
     reading_rate_hz: float = 100.0
     width_mm: float = PSD_WIDTH_MM
     noise_h_mm: float = 0.01
+    beam_sample_period_s: float = 0.002  # the simulator sees the beam only at the 500 Hz samples
+
+    @property
+    def min_on_s(self) -> float:
+        """Shortest on-time a search may rely on: the dwell, and at least one beam sample.
+        On hardware the PSD is watched by its 95 kHz ADC; the simulator's detector looks at the
+        head angle every 2 ms, so a shorter crossing can fall between two samples unseen."""
+        return max(self.min_dwell_s, self.beam_sample_period_s)
 
     @property
     def latency_max_s(self) -> float:

@@ -119,13 +119,13 @@ def search_schedule(prior: Prior, cfg: LocalizeConfig) -> list[tuple[float, floa
         d_max = prior.distance_m * 1.02 + 0.05
         margin = float(half_angle_rad(d_max, spec.width_mm))
         w = prior.half_width_rad + margin
-        omega = float(dwell_limited_speed_rad_s(d_max, spec.min_dwell_s, spec.width_mm, cfg.safety))
+        omega = float(dwell_limited_speed_rad_s(d_max, spec.min_on_s, spec.width_mm, cfg.safety))
         return [(prior.bearing_rad - w, prior.bearing_rad + w, omega)]
     a, b = prior.range_start_rad, prior.range_end_rad
-    slow = float(dwell_limited_speed_rad_s(prior.max_distance_m, spec.min_dwell_s, spec.width_mm, cfg.safety))
+    slow = float(dwell_limited_speed_rad_s(prior.max_distance_m, spec.min_on_s, spec.width_mm, cfg.safety))
     passes = []
     if prior.near_distance_m < prior.max_distance_m:
-        fast = float(dwell_limited_speed_rad_s(prior.near_distance_m, spec.min_dwell_s, spec.width_mm, cfg.safety))
+        fast = float(dwell_limited_speed_rad_s(prior.near_distance_m, spec.min_on_s, spec.width_mm, cfg.safety))
         passes.append((a, b, fast))
         a, b = b, a
     passes.append((a, b, slow))
@@ -154,7 +154,7 @@ def _crossing(log: ArrivalLog, bearing_rad: float, distance_m: float, cfg: Local
     spec = cfg.spec
     a = cfg.crossing_fraction * float(half_angle_rad(distance_m, spec.width_mm))
     omega = min(2.0 * a * spec.reading_rate_hz / cfg.crossing_readings,
-                float(dwell_limited_speed_rad_s(distance_m, spec.min_dwell_s, spec.width_mm, cfg.safety)))
+                float(dwell_limited_speed_rad_s(distance_m, spec.min_on_s, spec.width_mm, cfg.safety)))
     p = yield from sweep_pass(log, bearing_rad - a, bearing_rad + a, omega, spec, stop_on_entry=False,
                               move_controller=cfg.move_controller, sweep_controller=cfg.sweep_controller_for(omega))
     lat = spec.latency_s if cfg.timebase == "arrival" else 0.0
