@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run test lint bench lock clean
+.PHONY: setup run test lint bench lock clean browser-deps
 
 $(STAMP): requirements.lock pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -25,8 +25,12 @@ lint: setup
 	$(BIN)/ruff check .
 	$(BIN)/lint-imports
 
+## browser-deps: Debian's chromium for the Playwright browser tests (no browser download; we run as root)
+browser-deps:
+	command -v chromium >/dev/null || (apt-get update && apt-get install -y chromium)
+
 ## test: lint, then the whole test suite
-test: lint
+test: lint browser-deps
 	$(BIN)/python -m pytest
 
 ## bench: every speed benchmark, each against a baseline measured in the same run
