@@ -175,6 +175,18 @@ class JobRunner:
             raise m.Cancelled()
         self._set(job_id, state="running", prompt=None)
 
+    async def _unwind(self, plan, executor, max_messages: int = 100) -> None:
+        """Throw Cancelled into the plan and carry out the device messages its clean-up yields
+        (for example the laser off in a ``finally``), without asking or recording anything."""
+        job_messages = (m.AskOperator, m.RecordPoint, m.Emit, m.Checkpoint)
+        try:
+            msg = plan.throw(m.Cancelled())
+            for _ in range(max_messages):
+                answer = None if isinstance(msg, job_messages) else await executor.execute(msg)
+                msg = plan.send(answer)
+        except (m.Cancelled, StopIteration):
+            pass
+
     async def _run(self, job: JobPublic) -> None:
         c = self._control(job.id)
         if c.cancel:
@@ -206,16 +218,16 @@ class JobRunner:
                     else:
                         answer = await executor.execute(msg)
                 except m.Cancelled:
-                    try:
-                        plan.throw(m.Cancelled())
-                    except (m.Cancelled, StopIteration):
-                        pass
+                    await self._unwind(plan, executor)
                     self._set(job.id, state="cancelled", prompt=None)
                     return
         except Exception as exc:  # the job fails; the service goes on
             log.exception("job %s failed", job.id)
             self._set(job.id, state="failed", prompt=None, error=f"{type(exc).__name__}: {exc}")
         finally:
-            plan.close()
+            try:
+                plan.close()
+            except RuntimeError:  # a plan that still yields while being closed
+                log.warning("job %s: plan did not close cleanly", job.id)
             await executor.safe_state()
             self._controls.pop(job.id, None)

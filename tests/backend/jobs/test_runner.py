@@ -145,3 +145,30 @@ def test_unknown_device_is_refused(repo, world):
     runner = JobRunner(repo, {"default": WorldExecutor(world)}, toy_plan)
     with pytest.raises(JobError, match="device 'tx9' is not connected"):
         runner.submit(grid_spec(device="tx9"))
+
+
+def test_cancel_runs_the_plans_own_clean_up_messages(repo, world):
+    cleaned = []
+
+    def plan_with_cleanup(job, points):
+        try:
+            yield m.Laser(True)
+            while True:
+                yield m.Checkpoint()
+                yield m.Wait(0.01)
+        finally:
+            yield m.Laser(False)
+            cleaned.append(True)
+
+    async def main():
+        runner = JobRunner(repo, {"default": WorldExecutor(world)}, plan_with_cleanup)
+        await runner.start()
+        job_id = runner.submit(grid_spec())
+        await until(lambda: repo.job(job_id).state == "running" and world.tx.laser_on)
+        runner.cancel(job_id)
+        await until(lambda: repo.job(job_id).state == "cancelled")
+        await runner.stop()
+
+    asyncio.run(main())
+    assert cleaned == [True]
+    assert not world.tx.laser_on
