@@ -7,7 +7,7 @@ import argparse
 import importlib
 import sys
 
-COMMANDS = ["bench", "serve", "token", "flatness", "diagnose",  # diagnose registers diagnose and diagnose-benchmark
+COMMANDS = ["bench", "serve", "token", "openapi", "flatness", "diagnose",  # diagnose registers diagnose and diagnose-benchmark
             "emulate"]
 
 
