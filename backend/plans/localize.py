@@ -228,3 +228,65 @@ def localize(prior: Prior, cfg: LocalizeConfig = LocalizeConfig()):
     finally:
         res.t_end_s = log.now_s
         yield m.Laser(False)
+
+
+# ------------------------------------------------------------------------- thesis strategies
+
+THESIS_STRATEGIES = ("m2", "s1", "s2", "s3")
+
+
+def _pass_midpoints(log: ArrivalLog, p: PassResult, spec: DetectorSpec) -> dict | None:
+    """M2 and S1 bearings and the span / sweep-time distances of one pass with entry and exit."""
+    if p.entry is None or p.exit is None:
+        return None
+    m2 = est.m2_midpoint_rad(float(log.theta_at(p.entry.t_arrival_s)), float(log.theta_at(p.exit.t_arrival_s)))
+    s1 = est.s1_compensated_rad(log.theta_at, p.entry.t_arrival_s, p.exit.t_arrival_s, spec.latency_s,
+                                spec.min_dwell_s)
+    t_in = p.entry.t_arrival_s - spec.latency_s - spec.min_dwell_s
+    span = abs(float(log.theta_at(p.exit.t_arrival_s - spec.latency_s)) - float(log.theta_at(t_in)))
+    t_on = est.sweep_time_on_s(p.entry.t_detector_s, p.exit.t_detector_s, spec.min_dwell_s)
+    return {"m2": m2, "s1": s1, "span_distance_m": float(est.span_distance_m(max(span, 1e-9), spec.width_mm)),
+            "sweep_time_distance_m": float(est.sweep_time_distance_m(p.omega_rad_s, max(t_on, 1e-6), spec.width_mm))}
+
+
+def thesis_strategy(name: str, prior: Prior, cfg: LocalizeConfig = LocalizeConfig()):
+    """The thesis's trigger strategies over a grid-prior window, open loop (no PSD readings):
+    M2 (§5.1, angles read when the triggers arrive), S1 (delay-compensated), S2 (forward and
+    backward pass averaged), S3 (slow enough that the M2 bias is a quarter of the PSD half-angle).
+    Distance by the sweep-time method (span method in ``estimates``). The head ends at the
+    estimate, so the final beam error shows how far each gets."""
+    if name not in THESIS_STRATEGIES or prior.bearing_rad is None:
+        raise ValueError(f"strategy must be one of {THESIS_STRATEGIES} with a grid prior")
+    spec, log = cfg.spec, ArrivalLog()
+    res = LocalizeResult(found=False, strategy=name)
+    res.t_start_s = yield from now(log)
+    yield m.Laser(True)
+    try:
+        start, end, omega = search_schedule(prior, cfg)[0]
+        if name == "s3":
+            tol = 0.25 * float(half_angle_rad(prior.distance_m, spec.width_mm))
+            omega = min(omega, est.s3_speed_rad_s(tol, spec.latency_s, spec.min_dwell_s))
+        overrun = omega * (spec.latency_max_s + spec.min_dwell_s) + 1e-3  # keep sweeping until triggers arrive
+        start, end = start - overrun, end + overrun
+        legs = [(start, end), (end, start)] if name == "s2" else [(start, end)]
+        fixes = []
+        for a, b in legs:
+            res.passes += 1
+            p = yield from sweep_pass(log, a, b, omega, spec, stop_on_entry=False, move_controller=cfg.move_controller,
+                                      sweep_controller=cfg.sweep_controller_for(omega))
+            fix = _pass_midpoints(log, p, spec)
+            if fix is None:
+                res.reason = "no entry/exit pair in the search window"
+                return res
+            fixes.append(fix)
+        key = "s1" if name == "s1" else "m2"
+        bearing = (est.s2_bidirectional_rad(fixes[0]["m2"], fixes[1]["m2"]) if name == "s2" else fixes[0][key])
+        res.t_found_s = log.now_s
+        yield from move(log, bearing, cfg.move_controller)
+        res.found, res.bearing_rad, res.distance_method = True, bearing, "sweep_time"
+        res.distance_m = float(np.mean([f["sweep_time_distance_m"] for f in fixes]))
+        res.estimates = {"passes": fixes, "omega_rad_s": omega}
+        return res
+    finally:
+        res.t_end_s = log.now_s
+        yield m.Laser(False)
