@@ -56,13 +56,14 @@ class Prior:
     range_start_rad: float = 0.0
     range_end_rad: float = math.pi / 2
     max_distance_m: float = 40.0
-    near_distance_m: float = 5.0  # cold schedule: the fast first pass sees detectors up to here
+    near_distance_m: float = 2.5  # cold schedule: the fast first pass sees detectors up to here
 
 
 @dataclass(frozen=True)
 class LocalizeConfig:
     spec: DetectorSpec = THESIS_DETECTOR
     safety: float = 0.8  # fraction of the dwell-limited speed (speed ripple of the sweep loop)
+    cold_safety: float = 0.95  # cold search: 1.2x the lower bound leaves no room for 0.8
     timebase: TimeBase = "sample"
     crossing_readings: int = 24  # readings wanted on the slope crossing
     crossing_fraction: float = 0.85  # of the PSD half-angle swept either side of the coarse fix
@@ -113,7 +114,8 @@ def search_schedule(prior: Prior, cfg: LocalizeConfig) -> list[tuple[float, floa
     """Passes (start_rad, end_rad, |omega|). Grid prior: one pass over the window at the speed
     the dwell allows at the predicted distance + tolerance, margin of one PSD half-angle either
     side. Cold: a fast pass for near detectors, then back at the worst-case-distance speed; the
-    fast pass costs near/max of the slow one (12.5 % for 5 m of 40 m)."""
+    fast pass costs near/max of the slow one (6.25 % for 2.5 m of 40 m) and finds a near detector
+    16x sooner; the worst case is (1 + near/max) / cold_safety = 1.12x the lower bound."""
     spec = cfg.spec
     if prior.bearing_rad is not None:
         d_max = prior.distance_m * 1.02 + 0.05
@@ -122,10 +124,10 @@ def search_schedule(prior: Prior, cfg: LocalizeConfig) -> list[tuple[float, floa
         omega = float(dwell_limited_speed_rad_s(d_max, spec.min_on_s, spec.width_mm, cfg.safety))
         return [(prior.bearing_rad - w, prior.bearing_rad + w, omega)]
     a, b = prior.range_start_rad, prior.range_end_rad
-    slow = float(dwell_limited_speed_rad_s(prior.max_distance_m, spec.min_on_s, spec.width_mm, cfg.safety))
+    slow = float(dwell_limited_speed_rad_s(prior.max_distance_m, spec.min_on_s, spec.width_mm, cfg.cold_safety))
     passes = []
     if prior.near_distance_m < prior.max_distance_m:
-        fast = float(dwell_limited_speed_rad_s(prior.near_distance_m, spec.min_on_s, spec.width_mm, cfg.safety))
+        fast = float(dwell_limited_speed_rad_s(prior.near_distance_m, spec.min_on_s, spec.width_mm, cfg.cold_safety))
         passes.append((a, b, fast))
         a, b = b, a
     passes.append((a, b, slow))
