@@ -37,6 +37,9 @@ def job_results(points: list[PointPublic], tolerance_mm: float | None,
     u = np.array([point_standard_uncertainty_mm(p.spread_mm or 0.0, p.centring_residual_mm or 0.0,
                                                 max(p.n_readings, 1)) for p in measured])
     rows = [p.index for p in measured]
+    if np.linalg.matrix_rank(np.column_stack([x - x.mean(), y - y.mean()])) < 2:
+        return {"n_measured": len(measured), "references": {},
+                "note": "the measured points lie on a line: flatness needs points spread in x and y"}
     out = {}
     refs = ref_points if ref_points is not None else default_ref_points(x, y)
     for reference in ("least-squares", "minimum-zone", "three-point"):
