@@ -40,6 +40,10 @@ class NoiseStream:
             self._cache[c] = np.random.default_rng(ss).standard_normal(NOISE_CHUNK)
         return self._cache[c]
 
+    def at(self, k: int) -> float:
+        c, off = divmod(k, NOISE_CHUNK)
+        return float(self._chunk(c)[off])
+
     def get(self, start: int, n: int) -> np.ndarray:
         out = np.empty(n)
         pos = 0
@@ -91,6 +95,9 @@ class Plant:
             raise ValueError("input_delay is longer than the command history")
         self.mats = substep_matrices(self.cfg)
         self.noise = NoiseStream(seed)
+        self._u1 = np.zeros(1)
+        self._noise1 = np.zeros(1)
+        self._out1 = np.zeros((1, K.N_OUT))
         self.reset(theta0_head_rad)
 
     def reset(self, theta0_head_rad: float = 0.0) -> None:
@@ -118,12 +125,14 @@ class Plant:
     def measure(self) -> Sample:
         """Sensors at the present instant (no time passes)."""
         k = self.step_index
-        cur = self.x[K.X_I] + self.cfg[K.C_CUR_OFFSET] + self.cfg[K.C_CUR_NOISE] * self.noise.get(k, 1)[0]
+        cur = self.x[K.X_I] + self.cfg[K.C_CUR_OFFSET] + self.cfg[K.C_CUR_NOISE] * self.noise.at(k)
         return Sample(t_s=k * self.dt_s, theta_rad=float(K.measure_theta(self.x, self.cfg)), current_a=float(cur))
 
     def step(self, voltage_v: float) -> Sample:
         """Apply one command for one control period; return the sensors at the period's end."""
-        self._advance(np.array([float(voltage_v)]))
+        self._u1[0] = voltage_v
+        self._noise1[0] = self.noise.at(self.step_index)
+        K.advance(self.x, self.hist, self.cfg, self.mats, self._u1, self._noise1, self._out1)
         return self.measure()
 
     def _advance(self, u: np.ndarray) -> np.ndarray:
