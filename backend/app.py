@@ -7,7 +7,7 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 
-from backend.api import devices, health, jobs, sim, stream
+from backend.api import devices, health, jobs, sim, stream, ui
 from backend.jobs.sim_devices import sim_devices
 from backend.plans.jobs import job_plan
 from backend.service import Service
@@ -30,6 +30,6 @@ def create_app(settings: Settings | None = None, devices_factory=None, plan_fact
     app = FastAPI(title="laseralign", version="0.1.0", lifespan=lifespan,
                   description="Automated laser alignment and flatness measurement")
     app.state.settings = settings
-    for r in (health.router, devices.router, jobs.router, sim.router, stream.router):
+    for r in (health.router, devices.router, jobs.router, sim.router, stream.router, ui.router):
         app.include_router(r)
     return app
