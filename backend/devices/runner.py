@@ -136,11 +136,15 @@ class EmulatorRunner:
         return {"tx": tx.port, "det": det.port}
 
     # ---- control (any thread) -----------------------------------------------------------------------
-    def inject(self, link: str, data: bytes) -> None:
-        """Send raw bytes on a link as if the device wrote them (tests: garbled frames)."""
+    def inject(self, link: str, data: bytes, wait: bool = False) -> None:
+        """Send raw bytes on a link as if the device wrote them (tests: garbled frames). ``wait``:
+        return once they are queued, so they go out before any answer to a later command."""
+        queued = threading.Event()
         with self._lock:
-            self._injected.append((link, bytes(data)))
+            self._injected.append((link, bytes(data), queued))
         os.write(self._wake_w, b"x")
+        if wait and not queued.wait(5.0):
+            raise TimeoutError("emulator loop did not take the injected bytes")
 
     def start(self) -> threading.Thread:
         self._thread = threading.Thread(target=self.serve, name="emulator", daemon=True)
@@ -193,8 +197,9 @@ class EmulatorRunner:
                     self._queue(self.core.feed(link, data))
             with self._lock:
                 injected, self._injected = self._injected, []
-            for link, data in injected:
+            for link, data, queued in injected:
                 self._queue({link: data})
+                queued.set()
             if self.realtime:
                 now = time.monotonic()
                 if now - t_last > MAX_LAG_S:

@@ -39,14 +39,16 @@ class TransmitterDriver(DeviceLink):
 
     async def move_to(self, theta_rad: float) -> None:
         await self.request(p.MoveTo(theta_rad=theta_rad))
-        self._status.moving = True
+        self._status.moving, self._status.mode, self._status.theta_ref_rad = True, "position", float(theta_rad)
 
     async def sweep(self, omega_rad_s: float, end_rad: float) -> None:
         await self.request(p.Sweep(omega_rad_s=omega_rad_s, end_rad=end_rad))
         self._status.moving, self._status.mode = True, "velocity"
+        self._status.theta_ref_rad = float(end_rad)
 
     async def stop(self) -> None:
         await self.request(p.Stop())
+        self._status.mode, self._status.moving = "position", True
 
     async def e_stop(self) -> None:
         await self.request(p.EStop())

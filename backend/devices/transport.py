@@ -45,6 +45,7 @@ class InProcessTransport:
         self._open = False
 
     async def open(self) -> None:
+        self._rx = asyncio.Queue()
         self._open = True
 
     def push(self, data: bytes) -> None:

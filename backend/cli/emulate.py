@@ -1,0 +1,69 @@
+"""``laseralign emulate``: serve the simulated transmitter and detector over real byte streams, from
+one shared simulated world, so the service's serial path runs end to end.
+
+    laseralign emulate --pty              prints "transmitter: /dev/pts/N" and "detector: /dev/pts/M"
+    laseralign emulate --tcp 7000         transmitter on 127.0.0.1:7000, detector on 127.0.0.1:7001
+
+Then e.g. ``laseralign serve --device /dev/pts/N,/dev/pts/M`` or ``--device socket://127.0.0.1:7000``.
+Real time by default; ``--lockstep`` lets the world advance only on the host's ``sim_advance``
+(append ``#lockstep`` to the device setting on the host side). Stop with Ctrl-C or SIGTERM.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+
+
+def _parse_xy(text: str) -> tuple[float, float]:
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ValueError(f"--detector-at wants X_MM,Y_MM, got {text!r}") from None
+    return x, y
+
+
+def _emulate(args) -> int:
+    from backend.devices.emulator import EmulatorCore
+    from backend.devices.factory import DEFAULT_DETECTOR_AT_MM, sim_world
+    from backend.devices.runner import EmulatorRunner
+
+    at = None if args.no_detector else (_parse_xy(args.detector_at) if args.detector_at else DEFAULT_DETECTOR_AT_MM)
+    world = sim_world(args.seed, controller=args.controller, detector_at_mm=at)
+    runner = EmulatorRunner(EmulatorCore(world, lockstep=args.lockstep), realtime=not args.lockstep)
+    mode = "lockstep" if args.lockstep else "real time"
+    if args.tcp is not None:
+        ports = runner.listen_tcp(args.host, args.tcp)
+        print(f"transmitter: socket://{args.host}:{ports['tx']}", flush=True)
+        print(f"detector: socket://{args.host}:{ports['det']}", flush=True)
+    else:
+        paths = runner.open_ptys()
+        print(f"transmitter: {paths['tx']}", flush=True)
+        print(f"detector: {paths['det']}", flush=True)
+    print(f"emulating ({mode}, seed {args.seed}); Ctrl-C to stop", file=sys.stderr, flush=True)
+
+    def _stop(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, _stop)
+    try:
+        runner.serve()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        runner.close()
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("emulate", help="serve the simulated devices on two ptys or TCP ports")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--pty", action="store_true", help="two pseudo-terminals (default); prints their paths")
+    where.add_argument("--tcp", type=int, metavar="PORT", help="transmitter on PORT, detector on PORT+1")
+    p.add_argument("--host", default="127.0.0.1", help="bind address for --tcp (default 127.0.0.1)")
+    p.add_argument("--lockstep", action="store_true", help="advance only on the host's sim_advance")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--controller", default="best", help="the firmware's control law (sim.control name)")
+    p.add_argument("--detector-at", default=None, metavar="X_MM,Y_MM", help="where the operator put the detector")
+    p.add_argument("--no-detector", action="store_true", help="no detector placed")
+    p.set_defaults(func=_emulate)
