@@ -78,7 +78,9 @@ class JobCreate(BaseModel):
     unattended: bool = Field(default=False, description="sim: the simulated operator confirms each placement")
     operator: SimOperator = Field(default_factory=SimOperator)
     quality: QualityGate = Field(default_factory=QualityGate)
-    drift_check_every: int | None = Field(default=None, ge=1, description="revisit point 0 every k points")
+    drift_check: bool = Field(default=True, description="revisit the first point at the end (grid jobs)")
+    drift_check_every: int | None = Field(default=None, ge=1, description="also revisit point 0 every k points")
+    drift_correct: bool = Field(default=False, description="subtract the fitted laser drift from the heights")
     transmitter_x_mm: float = 0.0
     transmitter_y_mm: float = 0.0
     transmitter_heading_rad: float = 0.0
@@ -97,6 +99,7 @@ class PointPublic(BaseModel):
     bearing_rad: float | None = None
     attempts: int = 0
     n_readings: int = 0
+    sequence: int | None = Field(default=None, description="order in which the point was measured (1 = first)")
 
 
 class Prompt(BaseModel):
@@ -118,6 +121,7 @@ class JobPublic(BaseModel):
     current_point: int | None = None
     prompt: Prompt | None = None
     error: str | None = None
+    result: dict | None = Field(default=None, description="plan summary: failed points, pose, drift revisits")
     spec: JobCreate
 
 

@@ -56,13 +56,15 @@ class World:
 
     def __init__(self, tx: TransmitterTwin, detector_template: Detector | None = None,
                  surface: Surface | None = None, laser: LaserParams | None = None,
-                 tx_x_mm: float = 0.0, tx_y_mm: float = 0.0, laser_height_mm: float = 0.0, seed: int = 0):
+                 tx_x_mm: float = 0.0, tx_y_mm: float = 0.0, laser_height_mm: float = 0.0, seed: int = 0,
+                 laser_drift_mm_per_s: float = 0.0):
         self.tx = tx
         self.detector_template = detector_template or Detector(distance_m=10.0, bearing_rad=0.0)
         self.surface = surface or Surface(())
         self.laser = laser or LaserParams()
         self.tx_x_mm, self.tx_y_mm = tx_x_mm, tx_y_mm
         self.laser_height_mm = laser_height_mm
+        self.laser_drift_mm_per_s = laser_drift_mm_per_s  # the laser plane rises linearly in time (thermal)
         self.seed = seed
         self.placement: Placement | None = None
         self.detector: Detector | None = None
@@ -115,6 +117,8 @@ class World:
         if self._detsim is not None and n > 0:
             det = self._detsim.step(t, th)
             out.events, out.readings = det.events, det.readings
+            if self.laser_drift_mm_per_s:
+                out.readings = [replace(r, v_mm=r.v_mm + self.laser_drift_mm_per_s * r.t_sample_s) for r in out.readings]
         self.battery_pct = max(0.0, self.battery_pct - dt_s / 288.0)  # ~8 h per charge
         return out
 

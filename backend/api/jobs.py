@@ -68,8 +68,9 @@ def get_points(job_id: int, service: Service) -> list[PointPublic]:
 def get_results(job_id: int, service: Service, tolerance_mm: Annotated[float | None, Query(gt=0)] = None) -> dict:
     job = _call(service.repo.job, job_id)
     tol = tolerance_mm if tolerance_mm is not None else job.spec.tolerance_mm
+    revisits = (job.result or {}).get("drift_revisits")
     return {"job_id": job_id, "state": job.state, "tolerance_mm": tol,
-            **job_results(service.repo.points(job_id), tol)}
+            **job_results(service.repo.points(job_id), tol, revisits=revisits, correct=job.spec.drift_correct)}
 
 
 @router.get("/{job_id}/traces")
@@ -93,4 +94,5 @@ def export(job_id: int, service: Service, format: Literal["csv", "json"] = "json
                                  headers={"Content-Disposition": f'attachment; filename="job-{job_id}.csv"'})
     return {"job": job.model_dump(), "points": [p.model_dump() for p in points],
             "readings": service.repo.readings(job_id),
-            "results": job_results(points, job.spec.tolerance_mm)}
+            "results": job_results(points, job.spec.tolerance_mm, revisits=(job.result or {}).get("drift_revisits"),
+                                   correct=job.spec.drift_correct)}

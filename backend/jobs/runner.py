@@ -178,7 +178,7 @@ class JobRunner:
     async def _unwind(self, plan, executor, max_messages: int = 100) -> None:
         """Throw Cancelled into the plan and carry out the device messages its clean-up yields
         (for example the laser off in a ``finally``), without asking or recording anything."""
-        job_messages = (m.AskOperator, m.RecordPoint, m.Emit, m.Checkpoint)
+        job_messages = (m.AskOperator, m.RecordPoint, m.Emit, m.Checkpoint, m.UpdateResult)
         try:
             msg = plan.throw(m.Cancelled())
             for _ in range(max_messages):
@@ -201,7 +201,8 @@ class JobRunner:
                 try:
                     msg = plan.send(answer)
                 except StopIteration as stop:
-                    self._set(job.id, state="completed", prompt=None, result=stop.value)
+                    self.repo.merge_result(job.id, stop.value or {})
+                    self._set(job.id, state="completed", prompt=None)
                     return
                 answer = None
                 try:
@@ -213,6 +214,8 @@ class JobRunner:
                         self.repo.record_point(job.id, msg.index, state=msg.state, readings=msg.readings,
                                                documents=msg.documents, attempts=msg.attempts, **msg.values)
                         self._set(job.id, current_point=msg.index)
+                    elif isinstance(msg, m.UpdateResult):
+                        self.repo.merge_result(job.id, msg.values)
                     elif isinstance(msg, m.Emit):
                         self.publish({"job_id": job.id, **msg.document})
                     else:

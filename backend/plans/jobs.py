@@ -126,20 +126,44 @@ def _localize_config(spec: JobCreate) -> LocalizeConfig:
     return LocalizeConfig(spec=THESIS_DETECTOR)
 
 
+def _register(located, spec: JobCreate, pose: Pose) -> Pose:
+    if len(located) < 3:
+        return pose
+    xy = np.array([r[:2] for r in located])
+    return register_pose(xy, [r[2] for r in located], [r[3] for r in located],
+                         placement_sigma_mm=max(spec.operator.placement_error_mm, 1.0) / 2, guess=pose)
+
+
+def drift_revisit(first: PointPublic, pose: Pose, spec: JobCreate, cfg: LocalizeConfig, revisits: list,
+                  sequence_index: float):
+    """Measure the first point again; the (sequence index, height) pair is stored at once."""
+    label = first.label or first.index + 1
+    yield m.AskOperator(first.index, first.x_mm, first.y_mm,
+                        f"Drift check: place the detector back at {label} (x {first.x_mm:.0f} mm, y {first.y_mm:.0f} mm)")
+    yield m.Checkpoint()
+    values, _readings, status, _attempts, _log, _t0, reason = yield from point_procedure(first, pose, spec, cfg)
+    if status == "measured":
+        revisits.append([sequence_index, values["height_mm"]])
+        yield m.UpdateResult({"drift_revisits": revisits})
+    else:
+        yield m.UpdateResult({"drift_check_failed": reason})
+
+
 def flatness_grid(job: JobPublic, points: list[PointPublic], measure: bool = True):
     spec = job.spec
     cfg = _localize_config(spec)
     pose = _prior_pose(spec)
     located = [(p.x_mm, p.y_mm, p.distance_m, p.bearing_rad) for p in points
                if p.state == "measured" and p.distance_m is not None]
+    revisits = list((job.result or {}).get("drift_revisits", []))
+    sequence = max([p.sequence or 0 for p in points], default=0)
+    measured = sum(p.state == "measured" for p in points)
+    first_ok = bool(points) and points[0].state == "measured"
     failed = 0
     for p in points:
         if p.state == "measured":
             continue
-        if len(located) >= 3:
-            xy, dist, bear = (np.array([r[:2] for r in located]), [r[2] for r in located], [r[3] for r in located])
-            pose = register_pose(xy, dist, bear, placement_sigma_mm=max(spec.operator.placement_error_mm, 1.0) / 2,
-                                 guess=pose)
+        pose = _register(located, spec, pose)
         yield m.AskOperator(p.index, p.x_mm, p.y_mm,
                             f"Place the detector at {p.label or p.index + 1} (x {p.x_mm:.0f} mm, y {p.y_mm:.0f} mm)")
         yield m.Checkpoint()
@@ -148,10 +172,20 @@ def flatness_grid(job: JobPublic, points: list[PointPublic], measure: bool = Tru
         docs = trace_documents(log, p, t0, status, {**result, "reason": reason})
         yield m.RecordPoint(p.index, status, result, readings, docs, attempts)
         yield m.Checkpoint()
+        sequence += 1
         if status == "measured":
             located.append((p.x_mm, p.y_mm, values["distance_m"], values["bearing_rad"]))
+            measured += 1
         else:
             failed += 1
+        if p.index == points[0].index:
+            first_ok = status == "measured"
+        k = spec.drift_check_every
+        if measure and first_ok and k and status == "measured" and measured % k == 0 and p is not points[-1]:
+            yield from drift_revisit(points[0], _register(located, spec, pose), spec, cfg, revisits, sequence + 0.5)
+    if measure and first_ok and spec.drift_check and job.kind == "flatness_grid" and len(points) >= 2 and (
+            not revisits or revisits[-1][0] < sequence):
+        yield from drift_revisit(points[0], _register(located, spec, pose), spec, cfg, revisits, sequence + 0.5)
     return {"points_failed": failed, "pose": {"x_mm": pose.x_mm, "y_mm": pose.y_mm, "heading_rad": pose.heading_rad}}
 
 

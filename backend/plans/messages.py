@@ -134,3 +134,11 @@ class Emit:
     """A live document for the stream (telemetry, progress); not persisted by itself."""
 
     document: dict
+
+
+@dataclass(frozen=True)
+class UpdateResult:
+    """Merge ``values`` into the job's stored result now (e.g. a drift revisit), so that a
+    restart does not lose it."""
+
+    values: dict

@@ -65,7 +65,8 @@ class Repo:
                          updated_at=row.updated_at, points_total=total, points_done=done,
                          current_point=row.current_point,
                          prompt=Prompt.model_validate_json(row.prompt_json) if row.prompt_json else None,
-                         error=row.error, spec=JobCreate.model_validate_json(row.spec_json))
+                         error=row.error, result=json.loads(row.result_json) if row.result_json else None,
+                         spec=JobCreate.model_validate_json(row.spec_json))
 
     def jobs(self, limit: int = 100, offset: int = 0) -> list[JobPublic]:
         with self.sessions() as s:
@@ -93,6 +94,14 @@ class Repo:
                 setattr(row, k, v)
             row.updated_at = _now()
 
+    def merge_result(self, job_id: int, values: dict) -> None:
+        with self.sessions.begin() as s:
+            row = self._job_row(s, job_id)
+            current = json.loads(row.result_json) if row.result_json else {}
+            current.update(values)
+            row.result_json = json.dumps(current)
+            row.updated_at = _now()
+
     def result(self, job_id: int) -> dict | None:
         with self.sessions() as s:
             row = self._job_row(s, job_id)
@@ -103,7 +112,7 @@ class Repo:
         with self.sessions() as s:
             self._job_row(s, job_id)
             rows = s.scalars(select(PointRow).where(PointRow.job_id == job_id).order_by(PointRow.index)).all()
-            return [PointPublic(index=r.index, x_mm=r.x_mm, y_mm=r.y_mm, label=r.label, state=r.state,
+            return [PointPublic(index=r.index, x_mm=r.x_mm, y_mm=r.y_mm, label=r.label, state=r.state, sequence=r.sequence,
                                 height_mm=r.height_mm, spread_mm=r.spread_mm,
                                 centring_residual_mm=r.centring_residual_mm, distance_m=r.distance_m,
                                 bearing_rad=r.bearing_rad, attempts=r.attempts, n_readings=r.n_readings)
