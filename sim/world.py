@@ -118,7 +118,8 @@ class World:
             det = self._detsim.step(t, th)
             out.events, out.readings = det.events, det.readings
             if self.laser_drift_mm_per_s:
-                out.readings = [replace(r, v_mm=r.v_mm + self.laser_drift_mm_per_s * r.t_sample_s) for r in out.readings]
+                rate = self.laser_drift_mm_per_s
+                out.readings = [replace(r, v_mm=r.v_mm + rate * r.t_sample_s) for r in out.readings]
         self.battery_pct = max(0.0, self.battery_pct - dt_s / 288.0)  # ~8 h per charge
         return out
 

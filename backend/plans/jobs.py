@@ -139,7 +139,8 @@ def drift_revisit(first: PointPublic, pose: Pose, spec: JobCreate, cfg: Localize
     """Measure the first point again; the (sequence index, height) pair is stored at once."""
     label = first.label or first.index + 1
     yield m.AskOperator(first.index, first.x_mm, first.y_mm,
-                        f"Drift check: place the detector back at {label} (x {first.x_mm:.0f} mm, y {first.y_mm:.0f} mm)")
+                        f"Drift check: place the detector back at {label} "
+                        f"(x {first.x_mm:.0f} mm, y {first.y_mm:.0f} mm)")
     yield m.Checkpoint()
     values, _readings, status, _attempts, _log, _t0, reason = yield from point_procedure(first, pose, spec, cfg)
     if status == "measured":

@@ -112,7 +112,8 @@ class Repo:
         with self.sessions() as s:
             self._job_row(s, job_id)
             rows = s.scalars(select(PointRow).where(PointRow.job_id == job_id).order_by(PointRow.index)).all()
-            return [PointPublic(index=r.index, x_mm=r.x_mm, y_mm=r.y_mm, label=r.label, state=r.state, sequence=r.sequence,
+            return [PointPublic(index=r.index, x_mm=r.x_mm, y_mm=r.y_mm, label=r.label, state=r.state,
+                                sequence=r.sequence,
                                 height_mm=r.height_mm, spread_mm=r.spread_mm,
                                 centring_residual_mm=r.centring_residual_mm, distance_m=r.distance_m,
                                 bearing_rad=r.bearing_rad, attempts=r.attempts, n_readings=r.n_readings)
