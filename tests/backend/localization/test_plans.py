@@ -79,3 +79,11 @@ def test_s2_cancels_a_constant_latency_in_sim():
         res = run_plan(world, thesis_strategy(name, prior, cfg))
         errors[name] = abs(res.bearing_rad - world.detector.bearing_rad)
     assert errors["s2"] < 0.05 * errors["m2"]
+
+
+def test_ours_without_detector_clock_still_centres_and_ranges():
+    """timebase="arrival": readings dated by arrival minus the nominal latency (jitter +-10 ms)."""
+    world, cfg, prior = _world(40.0, 0.2)
+    res = run_plan(world, localize(prior, replace(cfg, timebase="arrival")))
+    assert res.found and abs(_h_true_mm(world)) <= 0.5
+    assert res.distance_m == pytest.approx(world.detector.distance_m, rel=0.01)
