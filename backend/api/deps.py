@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import Depends, HTTPException, Request, status
+from fastapi import Depends, HTTPException, Path, Request, status
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 _bearer = HTTPBearer(auto_error=False, description="token from `laseralign token create`")
@@ -28,3 +28,6 @@ def require_token(request: Request,
 
 Service = Annotated[object, Depends(get_service)]
 Auth = Annotated[str, Depends(require_token)]
+
+MAX_ID = 2**62  # SQLite INTEGER is 64-bit signed
+JobId = Annotated[int, Path(ge=1, le=MAX_ID, description="job id")]

@@ -11,7 +11,7 @@ from fastapi import APIRouter, HTTPException, Query, status
 from fastapi.responses import PlainTextResponse
 
 from api_schema.jobs import JobCreate, JobPublic, JobsPublic, PointPublic
-from backend.api.deps import Auth, Service
+from backend.api.deps import MAX_ID, Auth, JobId, Service
 from backend.jobs.results import job_results
 from backend.jobs.runner import JobError
 from backend.storage.repo import NotFound
@@ -36,17 +36,17 @@ def create_job(body: JobCreate, service: Service, _: Auth) -> JobPublic:
 
 @router.get("", response_model=JobsPublic)
 def list_jobs(service: Service, limit: Annotated[int, Query(ge=1, le=500)] = 100,
-              offset: Annotated[int, Query(ge=0)] = 0) -> JobsPublic:
+              offset: Annotated[int, Query(ge=0, le=MAX_ID)] = 0) -> JobsPublic:
     return JobsPublic(data=service.repo.jobs(limit, offset), count=service.repo.count_jobs())
 
 
 @router.get("/{job_id}", response_model=JobPublic)
-def get_job(job_id: int, service: Service) -> JobPublic:
+def get_job(job_id: JobId, service: Service) -> JobPublic:
     return _call(service.repo.job, job_id)
 
 
 def _action(name: str):
-    def route(job_id: int, service: Service, _: Auth) -> JobPublic:
+    def route(job_id: JobId, service: Service, _: Auth) -> JobPublic:
         _call(getattr(service.runner, name), job_id)
         return service.repo.job(job_id)
 
@@ -60,12 +60,12 @@ for _name in ("confirm", "pause", "resume", "cancel"):
 
 
 @router.get("/{job_id}/points", response_model=list[PointPublic])
-def get_points(job_id: int, service: Service) -> list[PointPublic]:
+def get_points(job_id: JobId, service: Service) -> list[PointPublic]:
     return _call(service.repo.points, job_id)
 
 
 @router.get("/{job_id}/results")
-def get_results(job_id: int, service: Service, tolerance_mm: Annotated[float | None, Query(gt=0)] = None) -> dict:
+def get_results(job_id: JobId, service: Service, tolerance_mm: Annotated[float | None, Query(gt=0, le=1e6)] = None) -> dict:
     job = _call(service.repo.job, job_id)
     tol = tolerance_mm if tolerance_mm is not None else job.spec.tolerance_mm
     revisits = (job.result or {}).get("drift_revisits")
@@ -74,13 +74,13 @@ def get_results(job_id: int, service: Service, tolerance_mm: Annotated[float | N
 
 
 @router.get("/{job_id}/traces")
-def get_traces(job_id: int, service: Service, point: Annotated[int | None, Query(ge=0)] = None) -> dict:
+def get_traces(job_id: JobId, service: Service, point: Annotated[int | None, Query(ge=0, le=100000)] = None) -> dict:
     _call(service.repo.job, job_id)
     return {"job_id": job_id, "point": point, "documents": service.repo.documents(job_id, point)}
 
 
 @router.get("/{job_id}/export")
-def export(job_id: int, service: Service, format: Literal["csv", "json"] = "json"):
+def export(job_id: JobId, service: Service, format: Literal["csv", "json"] = "json"):
     job = _call(service.repo.job, job_id)
     points = service.repo.points(job_id)
     if format == "csv":

@@ -6,13 +6,13 @@ from typing import Annotated
 
 from fastapi import APIRouter, HTTPException, Query, status
 
-from backend.api.deps import Service
+from backend.api.deps import MAX_ID, Service
 
 router = APIRouter(prefix="/api/v1/sim", tags=["sim"])
 
 
 @router.get("/truth")
-def truth(service: Service, job_id: Annotated[int | None, Query(ge=1)] = None) -> dict:
+def truth(service: Service, job_id: Annotated[int | None, Query(ge=1, le=MAX_ID)] = None) -> dict:
     """True surface heights (at a job's points when ``job_id`` is given), transmitter pose and the
     detector's true position. 404 on real hardware."""
     world = service.world()
