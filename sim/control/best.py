@@ -38,6 +38,7 @@ import numpy as np
 
 from sim.control.base import DT_S, ControlInput, clamp, shortest_path_error_rad, sign
 from sim.control.friction import THESIS_FRICTION, FrictionEstimate
+from sim.control.identify import DriveIdentification
 from sim.params import NOMINAL, DriveParams, dc_gain_head_rad_s_per_v, mechanical_time_constant_s
 
 
@@ -72,12 +73,18 @@ class BestController:
                  coast_friction_fraction: float = 0.8, fine_zone_rad: float = 5e-4,
                  ff_fraction: float = 1.0, learn_breakaway: bool = False, k_iv_v_per_rad: float = 0.0,
                  v_int_max_v: float = 1.0,
+                 model: DriveIdentification | None = None,
                  encoder_quantum_rad: float | None = None, dt_s: float = DT_S):
         self.name = name
         self.dt_s = dt_s
         self.v_max = drive.supply_voltage_v
-        self.k = dc_gain_head_rad_s_per_v(drive)
-        self.tau = mechanical_time_constant_s(drive)
+        if model is not None:
+            # identified at start-up (sim/control/identify.py): K, tau and friction of this plant
+            self.k, self.tau, friction = model.k_head_rad_s_per_v, model.tau_s, model.friction
+        else:
+            self.k = dc_gain_head_rad_s_per_v(drive)
+            self.tau = mechanical_time_constant_s(drive)
+        self.model = model
         self.friction = friction
         self.c_brake = self.k * brake_fraction * drive.supply_voltage_v
         self.k_lin = k_lin_per_s

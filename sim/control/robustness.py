@@ -21,6 +21,7 @@ import control as ct
 import numpy as np
 
 from sim.control.bound import bang_bang_reduced, min_time_bound_s
+from sim.control.identify import DriveIdentification, identify_drive
 from sim.control.loop import run_closed_loop
 from sim.control.metrics import step_metrics
 from sim.control.registry import make_controller
@@ -91,18 +92,31 @@ def run_step(rig: Rig, seed: int, controller_name: str, step_rad: float, duratio
     return m, tr
 
 
+def identify_plant(p: McPlant) -> DriveIdentification:
+    """The start-up experiment (sim/control/identify.py) on its own power-up of this plant."""
+    return identify_drive(Plant(p.rig, seed=p.seed + 500_000))
+
+
 def monte_carlo(controller_name: str, steps_rad, n_plants: int = 200, seed: int = 0, spread: float = 0.2,
-                progress=lambda s: None, **options) -> dict:
-    """Run every plant on every step; returns per-step pass rates and the worst cases."""
+                identify: bool = False, progress=lambda s: None, **options) -> dict:
+    """Run every plant on every step; returns per-step pass rates and the worst cases. With
+    ``identify`` each plant is first identified at power-up and the controller gets the result as
+    ``model=``; the experiment's plant time is reported in ``identification_s``."""
     plants = monte_carlo_plants(n_plants, seed, spread)
-    out = {"controller": controller_name, "n_plants": n_plants, "spread": spread, "steps": []}
+    out = {"controller": controller_name, "n_plants": n_plants, "spread": spread, "identify": identify,
+           "steps": []}
+    models = [identify_plant(p) for p in plants] if identify else [None] * n_plants
+    if identify:
+        dur = np.array([m.duration_s for m in models])
+        out["identification_s"] = {"median": float(np.median(dur)), "max": float(dur.max())}
     all_pass = np.ones(n_plants, dtype=bool)
     for step in steps_rad:
         nominal_ratio = min_time_bound_s(step) / sum(bang_bang_reduced(step))
         dur = step_duration_s(step)
         rows = []
         for k, p in enumerate(plants):
-            m, _ = run_step(p.rig, p.seed, controller_name, step, dur, **options)
+            opts = dict(options, model=models[k]) if identify else options
+            m, _ = run_step(p.rig, p.seed, controller_name, step, dur, **opts)
             b = plant_bound_s(step, p.rig.drive, nominal_ratio)
             ok = meets_targets(m, b)
             all_pass[k] &= ok
