@@ -176,6 +176,7 @@ export async function startJob(spec) {
   const job = await api("POST", "/api/v1/jobs", spec);
   state.job = job;
   state.points = [];
+  state.pointsSig = "";
   state.doneTimes = [{ t: Date.now(), done: 0 }];
   state.lastPsd = null;
   store.jobId = job.id;
@@ -203,12 +204,14 @@ async function refreshRun() {
     if (id) state.job = await guarded(() => api("GET", `/api/v1/jobs/${id}`));
     if (!state.job) { $("#run-title").textContent = "No job running"; return; }
   }
-  const prevDone = state.job.points_done;
+  const prev = state.job;
   const job = await api("GET", `/api/v1/jobs/${state.job.id}`);
   state.job = job;
-  if (job.points_done !== prevDone || !state.points.length) {
+  const sig = `${job.state}/${job.points_done}/${job.current_point}`;
+  if (sig !== state.pointsSig || !state.points.length) {
     state.points = await api("GET", `/api/v1/jobs/${job.id}/points`);
-    if (job.points_done !== prevDone) state.doneTimes.push({ t: Date.now(), done: job.points_done });
+    state.pointsSig = sig;
+    if (job.points_done !== prev.points_done) state.doneTimes.push({ t: Date.now(), done: job.points_done });
     await updatePsd();
   }
   renderRun();
@@ -233,7 +236,8 @@ function renderRun() {
   $("#progress-bar").style.width = `${(frac * 100).toFixed(1)}%`;
   const k = Math.min(job.points_done + (job.state === "completed" ? 0 : 1), job.points_total);
   $("#progress-text").textContent = job.state === "completed" ? `All ${job.points_total} points done`
-    : `Point ${k} of ${job.points_total}${timeLeft(job)}`;
+    : job.points_done >= job.points_total ? `All ${job.points_total} points measured · final check`
+      : `Point ${k} of ${job.points_total}${timeLeft(job)}`;
   const waiting = job.state === "waiting_for_operator" && job.prompt;
   $("#prompt").hidden = !waiting;
   if (waiting) {

@@ -34,7 +34,8 @@ class ServerThread:
 
         self.app = app
         self.port = port
-        self.server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", ws="auto"))
+        self.server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning",
+                                                    timeout_graceful_shutdown=2))
         self.thread = threading.Thread(target=self.server.run, daemon=True)
 
     @property
@@ -52,6 +53,13 @@ class ServerThread:
     def __exit__(self, *exc):
         self.server.should_exit = True
         self.thread.join(timeout=30)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    rep = outcome.get_result()
+    setattr(item, f"rep_{rep.when}", rep)
 
 
 @pytest.fixture(scope="session")
@@ -74,6 +82,9 @@ def server(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def playwright_driver():
+    from playwright.sync_api import expect
+
+    expect.set_options(timeout=60_000)  # an upper bound for slow machines, never a timing assertion
     if not Path(CHROMIUM).exists():
         pytest.fail(f"{CHROMIUM} is missing: `make browser-deps` installs Debian's chromium")
     from playwright.sync_api import sync_playwright
@@ -97,5 +108,9 @@ def browser_page(playwright_driver, request):
     try:
         yield page
     finally:
+        rep = getattr(request.node, "rep_call", None)
+        if rep is not None and rep.failed:  # what the operator saw when it failed
+            ARTIFACTS.mkdir(parents=True, exist_ok=True)
+            page.screenshot(path=str(ARTIFACTS / f"FAILED-{request.node.name}.png"), full_page=True)
         context.close()
         shutil.rmtree(profile, ignore_errors=True)
