@@ -100,10 +100,10 @@ export function colour(t) {
 
 // heat map of deviations (inverse-distance interpolation between measured points) and a colour
 // scale labelled with fmt(value in mm)
-export function drawHeatMap(canvas, pts, fmt) {
+export function drawHeatMap(canvas, pts, fmt) {  // fmt(mm) -> label, fmt.unit: its unit
   const { ctx, w, h } = setup(canvas);
   if (pts.length < 1) return;
-  const barW = 90;
+  const barW = 96;
   const f = floorFrame(pts.map((p) => p.x_mm), pts.map((p) => p.y_mm), w - barW, h);
   const vals = pts.map((p) => p.dev_mm);
   const lim = Math.max(...vals.map(Math.abs), 1e-9);
@@ -138,6 +138,7 @@ export function drawHeatMap(canvas, pts, fmt) {
   }
   ctx.strokeStyle = "#333"; ctx.strokeRect(bx, by, 18, bh);
   ctx.fillStyle = "#111";
+  ctx.fillText(fmt.unit, bx, by - 6);
   for (const k of [1, 0.5, 0, -0.5, -1]) {
     const y = by + (1 - (k + 1) / 2) * bh;
     ctx.fillText(fmt(k * lim), bx + 22, y + 4);

@@ -78,7 +78,9 @@ function render() {
   if (ls) ls.point_rows.forEach((row, i) => { dev[row] = ls.deviations_mm[i]; });
   const pts = points.filter((p) => dev[p.index] !== undefined)
     .map((p) => ({ x_mm: p.x_mm, y_mm: p.y_mm, dev_mm: dev[p.index], label: p.label || String(p.index + 1) }));
-  drawHeatMap($("#heatmap"), pts, (mm) => units.height(mm, true));
+  const fmt = (mm) => { const v = units.heightValue(mm); return `${v > 0 ? "+" : ""}${v.toFixed(units.inch ? 5 : 3)}`; };
+  fmt.unit = units.len();
+  drawHeatMap($("#heatmap"), pts, fmt);
   $("#points-table").innerHTML = `<thead><tr><th>Point</th><th>x (${u})</th><th>y (${u})</th><th>Height</th>
       <th>Deviation</th><th>Spread</th><th>Attempts</th><th>State</th></tr></thead><tbody>${points.map((p) => `<tr>
       <td>${p.label || p.index + 1}</td><td>${units.fromMm(p.x_mm).toFixed(units.inch ? 2 : 0)}</td>
