@@ -64,6 +64,32 @@ def braking_speed_rad_s(d_rad: float, c_rad_s: float, tau_s: float) -> float:
     return w
 
 
+class StoppingCurves:
+    """Distance to stop D(w) under a constant voltage -U_b against the motion *with* the friction
+    of eq 4.16 (which brakes too, most strongly near standstill), on the reduced model:
+    w' = -(K (U_b + F(w)) + w)/tau, so D(w) = int_0^w tau v / (K (U_b + F(v)) + v) dv. Tabulated
+    (trapezoid on a grid dense near 0) and inverted by interpolation; U_b = 0 is the coasting curve."""
+
+    def __init__(self, k: float, tau: float, friction: FrictionEstimate, u_brake_v: float, w_max: float,
+                 n: int = 1500):
+        x = np.linspace(0.0, 1.0, n)
+        self.w = w_max * x * x
+        decel = np.array([k * (u_brake_v + friction.level_v(v)) + v for v in self.w])
+        integrand = tau * self.w / decel
+        self.d = np.concatenate([[0.0], np.cumsum(0.5 * (integrand[1:] + integrand[:-1]) * np.diff(self.w))])
+        self.k, self.tau, self.u_b, self.friction = k, tau, u_brake_v, friction
+
+    def distance(self, w: float) -> float:
+        return float(np.interp(w, self.w, self.d))
+
+    def speed(self, d: float) -> float:
+        return float(np.interp(d, self.d, self.w))
+
+    def slope(self, w: float) -> float:
+        """dw/dD on the curve: (K (U_b + F(w)) + w) / (tau w)."""
+        return (self.k * (self.u_b + self.friction.level_v(w)) + w) / (self.tau * max(w, 1e-6))
+
+
 class BestController:
     def __init__(self, name: str = "best", drive: DriveParams = NOMINAL,
                  friction: FrictionEstimate = THESIS_FRICTION, brake_fraction: float = 0.75,
@@ -73,7 +99,7 @@ class BestController:
                  coast_friction_fraction: float = 0.8, fine_zone_rad: float = 5e-4,
                  ff_fraction: float = 1.0, learn_breakaway: bool = False, k_iv_v_per_rad: float = 0.0,
                  v_int_max_v: float = 1.0,
-                 model: DriveIdentification | None = None,
+                 model: DriveIdentification | None = None, friction_brake_curve: bool | None = None,
                  encoder_quantum_rad: float | None = None, dt_s: float = DT_S):
         self.name = name
         self.dt_s = dt_s
@@ -109,6 +135,19 @@ class BestController:
         # coasting (u = 0) is braked by friction: the same braking law with c = K F_coast
         self.c_coast = self.k * coast_friction_fraction * friction.breakaway_v
         self.fine_zone = fine_zone_rad
+        # braking curve that counts the friction as braking too (default when the plant was identified)
+        self.brake_curve = None
+        if (model is not None) if friction_brake_curve is None else friction_brake_curve:
+            self.brake_curve = StoppingCurves(self.k, self.tau, friction, brake_fraction * drive.supply_voltage_v,
+                                              1.5 * self.k * drive.supply_voltage_v)
+            lo, hi = 1e-9, 10.0
+            for _ in range(80):
+                mid = math.sqrt(lo * hi)
+                if self.brake_curve.speed(mid) > k_lin_per_s * mid:
+                    lo = mid
+                else:
+                    hi = mid
+            self.d_lin = hi
         self.ff_fraction = ff_fraction
         self.learn = learn_breakaway
         self.k_iv = k_iv_v_per_rad
@@ -179,6 +218,9 @@ class BestController:
             return 0.0
         if d < self.d_lin:
             w_cmd, slope = self.k_lin * d, self.k_lin
+        elif self.brake_curve is not None:
+            w_cmd = self.brake_curve.speed(d)
+            slope = self.brake_curve.slope(w_cmd)
         else:
             w_cmd = braking_speed_rad_s(d, self.c_brake, self.tau)
             slope = (self.c_brake + w_cmd) / (self.tau * w_cmd)
@@ -188,7 +230,8 @@ class BestController:
             # breakaway search: ramp from below the estimated breakaway until the encoder moves
             if self.ramp_v == 0.0:
                 held = abs(self.u_prev) if self.u_prev * s > 0.0 else 0.0
-                self.ramp_v = max(self.ramp_start * self.fscale * self.friction.breakaway_v, held)
+                brk = self.model.breakaway_v(s) if self.model is not None else self.friction.breakaway_v
+                self.ramp_v = max(self.ramp_start * self.fscale * brk, held)
             else:
                 self.ramp_v += self.ramp_rate * self.dt_s
             u = s * self.ramp_v + u_model + self.k_v * omega_cmd
