@@ -1,0 +1,57 @@
+"""``laseralign emulate`` as a user runs it: a subprocess that prints two device paths, which
+the drivers then open like any serial device (real time, the default controller)."""
+
+import asyncio
+import os
+import select
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from backend.devices.factory import open_devices
+
+ROOT = Path(__file__).resolve().parents[3]
+STARTUP_LIMIT_S = 60.0  # a guard against a hung child, not a timing assertion
+
+
+def start(*args):
+    code = "import sys; from backend.cli import main; sys.exit(main(sys.argv[1:]))"
+    return subprocess.Popen([sys.executable, "-c", code, "emulate", *args], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, env={**os.environ, "PYTHONPATH": str(ROOT)})
+
+
+def read_lines(proc, n):
+    """The first ``n`` lines of the child's stdout, read from the raw pipe (no buffering games)."""
+    fd, got = proc.stdout.fileno(), b""
+    while got.count(b"\n") < n:
+        ready, _, _ = select.select([fd], [], [], STARTUP_LIMIT_S)
+        chunk = os.read(fd, 4096) if ready else b""
+        if not chunk:
+            pytest.fail(f"emulate printed {got!r} and then {'exited' if ready else 'nothing'}")
+        got += chunk
+    return [line.strip() for line in got.decode().splitlines()[:n]]
+
+
+@pytest.mark.parametrize("where", [["--pty"], ["--tcp", "0"]])
+def test_emulate_prints_two_links_that_the_drivers_open(where):
+    proc = start(*where)
+    try:
+        tx_line, det_line = read_lines(proc, 2)
+        assert tx_line.startswith("transmitter: ") and det_line.startswith("detector: ")
+        tx_url, det_url = tx_line.split(": ", 1)[1], det_line.split(": ", 1)[1]
+        if where == ["--pty"]:
+            assert os.path.exists(tx_url) and os.path.exists(det_url) and tx_url != det_url
+
+        async def main():
+            async with open_devices(f"{tx_url},{det_url}", timeout_s=10.0) as devices:
+                await devices.transmitter.set_laser(True)
+                return devices.transmitter.status, devices.detector.status
+
+        tx, det = asyncio.run(main())
+        assert tx.connected and tx.laser_on and det.placed
+    finally:
+        proc.terminate()
+        proc.wait(10)
+    assert proc.returncode == 0
