@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 
 def _serve(args) -> int:
     import uvicorn
@@ -14,8 +17,29 @@ def _serve(args) -> int:
     settings = Settings(**overrides)
     print(f"laseralign API: http://{settings.host}:{settings.port}/api/v1/health", flush=True)
     print(f"OpenAPI docs:   http://{settings.host}:{settings.port}/docs", flush=True)
-    uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="info")
+    print(f"Console:        http://{settings.host}:{settings.port}/", flush=True)
+    view = None if args.no_viser else _start_viser(settings)
+    try:
+        uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="info")
+    finally:
+        if view is not None:
+            view.terminate()
+            try:
+                view.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                view.kill()
     return 0
+
+
+def _start_viser(settings):
+    """The viser 3D/trace view beside the API, in its own process: it is a client of the public API
+    (frontend sits above backend, so it is started, not imported). Always bound to 127.0.0.1."""
+    host = "127.0.0.1" if settings.host in ("0.0.0.0", "::") else settings.host
+    cmd = [sys.executable, "-m", "frontend.viser_view", "--api", f"http://{host}:{settings.port}",
+           "--host", "127.0.0.1", "--port", str(settings.viser_port)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL)
+    print(f"3D view:        http://127.0.0.1:{settings.viser_port}/", flush=True)
+    return proc
 
 
 def register(sub) -> None:
@@ -24,4 +48,5 @@ def register(sub) -> None:
     p.add_argument("--port", type=int, default=None)
     p.add_argument("--device", default=None, help="sim, or a serial URL")
     p.add_argument("--db", default=None, help="database URL (default sqlite:///var/laseralign.sqlite)")
+    p.add_argument("--no-viser", action="store_true", help="do not start the viser 3D view beside the API")
     p.set_defaults(func=_serve)
