@@ -138,33 +138,110 @@ def monte_carlo(controller_name: str, steps_rad, n_plants: int = 200, seed: int 
     return out
 
 
-def pid_loop_margins(gains, drive: DriveParams = NOMINAL) -> dict:
-    """Gain and phase margins of the linear cascade (§4.2.3), broken at the plant input:
-    L(z) = C_inner (C_outer P_theta - P_i) ... computed as the loop transfer seen by the voltage."""
-    sysd = discrete_model(drive)
-    p_i = ct.ss2tf(sysd[0, 0])
-    p_th = ct.ss2tf(sysd[1, 0])
-    z = ct.tf([1.0, 0.0], [1.0], CONTROL_PERIOD_S)
-    c_outer = gains.theta_p + gains.theta_i * CONTROL_PERIOD_S * z / (z - 1) + gains.theta_d * (z - 1) / z
-    c_inner = gains.i_p + (gains.i_i * CONTROL_PERIOD_S * z / (z - 1) if gains.i_i else 0)
-    loop = ct.minreal(c_inner * (c_outer * p_th + p_i), verbose=False)
-    return _margins(loop)
+def loop_margins(loop) -> dict:
+    """Gain and phase margins of a loop transfer function L (continuous or discrete), negative
+    feedback 1 + L, from *all* crossings (``control.stability_margins(returnall=True)``).
 
-
-def _margins(loop) -> dict:
+    * ``gain_margin_db``: the smallest factor > 1 by which the loop gain may grow before a
+      phase crossover (angle L = -180 deg) reaches -1, in dB, with its frequency; inf if none;
+    * ``gain_reduction_margin_db``: for a conditionally stable loop (|L| > 1 at a phase crossover,
+      e.g. a double integrator under PID), the factor < 1 by which the gain may *fall*, in dB
+      (negative); None if the loop has none. ``control.margin`` alone returns whichever crossing
+      is nearest, which is why the previous report mixed the two;
+    * ``phase_margin_deg``: the smallest 180 + angle L over the gain crossovers (|L| = 1), with
+      its frequency;
+    * ``closed_loop_stable``: roots of 1 + L inside the stability region (discrete: |z| < 1 + 1e-6,
+      with the largest radius reported).
+    Frequencies in rad/s (for a discrete loop, up to the Nyquist frequency pi/T_s)."""
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        gm, pm, wcg, wcp = ct.margin(loop)
-    return {"gain_margin_db": float(20 * np.log10(gm)) if np.isfinite(gm) and gm > 0 else math.inf,
-            "phase_margin_deg": float(pm), "crossover_rad_s": float(wcp)}
+        gm, pm, _sm, wpc, wgc, _ws = ct.stability_margins(loop, returnall=True)
+        num, den = (np.atleast_1d(np.squeeze(v)) for v in ct.tfdata(ct.tf(loop)))
+        n = max(len(num), len(den))
+        cl_poles = np.roots(np.pad(den, (n - len(den), 0)) + np.pad(num, (n - len(num), 0)))
+    gm, pm, wpc, wgc = (np.atleast_1d(np.asarray(v, dtype=float)) for v in (gm, pm, wpc, wgc))
+    ok = np.isfinite(gm) & (gm > 0)
+    up = ok & (gm > 1.0)
+    down = ok & (gm < 1.0)
+    out: dict = {"gain_margin_db": math.inf, "gain_margin_rad_s": None, "gain_reduction_margin_db": None,
+                 "gain_reduction_margin_rad_s": None, "phase_margin_deg": math.inf, "phase_crossover_rad_s": None}
+    if up.any():
+        j = int(np.argmin(np.where(up, gm, np.inf)))
+        out["gain_margin_db"], out["gain_margin_rad_s"] = float(20 * np.log10(gm[j])), float(wpc[j])
+    if down.any():
+        j = int(np.argmax(np.where(down, gm, -np.inf)))
+        out["gain_reduction_margin_db"] = float(20 * np.log10(gm[j]))
+        out["gain_reduction_margin_rad_s"] = float(wpc[j])
+    pm_ok = np.isfinite(pm)
+    if pm_ok.any():
+        j = int(np.argmin(np.where(pm_ok, np.abs(pm), np.inf)))
+        out["phase_margin_deg"], out["phase_crossover_rad_s"] = float(pm[j]), float(wgc[j])
+    # roots of den + num: a pole pair at z = 1 that cancels exactly comes out within ~1e-7 of it
+    if ct.isdtime(loop, strict=True):
+        r = float(np.max(np.abs(cl_poles)))
+        out["closed_loop_pole_radius_max"] = r
+        out["closed_loop_stable"] = bool(r < 1.0 + 1e-6)
+    else:
+        out["closed_loop_stable"] = bool(np.all(np.real(cl_poles) < 1e-9))
+    return out
 
 
-def lqi_loop_margins(k: np.ndarray, drive: DriveParams = NOMINAL) -> dict:
-    """Margins of the LQI loop broken at the plant input: L(z) = K_aug (zI - A_aug)^-1 B_aug."""
-    from sim.control.lqi import augmented_model
+def pid_loop_transfer(gains, drive: DriveParams = NOMINAL, current_filter_sos=None):
+    """Loop of the cascade PID (sim/control/pid.py) broken at the actuator (the voltage u).
 
-    a, b = augmented_model(drive)
-    loop = ct.ss(a, b, np.atleast_2d(k), 0, CONTROL_PERIOD_S)
-    return _margins(loop)
+    The controller computes u = C_in (C_out (r - theta) - F i) from the samples of the discrete
+    plant (ZOH, sim/linear.py): C_out = THETA_P + THETA_I T_s/(z - 1) (the sum used at sample k
+    holds e up to k-1) + THETA_D (z - 1)/z (per-sample difference), C_in = I_P + I_I T_s/(z - 1),
+    F the current filter (Chebyshev II, if the controller uses it). Cut at u and set r = 0:
+    L(z) = C_in (C_out P_theta + F P_i), the transfer from the injected u to -u."""
+    from scipy import signal
+
+    from sim.control.filters import cheby2_sos
+
+    sysd = discrete_model(drive)
+    ts = CONTROL_PERIOD_S
+    p_i = ct.ss2tf(sysd[0, 0])
+    p_th = ct.ss2tf(sysd[1, 0])
+    z = ct.tf([1.0, 0.0], [1.0], ts)
+    c_outer = gains.theta_p + gains.theta_i * ts / (z - 1) + gains.theta_d * (z - 1) / z
+    c_inner = gains.i_p + (gains.i_i * ts / (z - 1) if gains.i_i else 0)
+    f = 1
+    if current_filter_sos is not False:
+        sos = cheby2_sos() if current_filter_sos is None else current_filter_sos
+        num, den = signal.sos2tf(sos)
+        f = ct.tf(num, den, ts)
+    return ct.minreal(c_inner * (c_outer * p_th + f * p_i), verbose=False)
+
+
+def pid_loop_margins(gains, drive: DriveParams = NOMINAL, current_filter_sos=None) -> dict:
+    """``loop_margins`` of ``pid_loop_transfer``."""
+    return loop_margins(pid_loop_transfer(gains, drive, current_filter_sos))
+
+
+def lqi_loop_transfer(k: np.ndarray, drive: DriveParams = NOMINAL, ema_alpha: float | None = 0.5):
+    """Loop of the LQI (sim/control/lqi.py) broken at the actuator.
+
+    u = K_th e - K_w w_hat - K_int x_i - K_c i with e = -theta (r = 0), x_i = T_s/(z - 1) e (the sum
+    used at sample k holds e up to k-1) and w_hat the EMA speed of eq 4.33,
+    H(z) = (1 - alpha)/T_s (z - 1)/(z - alpha) theta (ema_alpha None: the true speed state).
+    L(z) = (K_th - K_int T_s/(z - 1) + K_w H) P_theta + K_c P_i."""
+    sysd = discrete_model(drive)
+    ts = CONTROL_PERIOD_S
+    k_c, k_th, k_w, k_int = (float(v) for v in np.ravel(k))
+    z = ct.tf([1.0, 0.0], [1.0], ts)
+    p_i = ct.ss2tf(sysd[0, 0])
+    p_th = ct.ss2tf(sysd[1, 0])
+    if ema_alpha is None:
+        from sim.control.lqi import augmented_model
+
+        a, b = augmented_model(drive)
+        return ct.ss2tf(ct.ss(a, b, np.atleast_2d(k), 0, ts))
+    speed = k_w * (1.0 - ema_alpha) / ts * (z - 1) / (z - ema_alpha) * p_th
+    return ct.minreal((k_th - k_int * ts / (z - 1)) * p_th + speed + k_c * p_i, verbose=False)
+
+
+def lqi_loop_margins(k: np.ndarray, drive: DriveParams = NOMINAL, ema_alpha: float | None = 0.5) -> dict:
+    """``loop_margins`` of ``lqi_loop_transfer``."""
+    return loop_margins(lqi_loop_transfer(k, drive, ema_alpha))

@@ -163,3 +163,97 @@ def test_best_meets_the_targets_on_the_reference_rig(step):
 def test_small_monte_carlo_runs_and_reports_pass_rates():
     r = monte_carlo("best", (0.1,), n_plants=3)
     assert r["n_plants"] == 3 and 0.0 <= r["steps"][0]["pass_rate"] <= 1.0
+
+
+def test_identification_recovers_a_perturbed_plant():
+    from sim.control.identify import identify_drive
+    from sim.control.robustness import monte_carlo_plants
+    from sim.params import dc_gain_head_rad_s_per_v, mechanical_time_constant_s
+
+    p = monte_carlo_plants(2, seed=3)[1]
+    d, fr = p.rig.drive, p.rig.effect("stribeck_friction")
+    volts = d.resistance_ohm / d.torque_constant_nm_per_a
+    ident = identify_drive(Plant(p.rig, seed=p.seed))
+    assert ident.k_head_rad_s_per_v == pytest.approx(dc_gain_head_rad_s_per_v(d), rel=0.02)
+    assert ident.tau_s == pytest.approx(mechanical_time_constant_s(d), rel=0.03)
+    assert ident.breakaway_pos_v == pytest.approx(fr.static_nm * volts, rel=0.01)
+    assert ident.breakaway_neg_v == pytest.approx(fr.static_nm * volts, rel=0.01)
+    assert ident.friction.kinetic_v == pytest.approx(fr.coulomb_nm * volts, rel=0.15)
+    assert ident.friction.stribeck_velocity_head_rad_s == pytest.approx(
+        fr.stribeck_velocity_rad_s / d.gear_ratio, rel=0.15)
+
+
+def test_small_identified_monte_carlo_reports_identification_time():
+    r = monte_carlo("best", (1e-3,), n_plants=4, identify=True)
+    assert r["identify"] and r["identification_s"]["max"] > 0.0
+    assert 0.0 <= r["pass_rate_all_steps"] <= 1.0
+
+
+def test_optimal_itae_pid_reproduces_table_4_4():
+    from sim.control.tuning import optimal_itae_pid
+
+    g = optimal_itae_pid(5.3498, 0.02, 8.0)
+    assert (g.k_p, g.k_i, g.k_d) == pytest.approx((0.5144, 1.9141, -0.1346), abs=1e-4)
+
+
+@pytest.mark.parametrize("order", [2, 3, 4])
+def test_optimal_itae_pid_places_the_table_4_3_polynomial(order):
+    from sim.control.tuning import closed_loop_characteristic, itae_polynomial, optimal_itae_pid
+
+    g = optimal_itae_pid(1.216, 0.02, 60.0, order)
+    np.testing.assert_allclose(closed_loop_characteristic(1.216, 0.02, g), itae_polynomial(order, 60.0), rtol=1e-6)
+
+
+def test_optimal_itae_pid_derivative_gain_changes_sign_at_1_over_1_75_tau():
+    from sim.control.tuning import optimal_itae_pid
+
+    w0 = 1.0 / (1.75 * 0.02)
+    assert optimal_itae_pid(1.0, 0.02, w0).k_d == pytest.approx(0.0, abs=1e-12)
+    assert optimal_itae_pid(1.0, 0.02, 0.9 * w0).k_d < 0.0 < optimal_itae_pid(1.0, 0.02, 1.1 * w0).k_d
+
+
+def test_itae_tune_lowers_the_simpson_itae():
+    from sim.control.tuning import itae_tune, optimal_itae_pid, pid_itae_objective
+
+    g = optimal_itae_pid(1.216, 0.02, 30.0)
+    r = itae_tune(pid_itae_objective(1.216, 0.02, t_final_s=0.5), (g.k_p, g.k_i, g.k_d), maxiter=60)
+    assert r.itae < r.itae_initial
+
+
+def test_itae_of_a_first_order_error_is_one_over_k_squared():
+    t = np.linspace(0.0, 20.0, 20001)
+    assert itae_simpson(t, np.exp(-2.0 * t)) == pytest.approx(0.25, rel=1e-6)
+
+
+def test_margins_of_an_analytic_third_order_loop():
+    from sim.control.robustness import loop_margins
+
+    s = ct.tf("s")
+    m = loop_margins(2.0 / (s + 1) ** 3)  # phase crossover at sqrt 3 where |L| = 2/8
+    assert m["gain_margin_db"] == pytest.approx(20 * math.log10(4.0), abs=1e-3)
+    assert m["gain_margin_rad_s"] == pytest.approx(math.sqrt(3.0), rel=1e-4)
+    w = math.sqrt(2.0 ** (2.0 / 3.0) - 1.0)
+    assert m["phase_crossover_rad_s"] == pytest.approx(w, rel=1e-4)
+    assert m["phase_margin_deg"] == pytest.approx(180.0 - 3.0 * math.degrees(math.atan(w)), abs=1e-3)
+    assert m["closed_loop_stable"] and m["gain_reduction_margin_db"] is None
+
+
+def test_margins_separate_gain_reduction_of_a_conditionally_stable_loop():
+    from sim.control.robustness import loop_margins
+
+    s = ct.tf("s")
+    # K (s + 1)^2 / s^3: stable for K > 1/2, unstable if the gain falls by more than 2K
+    m = loop_margins(4.0 * (s + 1) ** 2 / s**3)
+    assert m["gain_reduction_margin_db"] == pytest.approx(20 * math.log10(0.5 / 4.0), abs=1e-3)
+    assert m["gain_margin_db"] == math.inf and m["closed_loop_stable"]
+
+
+def test_discrete_margins_of_a_delayed_integrator():
+    from sim.control.robustness import loop_margins
+
+    ts, k = 0.002, 50.0
+    z = ct.tf([1.0, 0.0], [1.0], ts)
+    m = loop_margins(k * ts / (z * (z - 1)))  # L = K T_s z^-1 / (z - 1): 1 + L has z^2 - z + K T_s
+    # |z| = 1 roots of z^2 - z + g at g = 1: gain margin 1 / (K T_s)
+    assert m["gain_margin_db"] == pytest.approx(20 * math.log10(1.0 / (k * ts)), abs=1e-3)
+    assert m["closed_loop_stable"]
