@@ -4,7 +4,9 @@ For each controller and step (from rest at 0 rad) the metrics of sim/control/met
 computed on the *true* head angle (the beam; the encoder reads up to one 5.17 urad count
 lower), next to the minimum-time bound of the nominal model (sim/control/bound.py). A Monte
 Carlo over ``mc`` perturbed plants (sim/control/robustness.py) checks the ``best`` targets.
-A PNG of the step responses (like the thesis's Fig 4.12 and 4.25) is written to ``png``.
+``best`` is run as deployed: the start-up identification (sim/control/identify.py) on its own
+power-up of the rig first, its plant time reported separately; the Monte Carlo does the same per
+plant. A PNG of the step responses (like the thesis's Fig 4.12 and 4.25) is written to ``png``.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from collections.abc import Callable
 import numpy as np
 
 from sim.control import make_controller, min_time_bound_s, run_closed_loop, step_metrics
+from sim.control.identify import identify_drive
 from sim.control.lqi import THESIS_EQ_4_32_K, lqi_gains
 from sim.control.pid import TABLE_4_2_ITAE
 from sim.control.robustness import lqi_loop_margins, meets_targets, monte_carlo, pid_loop_margins
@@ -81,9 +84,11 @@ def run(mc: int = 200, quick: bool = False, png: str | None = "bench-controllers
     names = BENCH_CONTROLLERS if quick else BENCH_CONTROLLERS + EXTRA_CONTROLLERS
     bounds = {s: min_time_bound_s(s) for s in STEPS_RAD}
     rows, traces = [], {}
+    ident = identify_drive(Plant(rig, seed=seed + 500_000))
     for name in names:
+        opts = {"model": ident} if name == "best" else {}
         for step in STEPS_RAD:
-            tr = run_closed_loop(Plant(rig, seed=seed), make_controller(name), np.full(n, step))
+            tr = run_closed_loop(Plant(rig, seed=seed), make_controller(name, **opts), np.full(n, step))
             m = step_metrics(tr["t_s"], tr["theta_true_rad"], step, 0.0, tr["voltage_v"])
             row = {"controller": name, "step_rad": step, **m, "min_time_bound_s": bounds[step]}
             if name == "best":
@@ -104,13 +109,22 @@ def run(mc: int = 200, quick: bool = False, png: str | None = "bench-controllers
     k, _, poles = lqi_gains()
     result["lqi_gains"] = {"dlqr_K": [float(v) for v in k], "thesis_eq_4_32_K": [float(v) for v in THESIS_EQ_4_32_K],
                            "closed_loop_pole_radius_max": float(np.max(np.abs(poles)))}
-    result["margins"] = {"pid_itae": pid_loop_margins(TABLE_4_2_ITAE), "lqi": lqi_loop_margins(k)}
+    result["identification"] = {
+        "plant_time_s": ident.duration_s, "k_head_rad_s_per_v": ident.k_head_rad_s_per_v, "tau_s": ident.tau_s,
+        "breakaway_pos_v": ident.breakaway_pos_v, "breakaway_neg_v": ident.breakaway_neg_v,
+        "kinetic_v": ident.friction.kinetic_v,
+        "stribeck_velocity_head_rad_s": ident.friction.stribeck_velocity_head_rad_s}
+    result["margins"] = {"loop": "broken at the actuator (voltage), discrete 500 Hz",
+                         "pid_itae": pid_loop_margins(TABLE_4_2_ITAE),
+                         "pid_itae_no_current_filter": pid_loop_margins(TABLE_4_2_ITAE, current_filter_sos=False),
+                         "lqi_ema_speed": lqi_loop_margins(k), "lqi_true_state": lqi_loop_margins(k, ema_alpha=None)}
     if mc > 0:
         n_mc = min(mc, 20) if quick else mc
         progress(f"Monte Carlo: best on {n_mc} plants x {len(STEPS_RAD)} steps ...")
         result["monte_carlo"] = {k2: (_finite(v) if not isinstance(v, list) else
                                       [{a: _finite(b) for a, b in s.items()} for s in v])
-                                 for k2, v in monte_carlo("best", STEPS_RAD, n_plants=n_mc, progress=progress).items()}
+                                 for k2, v in monte_carlo("best", STEPS_RAD, n_plants=n_mc, identify=True,
+                                                             progress=progress).items()}
     if png:
         _plot(traces, png)
         result["png"] = png
