@@ -4,7 +4,6 @@ prints one clean JSON document on stdout."""
 
 from __future__ import annotations
 
-import json
 import sys
 
 

@@ -311,9 +311,9 @@ def diagnose_axis(log, model: LinearAxisModel, validate=None, *, block_s: float 
         unexplained = (f"no catalog effect explains the gap (best held-out shrink {shrink:.2f}); the remaining "
                        f"error lies in: {', '.join(hot) if hot else 'all regimes alike (noise-like)'}")
     coul = next(e for e in results if e.name == "coulomb_friction")
+    coul_fit = float(100 * fits["coulomb_friction"][3] / np.linalg.norm(fit_d.y[fit_rows]))
     reference = {"nominal_fit_error_percent": e0_fit, "nominal_held_out_error_percent": e0,
-                 "coulomb_fit_error_percent": float(100 * fits["coulomb_friction"][3] / np.linalg.norm(fit_d.y[fit_rows])),
-                 "coulomb_held_out_error_percent": coul.error_after}
+                 "coulomb_fit_error_percent": coul_fit, "coulomb_held_out_error_percent": coul.error_after}
     report = dict(metric=METRIC, metric_description=(
         "100 ||y - y_hat|| / ||y|| of the input force predicted by the inverse dynamic model (IDIM-LS, "
         f"{model.position_filter_hz:g} Hz zero-phase Butterworth, decimation {model.decimation}), on held-out rows"),

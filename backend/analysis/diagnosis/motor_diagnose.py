@@ -11,8 +11,7 @@ from api_schema.diagnosis import DcMotorGearModel, EffectResult, GapReport, Held
 from sim.effects import CATALOG
 
 from . import gap as G
-from .motor import MotorData, Predictor, combined_error, drive_from_model, scored_indices, segment_starts, \
-    smooth_speed
+from .motor import MotorData, Predictor, combined_error, drive_from_model, scored_indices, segment_starts, smooth_speed
 from .motor_fit import EffectFitter
 from .ranking import alike_warnings, rank, verdict
 from .split import alternating_blocks
@@ -96,7 +95,7 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
     # grids searched again), the three best seconds (fit-set error) are then refitted jointly.
     first = ranked[0].name
     seconds = []
-    for name in CATALOG:
+    for name in CATALOG if n_pairs > 1 else ():
         if name != first and fits[first].effects:
             progress(f"diagnose: fitting {name} on top of {first}")
             seconds.append(fitter.fit_single(name, base=fits[first].effects))

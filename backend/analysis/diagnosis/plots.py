@@ -6,7 +6,6 @@ from __future__ import annotations
 from pathlib import Path
 
 
-
 def write_plots(pd: dict, report, out_dir: Path) -> list[Path]:
     import matplotlib
 

@@ -1,0 +1,39 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from backend.analysis.diagnosis.benchmark import nominal_model_doc
+from sim.effects import Rig, make_effect
+from sim.plant import Plant
+
+
+def repo_root() -> Path:
+    p = Path(__file__).resolve()
+    for parent in p.parents:
+        if (parent / "pyproject.toml").exists():
+            return parent
+    raise RuntimeError("repo root not found")
+
+
+SHARED_REAL = repo_root().parent / "shared" / "data" / "real"
+
+
+def excitation(n: int = 5000, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    u = np.repeat(rng.uniform(-4, 4, n // 100 + 1), 100)[:n]
+    u[n // 3:n // 3 + 800] = np.linspace(-1.5, 1.5, 800)
+    return u
+
+
+def sim_log(*effects, n: int = 5000, seed: int = 1, noise_a: float = 0.003) -> dict[str, np.ndarray]:
+    rig = Rig(effects=tuple(effects) + (make_effect("current_sensor_noise", std_a=noise_a),))
+    tr = Plant(rig, seed=seed).run(excitation(n))
+    return {k: tr[k] for k in ("t_s", "voltage_v", "current_a", "theta_rad")}
+
+
+@pytest.fixture
+def model_doc() -> dict:
+    return nominal_model_doc()
