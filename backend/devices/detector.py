@@ -66,7 +66,8 @@ class DetectorDriver(DeviceLink):
             t_det = self.to_host_s(msg.t_detector_us)
             self._events.append(BeamEvent(msg.kind, None, t_det, self.to_host_s(frame.t_us), msg.h_mm, msg.v_mm,
                                           rx_s))
-            self.latency.record(f"event_age:{msg.kind}", rx_s - t_det)
+            if self.clock_synced:
+                self.latency.record(f"event_age:{msg.kind}", rx_s - t_det)
             self._notify()
         elif isinstance(msg, p.PsdBatch):
             t_arr = self.to_host_s(frame.t_us)
@@ -74,7 +75,8 @@ class DetectorDriver(DeviceLink):
                 on = h is not None and v is not None
                 t_s = self.to_host_s(t_us)
                 self._readings.append(PSDReading(t_s, t_arr, h if on else math.nan, v if on else math.nan, on))
-                self.latency.record("psd_age", rx_s - t_s)
+                if self.clock_synced:
+                    self.latency.record("psd_age", rx_s - t_s)
         elif isinstance(msg, p.Battery):
             st.battery_pct = msg.pct
         elif isinstance(msg, p.Fault):

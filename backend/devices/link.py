@@ -8,7 +8,9 @@ Clocks and latency: each frame carries the sender's timestamp. The driver estima
 of the device clock from the host clock with the round trip of its commands (NTP style, the
 sample with the smallest round trip wins), converts device times to host times with it, and
 records for every received frame ``host receive time - device send time`` (per message type,
-``link:<type>``) and for every command its round trip (``rtt:<type>``).
+``link:<type>``) and for every command its round trip (``rtt:<type>``). The offset is the one of
+the tightest of the last 16 round trips, so it follows a drifting device clock; its error is at
+most half that round trip.
 """
 
 from __future__ import annotations
@@ -24,6 +26,8 @@ from backend.devices.codec import Frame, FrameDecoder, FrameFault, SequenceCount
 from backend.devices.transport import Transport, TransportClosed
 
 DEFAULT_TIMEOUT_S = 2.0
+CLOCK_SYNC_ROUNDS = 4  # get_status round trips after hello; the tightest sets the clock offset
+OFFSET_WINDOW = 16  # the offset comes from the tightest of the last 16 round trips (follows drift)
 
 
 class DeviceError(RuntimeError):
@@ -83,7 +87,7 @@ class DeviceLink:
         self._pending: dict[int, tuple[asyncio.Future, str]] = {}
         self._reader: asyncio.Task | None = None
         self._listeners: list[asyncio.Event] = []
-        self._best_rtt_s = math.inf
+        self._offset_samples: deque[tuple[float, float]] = deque(maxlen=OFFSET_WINDOW)  # (rtt, offset)
         self.offset_s = 0.0  # device clock - host clock
         self.connected = False
         self.link_faults: Counter[str] = Counter()
@@ -98,10 +102,17 @@ class DeviceLink:
         self.connected = True
         try:
             frame = await self.request(p.Hello())
+            for _ in range(CLOCK_SYNC_ROUNDS):
+                await self.request(p.GetStatus())
         except DeviceError:
             await self.close()
             raise
         return frame.msg
+
+    @property
+    def clock_synced(self) -> bool:
+        """True once a round trip has given the device clock's offset (device times are host times)."""
+        return bool(self._offset_samples)
 
     async def close(self) -> None:
         self.connected = False
@@ -150,9 +161,9 @@ class DeviceLink:
         t_recv = self._now()
         rtt = t_recv - t_send
         self.latency.record(f"rtt:{msg.type}", rtt)
-        if rtt <= self._best_rtt_s:  # NTP-style offset from the tightest round trip
-            self._best_rtt_s = rtt
-            self.offset_s = frame.t_us / 1e6 - 0.5 * (t_send + t_recv)
+        # NTP style: the device stamped its answer about half-way through the round trip
+        self._offset_samples.append((rtt, frame.t_us / 1e6 - 0.5 * (t_send + t_recv)))
+        self.offset_s = min(self._offset_samples)[1]
         return frame
 
     def _fail_pending(self, exc: Exception) -> None:
@@ -178,7 +189,7 @@ class DeviceLink:
 
     def _on_frame(self, frame: Frame, rx_s: float) -> None:
         msg = frame.msg
-        if math.isfinite(self._best_rtt_s):
+        if self.clock_synced:
             self.latency.record(f"link:{msg.type}", rx_s - self.to_host_s(frame.t_us))
         ack_seq = getattr(msg, "ack_seq", None)
         if ack_seq is not None:

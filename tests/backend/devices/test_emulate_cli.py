@@ -34,24 +34,31 @@ def read_lines(proc, n):
     return [line.strip() for line in got.decode().splitlines()[:n]]
 
 
-@pytest.mark.parametrize("where", [["--pty"], ["--tcp", "0"]])
-def test_emulate_prints_two_links_that_the_drivers_open(where):
-    proc = start(*where)
+def check_links(proc, pty):
+    tx_line, det_line = read_lines(proc, 2)
+    assert tx_line.startswith("transmitter: ") and det_line.startswith("detector: ")
+    tx_url, det_url = tx_line.split(": ", 1)[1], det_line.split(": ", 1)[1]
+    if pty:
+        assert os.path.exists(tx_url) and os.path.exists(det_url) and tx_url != det_url
+    else:
+        assert tx_url.startswith("socket://127.0.0.1:") and det_url.startswith("socket://127.0.0.1:")
+
+    async def main():
+        async with open_devices(f"{tx_url},{det_url}", timeout_s=10.0) as devices:
+            await devices.transmitter.set_laser(True)
+            return devices.transmitter.status, devices.detector.status
+
+    tx, det = asyncio.run(main())
+    assert tx.connected and tx.laser_on and det.placed
+
+
+def test_emulate_prints_two_links_that_the_drivers_open():
+    procs = {"pty": start("--pty"), "tcp": start("--tcp", "0")}  # both start up in parallel
     try:
-        tx_line, det_line = read_lines(proc, 2)
-        assert tx_line.startswith("transmitter: ") and det_line.startswith("detector: ")
-        tx_url, det_url = tx_line.split(": ", 1)[1], det_line.split(": ", 1)[1]
-        if where == ["--pty"]:
-            assert os.path.exists(tx_url) and os.path.exists(det_url) and tx_url != det_url
-
-        async def main():
-            async with open_devices(f"{tx_url},{det_url}", timeout_s=10.0) as devices:
-                await devices.transmitter.set_laser(True)
-                return devices.transmitter.status, devices.detector.status
-
-        tx, det = asyncio.run(main())
-        assert tx.connected and tx.laser_on and det.placed
+        for where, proc in procs.items():
+            check_links(proc, pty=where == "pty")
     finally:
-        proc.terminate()
-        proc.wait(10)
-    assert proc.returncode == 0
+        for proc in procs.values():
+            proc.terminate()
+            proc.wait(10)
+    assert [proc.returncode for proc in procs.values()] == [0, 0]
