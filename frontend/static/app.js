@@ -235,7 +235,10 @@ function renderRun() {
   const frac = job.points_total ? job.points_done / job.points_total : 0;
   $("#progress-bar").style.width = `${(frac * 100).toFixed(1)}%`;
   const k = Math.min(job.points_done + (job.state === "completed" ? 0 : 1), job.points_total);
-  $("#progress-text").textContent = job.state === "completed" ? `All ${job.points_total} points done`
+  const failed = state.points.filter((p) => p.state === "failed").length;
+  $("#progress-text").textContent = job.state === "completed"
+    ? (failed ? `${job.points_done} of ${job.points_total} points measured, ${failed} failed`
+      : `All ${job.points_total} points done`)
     : job.points_done >= job.points_total ? `All ${job.points_total} points measured · final check`
       : `Point ${k} of ${job.points_total}${timeLeft(job)}`;
   const waiting = job.state === "waiting_for_operator" && job.prompt;

@@ -156,11 +156,12 @@ def test_quality_gate_failures_are_shown_and_re_measured(browser_page: Page, ser
     expect(page.locator("#preview-count")).to_have_text("3 points")
     page.check("#job-form [name=unattended]")
     page.click("details summary")
-    page.fill("#job-form [name=max_spread_mm]", "0.0001")  # far below the PSD's noise: every point fails
+    page.fill("#job-form [name=max_spread_mm]", "0.001")  # far below the PSD's noise: every point fails
     page.fill("#job-form [name=max_attempts]", "1")
     page.click("#start-job")
     expect(page.locator("#job-state")).to_have_text("Completed")
-    expect(page.locator("#warnings")).to_contain_text("over the gate")
+    expect(page.locator("#warnings")).to_contain_text("over the gate 0.001 mm")
+    expect(page.locator("#progress-text")).to_have_text("0 of 3 points measured, 3 failed")
     expect(page.locator("#remeasure")).to_have_text("Re-measure 3 failed point(s)")
     shot(page, artifacts, "1280x800-9-quality-warnings")
     first = page.locator("#run-title").inner_text()
