@@ -12,8 +12,11 @@ must. Margin: the curve is computed for a braking voltage of ``brake_fraction`` 
 headroom for parameter spread and friction; near the target the curve is replaced by a linear
 zone (speed = k_lin x distance) whose slope matches it, so the approach is smooth.
 
-Pieces, all on the nominal model (sim/params.py) and the thesis's friction observations
-(sim/control/friction.py), no simulator truth:
+Model: with ``model=`` (a ``DriveIdentification`` from the start-up experiment,
+sim/control/identify.py) the identified K, tau, friction and per-direction breakaway, and a braking
+curve that counts the friction as braking too (``StoppingCurves``); without it the nominal model
+(sim/params.py) and the thesis's friction observations (sim/control/friction.py). Never simulator
+truth. Pieces:
 
 * observer: the reduced model omega' = (K u_eff - omega)/tau, theta' = omega, with u_eff the
   command minus the estimated friction voltage, corrected by the encoder (read at the middle of

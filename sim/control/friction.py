@@ -8,8 +8,8 @@ at speed the feedback loop supplies the back-EMF voltage.
 The estimates below are the thesis's own observations of its hardware, not the simulator's
 private truth: breakaway at 1.95 V (Fig 4.11) and a kinetic level of 0.25 V read from the
 end of the linear part of Fig 3.5c (docs/thesis-errata.md #12); the Stribeck velocity is
-estimated from eq 4.18 on the same figure. (An on-plant identification step — a Fig 4.11
-ramp plus constant-voltage runs — is not implemented yet; docs/controllers.md.)
+estimated from eq 4.18 on the same figure. A plant's own values come from the start-up
+identification in sim/control/identify.py (docs/controllers.md).
 """
 
 from __future__ import annotations
