@@ -24,7 +24,8 @@ SHARED_REAL = repo_root().parent / "shared" / "data" / "real"
 def excitation(n: int = 5000, seed: int = 0) -> np.ndarray:
     rng = np.random.default_rng(seed)
     u = np.repeat(rng.uniform(-4, 4, n // 100 + 1), 100)[:n]
-    u[n // 3:n // 3 + 800] = np.linspace(-1.5, 1.5, 800)
+    m = min(800, n // 3)
+    u[n // 3:n // 3 + m] = np.linspace(-1.5, 1.5, m)
     return u
 
 

@@ -30,7 +30,7 @@ def test_missing_column_is_named(tmp_path, model_doc):
 def test_non_monotonic_time_is_rejected():
     log = sim_log(n=600)
     log["t_s"][300] = log["t_s"][299]
-    with pytest.raises(ValueError, match="not strictly increasing at row 299"):
+    with pytest.raises(ValueError, match="not strictly increasing at row 300"):
         check_log(log_from_arrays(log), ("t_s", "voltage_v", "current_a", "theta_rad"))
 
 
@@ -53,5 +53,5 @@ def test_wrong_unit_field_in_model_file(tmp_path, model_doc):
 def test_model_without_kind_and_negative_value():
     with pytest.raises(ValueError, match="'kind'"):
         parse_model({"resistance_ohm": 1.0})
-    with pytest.raises(ValueError, match="inertia_kg_m2"):
+    with pytest.raises(ValueError, match="mass_kg: Input should be a valid number"):
         parse_model({"kind": "linear_axis", "input_column": "f", "position_column": "q", "mass_kg": "heavy"})
