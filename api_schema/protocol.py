@@ -210,3 +210,8 @@ MESSAGE_ADAPTER: TypeAdapter = TypeAdapter(Message)
 MESSAGE_TYPES: dict[str, type[_Msg]] = {
     cls.model_fields["type"].default: cls for cls in {*HOST_MESSAGES, *TX_MESSAGES, *DET_MESSAGES}
 }
+
+
+def protocol_json_schema() -> dict:
+    """JSON Schema of every frame payload (with its ``type``), for other implementations (firmware)."""
+    return MESSAGE_ADAPTER.json_schema()

@@ -56,6 +56,8 @@ class EmulatorCore:
     def feed(self, link: str, data: bytes) -> dict[str, bytes]:
         """Handle the host's bytes on ``link``; returns the bytes each link sends back."""
         for item in self._decoders[link].feed(data):
+            if isinstance(item, Frame) and isinstance(item.msg, p.Hello):
+                self._decoders[link].reset_sequence("host")  # a new host session numbers from 0
             if isinstance(item, FrameFault):
                 self._on_bad_frame(link, item)
             elif link == "tx":
