@@ -5,13 +5,16 @@ from __future__ import annotations
 
 from contextlib import asynccontextmanager
 
-from fastapi import FastAPI
+from fastapi import FastAPI, Request
+from fastapi.responses import JSONResponse
 
 from backend.api import devices, health, jobs, sim, stream, ui
+from backend.jobs.runner import JobError
 from backend.jobs.sim_devices import sim_devices
 from backend.plans.jobs import job_plan
 from backend.service import Service
 from backend.settings import Settings
+from backend.storage.repo import NotFound
 
 
 def create_app(settings: Settings | None = None, devices_factory=None, plan_factory=None) -> FastAPI:
@@ -30,6 +33,15 @@ def create_app(settings: Settings | None = None, devices_factory=None, plan_fact
     app = FastAPI(title="laseralign", version="0.1.0", lifespan=lifespan,
                   description="Automated laser alignment and flatness measurement")
     app.state.settings = settings
+
+    @app.exception_handler(NotFound)
+    async def _not_found(request: Request, exc: NotFound):
+        return JSONResponse({"detail": str(exc)}, status_code=404)
+
+    @app.exception_handler(JobError)
+    async def _conflict(request: Request, exc: JobError):
+        return JSONResponse({"detail": str(exc)}, status_code=409)
+
     for r in (health.router, devices.router, jobs.router, sim.router, stream.router, ui.router):
         app.include_router(r)
     return app

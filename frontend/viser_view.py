@@ -109,10 +109,6 @@ class ViserView:
             self.cmd_md.content = "no job"
             return
         try:
-            if name == "confirm":
-                cfg = self.api.get("/api/v1/ui/config")
-                if cfg.get("simulated"):  # the simulated operator's hands, as the console does
-                    self.api.post(f"/api/v1/ui/sim/place/{self.job['id']}")
             self.api.post(f"/api/v1/jobs/{self.job['id']}/{name}")
             self.cmd_md.content = f"{name}: sent"
         except ApiError as exc:

@@ -18,8 +18,8 @@ from fastapi import APIRouter, HTTPException, Query, Request, status
 from fastapi.responses import FileResponse
 from pydantic import BaseModel, Field
 
-from api_schema.jobs import Grid, GridPoint, JobPublic
-from backend.api.deps import Auth, Service
+from api_schema.jobs import Grid, GridPoint
+from backend.api.deps import JobId, Service
 from backend.jobs.grids import grid_points
 from backend.storage.repo import NotFound
 from sim.control.metrics import step_metrics
@@ -120,7 +120,7 @@ def alignment_step(t_s: np.ndarray, ref: np.ndarray, min_step_rad: float = 1e-4)
 
 
 @router.get("/api/v1/ui/jobs/{job_id}/alignment")
-def alignment(job_id: int, service: Service, point: Annotated[int, Query(ge=0)]) -> dict:
+def alignment(job_id: JobId, service: Service, point: Annotated[int, Query(ge=0, le=100000)]) -> dict:
     """The full-rate trace of one point's alignment (telemetry and PSD streams of its documents)
     with rise, overshoot and settling of its final setpoint step."""
     try:
@@ -186,20 +186,3 @@ def report_file(key: str, path: str) -> FileResponse:
     return FileResponse(f)
 
 
-# ---- the simulated operator's hands ---------------------------------------------------------
-@router.post("/api/v1/ui/sim/place/{job_id}", response_model=JobPublic)
-async def sim_place(job_id: int, service: Service, _: Auth) -> JobPublic:
-    """Simulator only: put the simulated detector where the prompt asks (with the job's simulated
-    placement error), as the operator's hands would before they confirm. 404 on real hardware."""
-    try:
-        job = service.repo.job(job_id)
-    except NotFound as exc:
-        raise HTTPException(status.HTTP_404_NOT_FOUND, str(exc)) from None
-    dev = service.devices.get(job.device)
-    if service.world() is None or not hasattr(dev, "operator_place"):
-        raise HTTPException(status.HTTP_404_NOT_FOUND, "no simulated operator: the device is real hardware")
-    if job.state != "waiting_for_operator" or job.prompt is None:
-        raise HTTPException(status.HTTP_409_CONFLICT, f"job {job_id} is {job.state}, not waiting for the operator")
-    p = job.prompt
-    await dev.operator_place(p.x_mm, p.y_mm, job.spec.operator, p.point_index)
-    return job

@@ -162,17 +162,16 @@ class JobRunner:
     async def _ask_operator(self, job_id: int, msg: m.AskOperator, executor, spec: JobCreate, c: _Control) -> None:
         prompt = Prompt(point_index=msg.point_index, x_mm=msg.x_mm, y_mm=msg.y_mm, text=msg.text)
         self._set(job_id, state="waiting_for_operator", prompt=prompt, current_point=msg.point_index)
-        if spec.unattended and hasattr(executor, "operator_place"):
-            await executor.operator_place(msg.x_mm, msg.y_mm, spec.operator, msg.point_index)
-        else:
+        simulated = hasattr(executor, "operator_place")
+        if not (spec.unattended and simulated):
             c.confirmed = False
             while not c.confirmed and not c.cancel:
                 c.wake.clear()
                 await c.wake.wait()
-                if c.pause and not c.cancel and not c.confirmed:
-                    continue
         if c.cancel:
             raise m.Cancelled()
+        if simulated:  # the simulated operator's hands put the detector where the prompt asked
+            await executor.operator_place(msg.x_mm, msg.y_mm, spec.operator, msg.point_index)
         self._set(job_id, state="running", prompt=None)
 
     async def _unwind(self, plan, executor, max_messages: int = 100) -> None:

@@ -315,8 +315,7 @@ async function confirmPoint() {
   if (!job || job.state !== "waiting_for_operator") return;
   $("#confirm").disabled = true;
   await guarded(async () => {
-    // simulator: the console plays the operator's hands and puts the simulated detector on the point
-    if (state.config.simulated) await api("POST", `/api/v1/ui/sim/place/${job.id}`);
+    // on the simulator the service's simulated operator places the detector on confirm
     await api("POST", `/api/v1/jobs/${job.id}/confirm`);
   });
   await guarded(refreshRun);
