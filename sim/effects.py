@@ -14,7 +14,7 @@ compiled kernel (sim/kernel.py).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import ClassVar
 
 import numpy as np
@@ -31,7 +31,8 @@ class Effect:
         raise NotImplementedError
 
     def params(self) -> dict[str, float | str]:
-        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+        """The effect's parameters by name (the class-level ``name`` is not one of them)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 @dataclass(frozen=True)

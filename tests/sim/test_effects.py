@@ -185,3 +185,7 @@ def test_back_emf_ripple_appears_in_the_current():
 def test_effect_listed_twice_is_refused():
     with pytest.raises(ValueError, match="listed twice"):
         Rig(effects=(CoulombFriction(), CoulombFriction()))
+
+
+def test_params_are_the_parameters_only():
+    assert CoulombFriction(torque_nm=1e-4).params() == {"torque_nm": 1e-4}
