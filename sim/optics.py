@@ -102,6 +102,7 @@ class BeamEvent:
     t_arrival_s: float
     h_mm: float
     v_mm: float
+    f_hz: float = math.nan  # M1: modulation frequency the detector counted at t_detector (nan: not measured)
 
 
 @dataclass(frozen=True)
@@ -274,8 +275,11 @@ class DetectorSim:
     Readings are sampled at t_first + n / reading_rate_hz and delayed like events.
     """
 
-    def __init__(self, detector: Detector, laser: LaserParams | None = None, seed: int = 0) -> None:
+    def __init__(self, detector: Detector, laser: LaserParams | None = None, seed: int = 0,
+                 modulation: Modulation | None = None) -> None:
         self.detector, self.laser = detector, laser or LaserParams()
+        self.modulation = modulation  # M1 (§5.1): frequency counted with every event when set
+        self._freq_rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(7,)))
         self._ev_jitter, self._ev_noise, self._rd_jitter, self._rd_noise = _streams(seed)
         self._t_prev: float | None = None
         self._th_prev = 0.0
@@ -346,7 +350,10 @@ class DetectorSim:
         self._last_event_arrival_s = arrival
         h_mm, v_mm, _ = spot_on_psd(np.reshape(theta_rad, 1), self.detector, self.laser)
         h_mm, v_mm = _noisy(self._ev_noise, self.detector, h_mm, v_mm)
-        self._events.append(BeamEvent(kind, t_true_s, t_det_s, arrival, float(h_mm[0]), float(v_mm[0])))
+        f_hz = math.nan
+        if self.modulation is not None:
+            f_hz = float(measured_frequency_hz(np.reshape(theta_rad, 1), self.modulation, self._freq_rng)[0])
+        self._events.append(BeamEvent(kind, t_true_s, t_det_s, arrival, float(h_mm[0]), float(v_mm[0]), f_hz))
 
     def _sample_readings(self, tt: np.ndarray, thh: np.ndarray) -> None:
         period_s = 1.0 / self.detector.reading_rate_hz

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from sim.firmware import Notice, TelemetrySample, TransmitterTwin
-from sim.optics import BeamEvent, Detector, DetectorSim, LaserParams, PSDReading
+from sim.optics import BeamEvent, Detector, DetectorSim, LaserParams, Modulation, PSDReading
 from sim.params import CONTROL_PERIOD_S
 from sim.plant import Plant
 from sim.rig import reference_rig
@@ -57,7 +57,7 @@ class World:
     def __init__(self, tx: TransmitterTwin, detector_template: Detector | None = None,
                  surface: Surface | None = None, laser: LaserParams | None = None,
                  tx_x_mm: float = 0.0, tx_y_mm: float = 0.0, laser_height_mm: float = 0.0, seed: int = 0,
-                 laser_drift_mm_per_s: float = 0.0):
+                 laser_drift_mm_per_s: float = 0.0, modulation: Modulation | None = None):
         self.tx = tx
         self.detector_template = detector_template or Detector(distance_m=10.0, bearing_rad=0.0)
         self.surface = surface or Surface(())
@@ -65,6 +65,7 @@ class World:
         self.tx_x_mm, self.tx_y_mm = tx_x_mm, tx_y_mm
         self.laser_height_mm = laser_height_mm
         self.laser_drift_mm_per_s = laser_drift_mm_per_s  # the laser plane rises linearly in time (thermal)
+        self.modulation = modulation  # M1: the transmitter modulates the laser by head angle (§5.1)
         self.seed = seed
         self.placement: Placement | None = None
         self.detector: Detector | None = None
@@ -94,7 +95,7 @@ class World:
                                 centre_height_mm=h + MAST_MM - self.laser_height_mm)
         self._placements += 1
         self._detsim = DetectorSim(self.detector, replace(self.laser, heading_rad=0.0),
-                                   seed=self.seed * 100003 + self._placements)
+                                   seed=self.seed * 100003 + self._placements, modulation=self.modulation)
         self.placement = placement
 
     def remove_detector(self) -> None:

@@ -76,6 +76,7 @@ class LocalizeConfig:
     slow_sweep_controller: str | None = None  # e.g. "velocity", used at or below slow_sweep_rad_s
     slow_sweep_rad_s: float = 0.015
     centre_gains: dict = field(default_factory=dict)  # e.g. a tighter dead band for the centring moves
+    modulation_hz: tuple[float, float] | None = None  # M1: (f0_hz, k_hz_per_rad) of the transmitter's laser
 
     def sweep_controller_for(self, omega_abs_rad_s: float) -> str | None:
         """The slow-sweep loop holds speed below ~0.01 rad/s despite stiction, the general one above."""
@@ -234,7 +235,7 @@ def localize(prior: Prior, cfg: LocalizeConfig = LocalizeConfig()):
 
 # ------------------------------------------------------------------------- thesis strategies
 
-THESIS_STRATEGIES = ("m2", "s1", "s2", "s3")
+THESIS_STRATEGIES = ("m2", "s1", "s2", "s3", "m1")
 
 
 def _pass_midpoints(log: ArrivalLog, p: PassResult, spec: DetectorSpec) -> dict | None:
@@ -251,10 +252,28 @@ def _pass_midpoints(log: ArrivalLog, p: PassResult, spec: DetectorSpec) -> dict 
             "sweep_time_distance_m": float(est.sweep_time_distance_m(p.omega_rad_s, max(t_on, 1e-6), spec.width_mm))}
 
 
+def _m1_fix(p: PassResult, prior: Prior, cfg: LocalizeConfig) -> float | None:
+    """M1 (§5.1): the angle encoded in the modulation frequency the detector counted at the entry
+    decision (the beam has moved omega*dwell into the PSD by then) and at the exit edge; no
+    timing enters, so the latency cannot bias it. Resolution 1/(gate*k) per reading."""
+    if p.entry is None or p.exit is None or cfg.modulation_hz is None:
+        return None
+    f0, k = cfg.modulation_hz
+    if not (math.isfinite(p.entry.f_hz) and math.isfinite(p.exit.f_hz)):
+        return None
+    direction = math.copysign(1.0, p.omega_rad_s)
+    entry = est.m1_theta_rad(p.entry.f_hz, f0, k) - direction * abs(p.omega_rad_s) * cfg.spec.min_dwell_s
+    exit_ = est.m1_theta_rad(p.exit.f_hz, f0, k)
+    mid = 0.5 * (entry + exit_)
+    return prior.bearing_rad + math.atan2(math.sin(mid - prior.bearing_rad), math.cos(mid - prior.bearing_rad))
+
+
 def thesis_strategy(name: str, prior: Prior, cfg: LocalizeConfig = LocalizeConfig()):
     """The thesis's trigger strategies over a grid-prior window, open loop (no PSD readings):
     M2 (§5.1, angles read when the triggers arrive), S1 (delay-compensated), S2 (forward and
-    backward pass averaged), S3 (slow enough that the M2 bias is a quarter of the PSD half-angle).
+    backward pass averaged), S3 (slow enough that the M2 bias is a quarter of the PSD half-angle),
+    M1 (the angle from the modulation frequency counted at entry and exit; needs
+    ``cfg.modulation_hz``).
     Distance by the sweep-time method (span method in ``estimates``). The head ends at the
     estimate, so the final beam error shows how far each gets."""
     if name not in THESIS_STRATEGIES or prior.bearing_rad is None:
@@ -280,8 +299,13 @@ def thesis_strategy(name: str, prior: Prior, cfg: LocalizeConfig = LocalizeConfi
             if fix is None:
                 res.reason = "no entry/exit pair in the search window"
                 return res
+            if name == "m1":
+                fix["m1"] = _m1_fix(p, prior, cfg)
+                if fix["m1"] is None:
+                    res.reason = "no modulation frequency with the entry/exit (M1 needs cfg.modulation_hz)"
+                    return res
             fixes.append(fix)
-        key = "s1" if name == "s1" else "m2"
+        key = name if name in ("s1", "m1") else "m2"
         bearing = (est.s2_bidirectional_rad(fixes[0]["m2"], fixes[1]["m2"]) if name == "s2" else fixes[0][key])
         res.t_found_s = log.now_s
         yield from move(log, bearing, cfg.move_controller)

@@ -87,3 +87,17 @@ def test_ours_without_detector_clock_still_centres_and_ranges():
     res = run_plan(world, localize(prior, replace(cfg, timebase="arrival")))
     assert res.found and abs(_h_true_mm(world)) <= 0.5
     assert res.distance_m == pytest.approx(world.detector.distance_m, rel=0.01)
+
+
+def test_m1_reads_the_angle_from_the_modulation_frequency_within_its_resolution():
+    from sim.optics import Modulation, angle_resolution_rad
+
+    mod = Modulation(f0_hz=10e3, k_hz_per_rad=5e3, gate_time_s=0.010)
+    world, cfg, prior = _world(10.0, 0.2)
+    world.modulation = mod
+    world.place_detector(world.placement)  # re-place so the detector counts the frequency
+    cfg = replace(cfg, modulation_hz=(mod.f0_hz, mod.k_hz_per_rad))
+    res = run_plan(world, thesis_strategy("m1", prior, cfg))
+    assert res.found
+    # no timing enters: the error is the counting resolution, whatever the 150 ms latency
+    assert abs(res.bearing_rad - world.detector.bearing_rad) <= 2 * angle_resolution_rad(mod)
