@@ -103,8 +103,8 @@ def _percentiles_ms(lat: np.ndarray) -> dict:
     return {"p50_ms": float(np.nanpercentile(lat, 50) * 1e3), "p99_ms": float(np.nanpercentile(lat, 99) * 1e3)}
 
 
-def _e2e_flatness(progress) -> dict:
-    from api_schema.jobs import JobCreate, RectangularGrid
+def _e2e_flatness(progress, placement_error_mm: float) -> dict:
+    from api_schema.jobs import JobCreate, RectangularGrid, SimOperator
     from backend.analysis.flatness import evaluate_flatness
     from backend.jobs.runner import JobRunner
     from backend.jobs.sim_devices import build_world
@@ -120,6 +120,7 @@ def _e2e_flatness(progress) -> dict:
         world = build_world(settings)
         ex = SimWorldExecutor(world)
         spec = JobCreate(kind="flatness_grid", unattended=True,
+                         operator=SimOperator(placement_error_mm=placement_error_mm),
                          grid=RectangularGrid(rows=5, columns=5, spacing_x_mm=2500, spacing_y_mm=2500),
                          transmitter_x_mm=settings.sim_tx_x_mm, transmitter_y_mm=settings.sim_tx_y_mm)
 
@@ -155,7 +156,16 @@ def _e2e_flatness(progress) -> dict:
 
 
 def run(seconds: float = 10.0, rate_hz: float = 100.0, ws_clients: int = 5, e2e: bool = True,
-        progress: Callable[[str], None] = lambda s: None) -> dict:
+        placement_error_mm: float = 5.0, load: bool = True, progress: Callable[[str], None] = lambda s: None) -> dict:
+    out: dict = {}
+    if load:
+        out.update(_load_phase(seconds, rate_hz, ws_clients, progress))
+    if e2e:
+        out.update(_e2e_flatness(progress, placement_error_mm))
+    return out
+
+
+def _load_phase(seconds: float, rate_hz: float, ws_clients: int, progress) -> dict:
     from backend.settings import Settings
 
     out: dict = {}
@@ -204,6 +214,4 @@ def run(seconds: float = 10.0, rate_hz: float = 100.0, ws_clients: int = 5, e2e:
             "ws_samples_lost": int(max(counts) - min(counts) + sum(gaps)) if counts else None,
         })
         out["ratio"] = out["p99_ms"] / out["baseline_p99_ms"]
-    if e2e:
-        out.update(_e2e_flatness(progress))
     return out

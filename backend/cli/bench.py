@@ -48,7 +48,8 @@ def _api(args) -> int:
     from backend.bench import api
 
     return _emit(args, api.run(seconds=args.seconds, rate_hz=args.rate_hz, ws_clients=args.ws_clients,
-                               e2e=not args.no_e2e, progress=_progress(args)))
+                               e2e=not args.no_e2e, load=not args.no_load,
+                               placement_error_mm=args.placement_error_mm, progress=_progress(args)))
 
 
 def register(sub) -> None:
@@ -83,6 +84,9 @@ def register(sub) -> None:
     a.add_argument("--rate-hz", type=float, default=100.0)
     a.add_argument("--ws-clients", type=int, default=5)
     a.add_argument("--no-e2e", action="store_true", help="skip the 5 x 5 grid end-to-end run")
+    a.add_argument("--no-load", action="store_true", help="skip the load and WebSocket phases")
+    a.add_argument("--placement-error-mm", type=float, default=5.0,
+                   help="simulated operator's placement error in the end-to-end run")
     a.add_argument("--json", action="store_true")
     a.add_argument("--quiet", action="store_true")
     a.set_defaults(func=_api)
