@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import select
 import threading
 from collections.abc import Callable
 from typing import Protocol
@@ -99,16 +100,30 @@ class SerialTransport:
         self._thread.start()
 
     def _reader(self, loop: asyncio.AbstractEventLoop) -> None:
+        """Hand every chunk to the loop as soon as it is there. Where the port has a file descriptor
+        (serial devices, ptys, sockets) wait on it and read all that is available without blocking;
+        pyserial's socket:// reports in_waiting as 0/1 only, which would mean a byte per call."""
         ser, rx = self._ser, self._rx
         try:
+            fd = ser.fileno()
+        except (AttributeError, OSError, ValueError):  # loop:// and others: io.UnsupportedOperation
+            fd = None
+        try:
+            if fd is not None:
+                ser.timeout = 0
             while not self._stop.is_set():
-                chunk = ser.read(max(1, ser.in_waiting))
+                if fd is not None:
+                    ready, _, _ = select.select([fd], [], [], self.read_timeout_s)
+                    chunk = ser.read(65536) if ready else b""
+                else:
+                    chunk = ser.read(max(1, ser.in_waiting))
                 if chunk:
                     loop.call_soon_threadsafe(rx.put_nowait, chunk)
         except Exception:  # any failure of the line ends the link
             pass
-        with contextlib.suppress(RuntimeError):  # the loop may already be closed
-            loop.call_soon_threadsafe(rx.put_nowait, None)
+        finally:
+            with contextlib.suppress(RuntimeError):  # the loop may already be closed
+                loop.call_soon_threadsafe(rx.put_nowait, None)
 
     async def write(self, data: bytes) -> None:
         if self._ser is None:
