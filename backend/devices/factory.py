@@ -14,7 +14,7 @@ Everything else in the service sees only ``Devices``: two drivers and a clock.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from urllib.parse import urlsplit
 
 from backend.devices.clock import Clock, LockstepClock, RealTimeClock
@@ -72,18 +72,16 @@ class Devices:
     clock: Clock
     description: str
     emulator: InProcessEmulator | None = None
-    _connected: bool = field(default=False, repr=False)
 
     async def connect(self) -> None:
         if self.emulator is not None:
             self.emulator.start()
-        await self.transmitter.connect()
         try:
+            await self.transmitter.connect()
             await self.detector.connect()
         except Exception:
-            await self.transmitter.close()
+            await self.close()
             raise
-        self._connected = True
 
     async def close(self) -> None:
         await self.detector.close()

@@ -97,7 +97,10 @@ class DeviceLink:
     # ---- life cycle --------------------------------------------------------------------------------
     async def connect(self) -> p._Msg:
         """Open the transport, start reading and greet the device; returns its status."""
-        await self.transport.open()
+        try:
+            await self.transport.open()
+        except TransportClosed as exc:
+            raise DeviceDisconnected(f"{self.device_name}: {exc}") from exc
         self._reader = asyncio.create_task(self._read_loop(), name=f"{self.device_name} reader")
         self.connected = True
         try:

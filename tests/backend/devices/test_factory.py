@@ -7,7 +7,7 @@ import pytest
 from backend.devices.clock import LockstepClock, RealTimeClock
 from backend.devices.emulator import EmulatorCore
 from backend.devices.factory import DeviceSetting, open_devices, parse_device_setting
-from backend.devices.link import DeviceRefused
+from backend.devices.link import DeviceDisconnected, DeviceRefused
 from backend.devices.runner import EmulatorRunner
 from backend.devices.transport import InProcessTransport, SerialTransport, TransportClosed
 from backend.plans import messages as m
@@ -59,6 +59,14 @@ def test_a_missing_serial_device_is_a_clear_error():
         await SerialTransport("/dev/does-not-exist").open()
 
     with pytest.raises(TransportClosed, match="cannot open /dev/does-not-exist"):
+        asyncio.run(main())
+
+
+def test_a_missing_device_fails_connect_with_a_device_error():
+    async def main():
+        await open_devices("/dev/does-not-exist-tx,/dev/does-not-exist-det").connect()
+
+    with pytest.raises(DeviceDisconnected, match="transmitter: cannot open /dev/does-not-exist-tx"):
         asyncio.run(main())
 
 
