@@ -9,8 +9,8 @@ from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 
 from backend.api import devices, health, jobs, sim, stream, ui
+from backend.jobs.devices import open_node, service_devices
 from backend.jobs.runner import JobError
-from backend.jobs.sim_devices import sim_devices
 from backend.plans.jobs import job_plan
 from backend.service import Service
 from backend.settings import Settings
@@ -22,7 +22,7 @@ def create_app(settings: Settings | None = None, devices_factory=None, plan_fact
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
-        service = Service(settings, devices_factory or sim_devices, plan_factory or job_plan)
+        service = Service(settings, devices_factory or service_devices, plan_factory or job_plan, open_node)
         await service.start()
         app.state.service = service
         try:

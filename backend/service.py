@@ -13,9 +13,11 @@ from backend.storage.repo import Repo
 
 
 class Service:
-    def __init__(self, settings: Settings, devices_factory: Callable, plan_factory: PlanFactory):
+    def __init__(self, settings: Settings, devices_factory: Callable, plan_factory: PlanFactory,
+                 connect_device: Callable | None = None):
         self.settings = settings
         self.devices_factory = devices_factory
+        self.connect_device = connect_device
         self.plan_factory = plan_factory
         self.broadcaster = Broadcaster()
         self.engine = make_engine(settings.db_url)
@@ -36,6 +38,21 @@ class Service:
             if close is not None:
                 await close()
         self.engine.dispose()
+
+    async def connect(self, device: str, name: str = "default") -> None:
+        """Replace the device behind ``name`` (sim, or a serial URL): refused while a job uses it.
+        The new link is opened before the old one is closed, so a bad URL leaves the old one."""
+        from backend.jobs.runner import JobError
+
+        busy = [j.id for j in self.repo.active_jobs() if j.device == name]
+        if busy:
+            raise JobError(f"device {name!r} is in use by job(s) {busy}: cancel them first")
+        new = await self.connect_device(self.settings, self.broadcaster.publish, device)
+        old = self.devices.get(name)
+        self.devices[name] = new
+        self.runner.executors[name] = new
+        if old is not None:
+            await old.close()
 
     def world(self):
         """The simulated world behind the default device, or None on real hardware."""

@@ -65,7 +65,8 @@ def get_points(job_id: JobId, service: Service) -> list[PointPublic]:
 
 
 @router.get("/{job_id}/results")
-def get_results(job_id: JobId, service: Service, tolerance_mm: Annotated[float | None, Query(gt=0, le=1e6)] = None) -> dict:
+def get_results(job_id: JobId, service: Service,
+                tolerance_mm: Annotated[float | None, Query(gt=0, le=1e6)] = None) -> dict:
     job = _call(service.repo.job, job_id)
     tol = tolerance_mm if tolerance_mm is not None else job.spec.tolerance_mm
     revisits = (job.result or {}).get("drift_revisits")

@@ -106,9 +106,8 @@ def _percentiles_ms(lat: np.ndarray) -> dict:
 def _e2e_flatness(progress, placement_error_mm: float) -> dict:
     from api_schema.jobs import JobCreate, RectangularGrid, SimOperator
     from backend.analysis.flatness import evaluate_flatness
+    from backend.jobs.devices import open_node
     from backend.jobs.runner import JobRunner
-    from backend.jobs.sim_devices import build_world
-    from backend.jobs.sim_executor import SimWorldExecutor
     from backend.plans.jobs import job_plan
     from backend.settings import Settings
     from backend.storage.db import make_engine, make_sessionmaker
@@ -117,25 +116,26 @@ def _e2e_flatness(progress, placement_error_mm: float) -> dict:
     settings = Settings(sim_realtime=False, sim_surface_size_mm=10000.0, sim_surface_amplitude_mm=1.0)
     with tempfile.TemporaryDirectory() as d:
         repo = Repo(make_sessionmaker(make_engine(f"sqlite:///{Path(d) / 'e2e.sqlite'}")))
-        world = build_world(settings)
-        ex = SimWorldExecutor(world)
         spec = JobCreate(kind="flatness_grid", unattended=True,
                          operator=SimOperator(placement_error_mm=placement_error_mm),
                          grid=RectangularGrid(rows=5, columns=5, spacing_x_mm=2500, spacing_y_mm=2500),
                          transmitter_x_mm=settings.sim_tx_x_mm, transmitter_y_mm=settings.sim_tx_y_mm)
 
-        async def run() -> int:
-            runner = JobRunner(repo, {"default": ex}, job_plan)
+        async def run():
+            node = await open_node(settings, lambda doc: None)
+            runner = JobRunner(repo, {"default": node}, job_plan)
             await runner.start()
             job_id = runner.submit(spec)
             t0 = time.monotonic()
             while repo.job(job_id).state not in ("completed", "failed") and time.monotonic() - t0 < 1200:
                 await asyncio.sleep(0.05)
             await runner.stop()
-            return job_id
+            await node.close()
+            return job_id, node
 
-        progress("end to end: 5 x 5 grid, 10 m x 10 m, unattended, fast clock ...")
-        job_id = asyncio.run(run())
+        progress("end to end: 5 x 5 grid, 10 m x 10 m, unattended, lockstep clock, over the wire protocol ...")
+        job_id, ex = asyncio.run(run())
+        world = ex.world
         pts = repo.points(job_id)
         job = repo.job(job_id)
     ok = [p for p in pts if p.state == "measured"]

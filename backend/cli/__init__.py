@@ -7,8 +7,8 @@ import argparse
 import importlib
 import sys
 
-COMMANDS = ["bench", "serve", "token", "openapi", "flatness", "diagnose",  # diagnose registers diagnose and diagnose-benchmark
-            "emulate"]
+# ``diagnose`` registers both diagnose and diagnose-benchmark
+COMMANDS = ["bench", "serve", "token", "openapi", "flatness", "diagnose", "emulate"]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -20,7 +20,8 @@ def _serve(args) -> int:
     print(f"Console:        http://{settings.host}:{settings.port}/", flush=True)
     view = None if args.no_viser else _start_viser(settings)
     try:
-        uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="info")
+        uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="info",
+                    timeout_graceful_shutdown=3)
     finally:
         if view is not None:
             view.terminate()

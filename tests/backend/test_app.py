@@ -98,3 +98,25 @@ def test_unattended_grid_job_measures_the_true_surface(client, settings):
     assert set(res["references"]) >= {"least-squares", "minimum-zone"}
     csv = client.get(f"/api/v1/jobs/{job_id}/export", params={"format": "csv"})
     assert csv.text.splitlines()[0].startswith("index,")
+
+
+def test_connect_a_new_simulator_replaces_the_device(client):
+    r = client.post("/api/v1/devices/connect", json={"device": "sim"})
+    assert r.status_code == 200, r.text
+    assert r.json()["devices"]["default"]["simulated"] is True
+
+
+def test_connect_to_an_unreachable_link_is_a_400_naming_it_and_keeps_the_old_device(client):
+    r = client.post("/api/v1/devices/connect", json={"device": "socket://127.0.0.1:9,socket://127.0.0.1:10"})
+    assert r.status_code == 400
+    assert "socket://127.0.0.1:9" in r.json()["detail"]
+    assert client.get("/api/v1/devices").json()["devices"]["default"]["transmitter"]["connected"] is True
+
+
+def test_connect_while_a_job_runs_is_refused(client):
+    spec = {"kind": "flatness_grid", "grid": {"kind": "rectangular", "rows": 2, "columns": 2, "spacing_x_mm": 3000,
+                                              "spacing_y_mm": 3000}}
+    job = client.post("/api/v1/jobs", json=spec).json()
+    wait_state(client, job["id"], ("waiting_for_operator",))
+    r = client.post("/api/v1/devices/connect", json={"device": "sim"})
+    assert r.status_code == 409 and "in use by job" in r.text

@@ -23,7 +23,7 @@ def free_port():
 
 def start(db, port):
     env = {**os.environ, "LASERALIGN_SIM_REALTIME": "true"}
-    proc = subprocess.Popen(LASERALIGN + ["serve", "--port", str(port), "--db", db], cwd=ROOT, env=env,
+    proc = subprocess.Popen(LASERALIGN + ["serve", "--port", str(port), "--db", db, "--no-viser"], cwd=ROOT, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     for _ in range(600):
         try:

@@ -1,9 +1,13 @@
-"""Job-runner fixtures: a real SQLite file and an executor that runs plan messages on the
-simulated world as fast as possible (no wall clock)."""
+"""Job-runner fixtures: a real SQLite file and a fast executor that carries plan messages out on
+the simulated world directly (unit tests of the runner; the service itself goes through the
+device drivers, see tests/backend/jobs/test_grid_plan.py)."""
+
+import asyncio
 
 import pytest
 
-from backend.jobs.sim_executor import SimWorldExecutor
+from backend.jobs.devices import SimulatedOperator
+from backend.plans.world_runner import execute
 from backend.storage.db import make_engine, make_sessionmaker
 from backend.storage.repo import Repo
 from sim.firmware import TransmitterTwin
@@ -13,8 +17,24 @@ from sim.world import World
 from tests.sim.test_world import SimplePD
 
 
-class WorldExecutor(SimWorldExecutor):
-    """Fast in-process executor for runner tests."""
+class WorldExecutor:
+    def __init__(self, world: World):
+        self.world = world
+        self.operator = SimulatedOperator(world)
+        self.safe_calls = 0
+
+    async def execute(self, msg):
+        await asyncio.sleep(0)  # let the event loop serve requests between messages
+        return execute(self.world, msg)
+
+    async def safe_state(self):
+        self.safe_calls += 1
+        if self.world.tx.mode != "e_stop":
+            self.world.tx.set_laser(False)
+            self.world.tx.stop()
+
+    async def operator_place(self, x_mm, y_mm, operator, point_index):
+        self.operator.place(x_mm, y_mm, operator, point_index)
 
 
 @pytest.fixture

@@ -5,35 +5,35 @@ import asyncio
 import numpy as np
 
 from api_schema.jobs import JobCreate, RectangularGrid
+from backend.jobs.devices import open_node
 from backend.jobs.results import job_results
 from backend.jobs.runner import JobRunner
-from backend.jobs.sim_devices import build_world
-from backend.jobs.sim_executor import SimWorldExecutor
 from backend.plans.jobs import job_plan
 from backend.settings import Settings
 
 
 def run_grid(repo, drift_mm_per_s, correct):
-    settings = Settings(sim_realtime=False)
-    world = build_world(settings)
-    world.laser_drift_mm_per_s = drift_mm_per_s
-    ex = SimWorldExecutor(world)
+    settings = Settings(sim_realtime=False)  # the simulator behind the protocol, in lockstep
     spec = JobCreate(kind="flatness_grid", unattended=True, drift_correct=correct,
                      grid=RectangularGrid(rows=2, columns=2, spacing_x_mm=3000, spacing_y_mm=3000),
                      transmitter_x_mm=settings.sim_tx_x_mm, transmitter_y_mm=settings.sim_tx_y_mm)
 
     async def main():
-        runner = JobRunner(repo, {"default": ex}, job_plan)
+        node = await open_node(settings, lambda doc: None)
+        node.world.laser_drift_mm_per_s = drift_mm_per_s
+        runner = JobRunner(repo, {"default": node}, job_plan)
         await runner.start()
         job_id = runner.submit(spec)
-        for _ in range(200000):
+        for _ in range(30000):  # bounded: at most 300 s
             if repo.job(job_id).state in ("completed", "failed"):
                 break
-            await asyncio.sleep(0)
+            await asyncio.sleep(0.01)
         await runner.stop()
-        return job_id
+        await node.close()
+        return job_id, node
 
-    job_id = asyncio.run(main())
+    job_id, node = asyncio.run(main())
+    world, ex = node.world, node
     job = repo.job(job_id)
     pts = repo.points(job_id)
     truth = np.array([float(world.surface_height_mm(ex.placements[p.index].x_mm, ex.placements[p.index].y_mm))

@@ -1,0 +1,116 @@
+"""What the job runner and the routes see of one device pair: plan messages carried out over the
+drivers (backend/devices), the safe state, status, the live telemetry stream; and, on the
+simulator, the world behind the emulator (truth) and the simulated operator's hands.
+
+The choice sim / serial is made once, in ``backend.devices.factory.open_devices``; here the
+device setting is only completed: with ``sim_realtime`` off the simulator runs in lockstep (as
+fast as possible) and the world gets the service's surface, pose and detector.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict
+
+import numpy as np
+
+from backend.devices.factory import open_devices, parse_device_setting
+from backend.plans import messages as m
+from backend.settings import Settings
+from sim.optics import Detector, LaserParams
+from sim.surfaces import random_surface
+from sim.world import Placement, World, make_world
+
+
+def build_world(settings: Settings) -> World:
+    """The simulated floor: reference rig, `best` controller, seeded surface, thesis detector."""
+    surface = random_surface(settings.sim_seed, kind=settings.sim_surface_kind, size_mm=settings.sim_surface_size_mm,
+                             amplitude_mm=settings.sim_surface_amplitude_mm)
+    detector = Detector(distance_m=10.0, bearing_rad=0.0, latency_jitter_s=0.010)
+    return make_world(seed=settings.sim_seed, controller="best", detector_template=detector, surface=surface,
+                      laser=LaserParams(heading_rad=settings.sim_tx_heading_rad), tx_x_mm=settings.sim_tx_x_mm,
+                      tx_y_mm=settings.sim_tx_y_mm)
+
+
+def device_setting(settings: Settings, device: str | None = None) -> str:
+    text = (device or settings.device).strip()
+    if text == "sim" and not settings.sim_realtime:
+        return "sim#lockstep"
+    return text
+
+
+class SimulatedOperator:
+    """The simulated operator's hands: puts the detector near the planned point (uniform in a
+    disc of the job's placement error, seeded by point) and remembers where it really stood."""
+
+    def __init__(self, world: World):
+        self.world = world
+        self.placements: dict[int, Placement] = {}
+
+    def place(self, x_mm: float, y_mm: float, operator, point_index: int) -> Placement:
+        rng = np.random.default_rng([operator.seed, point_index])
+        r = operator.placement_error_mm * math.sqrt(rng.random())
+        a = 2 * math.pi * rng.random()
+        yaw = operator.yaw_error_rad * (2 * rng.random() - 1)
+        placement = Placement(x_mm + r * math.cos(a), y_mm + r * math.sin(a), yaw)
+        self.world.place_detector(placement)
+        self.placements[point_index] = placement
+        return placement
+
+
+class DeviceNode:
+    def __init__(self, devices, world: World | None, publish=lambda doc: None):
+        self.devices = devices
+        self.world = world
+        self.publish = publish
+        self.executor = devices.executor()
+        self.operator = SimulatedOperator(world) if world is not None else None
+
+    @property
+    def placements(self) -> dict:
+        return self.operator.placements if self.operator is not None else {}
+
+    async def execute(self, msg):
+        answer = await self.executor.execute(msg)
+        if isinstance(answer, m.Arrivals) and answer.telemetry:
+            tel = answer.telemetry
+            self.publish({"type": "telemetry", "t_s": [s.t_s for s in tel], "theta_rad": [s.theta_rad for s in tel],
+                          "theta_ref_rad": [s.theta_ref_rad for s in tel], "voltage_v": [s.voltage_v for s in tel],
+                          "current_a": [s.current_a for s in tel]})
+        return answer
+
+    async def safe_state(self) -> None:
+        tx = self.devices.transmitter
+        if tx.connected and tx.status.mode != "e_stop":
+            await tx.set_laser(False)
+            await tx.stop()
+
+    def status(self) -> dict:
+        tx, det = self.devices.transmitter.status, self.devices.detector.status
+        return {"device": self.devices.description, "simulated": self.world is not None,
+                "transmitter": asdict(tx), "detector": asdict(det),
+                "latency_ms": self.devices.transmitter.latency.summaries() | self.devices.detector.latency.summaries()}
+
+    async def close(self) -> None:
+        await self.devices.close()
+
+
+class SimDeviceNode(DeviceNode):
+    """On the simulator the runner may ask the simulated operator to place the detector."""
+
+    async def operator_place(self, x_mm: float, y_mm: float, operator, point_index: int) -> None:
+        self.operator.place(x_mm, y_mm, operator, point_index)
+
+
+async def open_node(settings: Settings, publish, device: str | None = None) -> DeviceNode:
+    setting = device_setting(settings, device)
+    world = build_world(settings) if parse_device_setting(setting).kind == "sim" else None
+    devices = open_devices(setting, world=world, seed=settings.sim_seed)
+    await devices.connect()
+    await devices.transmitter.set_telemetry(True)
+    node_cls = SimDeviceNode if world is not None else DeviceNode
+    return node_cls(devices, world, publish)
+
+
+async def service_devices(settings: Settings, publish) -> dict:
+    return {"default": await open_node(settings, publish)}
