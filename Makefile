@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run test lint bench lock clean browser-deps
+.PHONY: setup run test lint bench lock clean browser-deps compose-deps openapi
 
 $(STAMP): requirements.lock pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -29,13 +29,25 @@ lint: setup
 browser-deps:
 	command -v chromium >/dev/null || (apt-get update && apt-get install -y chromium)
 
+## compose-deps: a client that can validate docker-compose.yml (no Docker engine is needed)
+compose-deps:
+	docker compose version >/dev/null 2>&1 || command -v docker-compose >/dev/null || \
+		(apt-get update && apt-get install -y docker-compose)
+
 ## test: lint, then the whole test suite
-test: lint browser-deps
+test: lint browser-deps compose-deps
 	$(BIN)/python -m pytest
+
+## openapi: export the service's OpenAPI document into api_schema/
+openapi: setup
+	$(BIN)/laseralign openapi
 
 ## bench: every speed benchmark, each against a baseline measured in the same run
 bench: setup
 	$(BIN)/laseralign bench sim
+	$(BIN)/laseralign bench controllers --quick
+	$(BIN)/laseralign bench localize --distance-m 40 --prior grid --trials 50
+	$(BIN)/laseralign bench api
 
 ## lock: re-resolve requirements.lock from pyproject.toml (needs uv)
 lock:

@@ -1,13 +1,24 @@
-# The API service on the simulated transmitter. (The serial emulator service joins it when
-# the device layer lands: see issue "The service".)
+# The API service and the transmitter/detector emulator, connected over socket:// exactly as
+# the service talks to real devices over a serial link. No port is published beyond the
+# host's loopback.
 services:
+  emulator:
+    build: .
+    image: laseralign:latest
+    command: ["laseralign", "emulate", "--tcp", "7000", "--host", "0.0.0.0"]
+    expose:
+      - "7000"
+      - "7001"
   api:
     build: .
     image: laseralign:latest
+    depends_on:
+      - emulator
+    command: ["laseralign", "serve", "--host", "0.0.0.0", "--port", "8000", "--no-viser",
+              "--device", "socket://emulator:7000"]
     ports:
       - "127.0.0.1:8000:8000"
     environment:
-      LASERALIGN_DEVICE: sim
       LASERALIGN_DB_URL: sqlite:////data/laseralign.sqlite
     volumes:
       - laseralign-data:/data
