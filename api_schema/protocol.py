@@ -188,6 +188,16 @@ class Battery(_Msg):
     pct: float = Field(ge=0.0, le=100.0)
 
 
+class SimPlace(_Msg):
+    """Simulator only (detector link): the simulated operator puts the detector at a floor point.
+    Real detectors refuse it."""
+
+    type: Literal["sim_place"] = "sim_place"
+    x_mm: float = Field(ge=-1e6, le=1e6)
+    y_mm: float = Field(ge=-1e6, le=1e6)
+    yaw_rad: float = Field(default=0.0, ge=-1.6, le=1.6)
+
+
 class SimSync(_Msg):
     """Simulator only: the detector's frames for the last ``sim_advance`` are all sent."""
 
@@ -195,13 +205,13 @@ class SimSync(_Msg):
 
 
 HOST_MESSAGES = (Hello, GetStatus, MoveTo, Sweep, Stop, EStop, ResetFault, SetIdle, Laser, SetController,
-                 Telemetry, SimAdvance)
+                 Telemetry, SimAdvance, SimPlace)
 TX_MESSAGES = (Ack, Nak, Fault, TxStatus, TelemetryBatch, Notice)
 DET_MESSAGES = (Ack, Nak, Fault, DetStatus, Beam, PsdBatch, Battery, SimSync)
 
 Message = Annotated[
     Ack | Nak | Fault | Hello | GetStatus | MoveTo | Sweep | Stop | EStop | ResetFault | SetIdle | Laser
-    | SetController | Telemetry | SimAdvance | TxStatus | TelemetryBatch | Notice | DetStatus | Beam | PsdBatch
+    | SetController | Telemetry | SimAdvance | SimPlace | TxStatus | TelemetryBatch | Notice | DetStatus | Beam | PsdBatch
     | Battery | SimSync,
     Field(discriminator="type"),
 ]

@@ -37,6 +37,15 @@ class DetectorDriver(DeviceLink):
         await super().connect()
         return self.status
 
+    @property
+    def simulated(self) -> bool:
+        """The far end is the emulator (it accepts the simulator-only commands)."""
+        return self._status.firmware.startswith("laseralign-emulator")
+
+    async def sim_place(self, x_mm: float, y_mm: float, yaw_rad: float = 0.0) -> None:
+        """Simulator only: the simulated operator puts the detector at a floor point."""
+        await self.request(p.SimPlace(x_mm=x_mm, y_mm=y_mm, yaw_rad=yaw_rad))
+
     async def get_status(self) -> DetectorStatus:
         await self.request(p.GetStatus())
         return self.status

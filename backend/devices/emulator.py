@@ -23,7 +23,7 @@ from __future__ import annotations
 from api_schema import protocol as p
 from backend.devices.codec import Frame, FrameDecoder, FrameFault, SequenceCounter, encode_frame
 from sim.firmware import FirmwareError
-from sim.world import World
+from sim.world import Placement, World
 
 FIRMWARE = "laseralign-emulator 0.1"
 LINKS = ("tx", "det")
@@ -138,6 +138,13 @@ class EmulatorCore:
     def _on_det_command(self, frame: Frame) -> None:
         if isinstance(frame.msg, p.Hello | p.GetStatus):
             self._send("det", self._det_status(frame.seq))
+        elif isinstance(frame.msg, p.SimPlace):
+            try:
+                self.world.place_detector(Placement(frame.msg.x_mm, frame.msg.y_mm, frame.msg.yaw_rad))
+            except ValueError as exc:
+                self._send("det", p.Nak(ack_seq=frame.seq, error=f"sim_place: {exc}"))
+                return
+            self._send("det", p.Ack(ack_seq=frame.seq))
         else:
             self._send("det", p.Nak(ack_seq=frame.seq, error=f"the detector does not accept {frame.msg.type}"))
 

@@ -39,20 +39,25 @@ def device_setting(settings: Settings, device: str | None = None) -> str:
     return text
 
 
+def simulated_placement(x_mm: float, y_mm: float, operator, point_index: int) -> Placement:
+    """Where the simulated operator's hands put the detector: near the planned point, uniform in
+    a disc of the job's placement error, yawed a little; seeded by the point."""
+    rng = np.random.default_rng([operator.seed, point_index])
+    r = operator.placement_error_mm * math.sqrt(rng.random())
+    a = 2 * math.pi * rng.random()
+    yaw = operator.yaw_error_rad * (2 * rng.random() - 1)
+    return Placement(x_mm + r * math.cos(a), y_mm + r * math.sin(a), yaw)
+
+
 class SimulatedOperator:
-    """The simulated operator's hands: puts the detector near the planned point (uniform in a
-    disc of the job's placement error, seeded by point) and remembers where it really stood."""
+    """Places the detector in a world directly and remembers where it really stood."""
 
     def __init__(self, world: World):
         self.world = world
         self.placements: dict[int, Placement] = {}
 
     def place(self, x_mm: float, y_mm: float, operator, point_index: int) -> Placement:
-        rng = np.random.default_rng([operator.seed, point_index])
-        r = operator.placement_error_mm * math.sqrt(rng.random())
-        a = 2 * math.pi * rng.random()
-        yaw = operator.yaw_error_rad * (2 * rng.random() - 1)
-        placement = Placement(x_mm + r * math.cos(a), y_mm + r * math.sin(a), yaw)
+        placement = simulated_placement(x_mm, y_mm, operator, point_index)
         self.world.place_detector(placement)
         self.placements[point_index] = placement
         return placement
@@ -64,11 +69,7 @@ class DeviceNode:
         self.world = world
         self.publish = publish
         self.executor = devices.executor()
-        self.operator = SimulatedOperator(world) if world is not None else None
-
-    @property
-    def placements(self) -> dict:
-        return self.operator.placements if self.operator is not None else {}
+        self.placements: dict[int, Placement] = {}  # sim: where the detector really stood, by point
 
     async def execute(self, msg):
         answer = await self.executor.execute(msg)
@@ -96,10 +97,13 @@ class DeviceNode:
 
 
 class SimDeviceNode(DeviceNode):
-    """On the simulator the runner may ask the simulated operator to place the detector."""
+    """The far end is the simulator (in-process or the emulator over a serial link): the runner
+    may ask the simulated operator to place the detector, which goes over the protocol too."""
 
     async def operator_place(self, x_mm: float, y_mm: float, operator, point_index: int) -> None:
-        self.operator.place(x_mm, y_mm, operator, point_index)
+        placement = simulated_placement(x_mm, y_mm, operator, point_index)
+        await self.devices.detector.sim_place(placement.x_mm, placement.y_mm, placement.yaw_rad)
+        self.placements[point_index] = placement
 
 
 async def open_node(settings: Settings, publish, device: str | None = None) -> DeviceNode:
@@ -108,7 +112,7 @@ async def open_node(settings: Settings, publish, device: str | None = None) -> D
     devices = open_devices(setting, world=world, seed=settings.sim_seed)
     await devices.connect()
     await devices.transmitter.set_telemetry(True)
-    node_cls = SimDeviceNode if world is not None else DeviceNode
+    node_cls = SimDeviceNode if devices.detector.simulated else DeviceNode
     return node_cls(devices, world, publish)
 
 

@@ -60,7 +60,7 @@ def test_every_message_type_round_trips(cls):
         "ack": dict(ack_seq=1), "nak": dict(ack_seq=1, error="no"), "fault": dict(code="e_stop", t_event_us=5),
         "move_to": dict(theta_rad=-0.1), "sweep": dict(omega_rad_s=0.02, end_rad=0.3), "laser": dict(on=False),
         "set_controller": dict(name="pd", gains={"kp": 40.0}), "telemetry": dict(on=True),
-        "sim_advance": dict(dt_s=0.01),
+        "sim_advance": dict(dt_s=0.01), "sim_place": dict(x_mm=1000.0, y_mm=-20.0, yaw_rad=0.01),
         "tx_status": dict(firmware="x", mode="idle", laser_on=False, theta_rad=0.0, theta_ref_rad=0.0,
                           controller="pd"),
         "telemetry_batch": dict(t0_us=0, period_us=2000, mode="position", theta_rad=[0.1, 0.2],
