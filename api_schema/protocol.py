@@ -211,8 +211,8 @@ DET_MESSAGES = (Ack, Nak, Fault, DetStatus, Beam, PsdBatch, Battery, SimSync)
 
 Message = Annotated[
     Ack | Nak | Fault | Hello | GetStatus | MoveTo | Sweep | Stop | EStop | ResetFault | SetIdle | Laser
-    | SetController | Telemetry | SimAdvance | SimPlace | TxStatus | TelemetryBatch | Notice | DetStatus | Beam | PsdBatch
-    | Battery | SimSync,
+    | SetController | Telemetry | SimAdvance | SimPlace | TxStatus | TelemetryBatch | Notice | DetStatus | Beam
+    | PsdBatch | Battery | SimSync,
     Field(discriminator="type"),
 ]
 MESSAGE_ADAPTER: TypeAdapter = TypeAdapter(Message)
