@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run test lint bench lock clean browser-deps compose-deps openapi
+.PHONY: setup run test lint bench lock clean browser-deps compose-deps db-deps openapi
 
 $(STAMP): requirements.lock pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -34,8 +34,12 @@ compose-deps:
 	docker compose version >/dev/null 2>&1 || command -v docker-compose >/dev/null || \
 		(apt-get update && apt-get install -y docker-compose)
 
+## db-deps: Debian's PostgreSQL server, for the storage test on PostgreSQL (started by the test itself)
+db-deps:
+	ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1 || (apt-get update && apt-get install -y postgresql)
+
 ## test: lint, then the whole test suite
-test: lint browser-deps compose-deps
+test: lint browser-deps compose-deps db-deps
 	$(BIN)/python -m pytest
 
 ## openapi: export the service's OpenAPI document into api_schema/
