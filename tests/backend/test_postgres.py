@@ -50,7 +50,8 @@ def test_jobs_points_and_readings_round_trip_on_postgres(pg_url):
     engine = make_engine(pg_url)
     assert engine.dialect.name == "postgresql"
     repo = Repo(make_sessionmaker(engine))
-    spec = JobCreate(kind="flatness_grid", grid=RectangularGrid(rows=1, columns=2, spacing_x_mm=1000, spacing_y_mm=1000))
+    grid = RectangularGrid(rows=1, columns=2, spacing_x_mm=1000, spacing_y_mm=1000)
+    spec = JobCreate(kind="flatness_grid", grid=grid)
     job_id = repo.create_job(spec)
     repo.record_point(job_id, 1, state="measured", readings=[(0.0, 0.01, -0.2), (0.01, 0.0, -0.21)],
                       documents=[("event", {"n": 2})], attempts=1, height_mm=0.205)
