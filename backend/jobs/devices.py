@@ -87,8 +87,12 @@ class DeviceNode:
             await tx.stop()
 
     def status(self) -> dict:
+        """A flat summary (what the console and the 3D view show) plus both drivers' details."""
         tx, det = self.devices.transmitter.status, self.devices.detector.status
-        return {"device": self.devices.description, "simulated": self.world is not None,
+        return {"kind": "sim" if self.devices.detector.simulated else "serial", "device": self.devices.description,
+                "simulated": self.devices.detector.simulated, "connected": tx.connected and det.connected,
+                "laser_on": tx.laser_on, "mode": tx.mode, "theta_rad": tx.theta_rad, "controller": tx.controller,
+                "fault": tx.fault or det.fault, "detector_placed": det.placed, "battery_pct": det.battery_pct,
                 "transmitter": asdict(tx), "detector": asdict(det),
                 "latency_ms": self.devices.transmitter.latency.summaries() | self.devices.detector.latency.summaries()}
 

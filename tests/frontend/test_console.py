@@ -44,8 +44,8 @@ def test_operator_runs_a_whole_sim_job_and_reads_the_results(browser_page: Page,
     page.set_default_timeout(TIMEOUT_MS)
     setup_console(page, server, unit)
     shot(page, artifacts, f"{size}-1-device")
-    # connecting a serial URL needs a restart while the service has no connect route
-    expect(page.locator("#connect")).to_contain_text("--device URL")
+    # the service has POST /api/v1/devices/connect: the console offers sim or a serial URL
+    expect(page.locator("#connect")).to_contain_text("serial URL")
 
     spacing = "3000" if unit == "mm" else "118.11"  # 3 m either way
     tolerance = "1" if unit == "mm" else "0.04"
