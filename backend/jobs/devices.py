@@ -78,6 +78,11 @@ class DeviceNode:
             self.publish({"type": "telemetry", "t_s": [s.t_s for s in tel], "theta_rad": [s.theta_rad for s in tel],
                           "theta_ref_rad": [s.theta_ref_rad for s in tel], "voltage_v": [s.voltage_v for s in tel],
                           "current_a": [s.current_a for s in tel]})
+        if isinstance(answer, m.Arrivals) and answer.readings:
+            rd = answer.readings
+            self.publish({"type": "psd", "t_sample_s": [r.t_sample_s for r in rd],
+                          "h_mm": [r.h_mm if r.on else None for r in rd],
+                          "v_mm": [r.v_mm if r.on else None for r in rd]})
         return answer
 
     async def safe_state(self) -> None:

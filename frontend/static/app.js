@@ -349,6 +349,15 @@ function onDoc(doc) {
   } else if (doc.type === "telemetry" && doc.theta_rad && doc.theta_rad.length) {
     const th = doc.theta_rad[doc.theta_rad.length - 1];
     $("#live-theta").textContent = `${(th * 180 / Math.PI).toFixed(3)}°`;
+  } else if (doc.type === "psd" && doc.h_mm && doc.h_mm.length) {
+    // live PSD readings (100 Hz): the newest one with the beam on the PSD moves the target
+    let k = doc.h_mm.length - 1;
+    while (k >= 0 && (doc.h_mm[k] == null || doc.v_mm[k] == null)) k--;
+    if (k >= 0 && document.body.dataset.screen === "run") {
+      state.lastPsd = { h_mm: doc.h_mm[k], v_mm: doc.v_mm[k], label: "live" };
+      drawTarget($("#psd"), state.lastPsd);
+      $("#psd-label").textContent = "(live)";
+    }
   }
 }
 

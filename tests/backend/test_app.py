@@ -120,3 +120,19 @@ def test_connect_while_a_job_runs_is_refused(client):
     wait_state(client, job["id"], ("waiting_for_operator",))
     r = client.post("/api/v1/devices/connect", json={"device": "sim"})
     assert r.status_code == 409 and "in use by job" in r.text
+
+
+def test_stream_carries_job_state_telemetry_and_live_psd_readings(client, settings):
+    spec = {"kind": "measure", "unattended": True, "point": {"x_mm": 3000.0, "y_mm": 500.0},
+            "transmitter_x_mm": settings.sim_tx_x_mm, "transmitter_y_mm": settings.sim_tx_y_mm}
+    seen = set()
+    with client.websocket_connect("/api/v1/stream") as ws:
+        assert client.post("/api/v1/jobs", json=spec).status_code == 201
+        for _ in range(20000):
+            doc = ws.receive_json()
+            seen.add(doc["type"])
+            if doc["type"] == "psd":
+                assert any(h is not None for h in doc["h_mm"])
+            if {"job", "telemetry", "psd"} <= seen:
+                break
+    assert {"job", "telemetry", "psd"} <= seen
