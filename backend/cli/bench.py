@@ -4,13 +4,8 @@ in the same run. Progress goes to stderr; ``--json`` prints one clean JSON docum
 from __future__ import annotations
 
 import json
-import sys
 
-
-def _progress(args):
-    if args.quiet:
-        return lambda s: None
-    return lambda s: print(s, file=sys.stderr, flush=True)
+from backend.cli.common import add_output_flags, progress
 
 
 def _emit(args, result: dict) -> int:
@@ -26,7 +21,7 @@ def _sim(args) -> int:
     from backend.bench import sim
 
     return _emit(args, sim.run(seconds=args.seconds, repeats=args.repeats, batch_runs=args.batch_runs,
-                               progress=_progress(args)))
+                               progress=progress(args)))
 
 
 def _localize(args) -> int:
@@ -34,14 +29,14 @@ def _localize(args) -> int:
 
     return _emit(args, localize.run(distance_m=args.distance_m, prior=args.prior, detector=args.detector,
                                     trials=args.trials, seed=args.seed, workers=args.workers,
-                                    progress=_progress(args)))
+                                    progress=progress(args)))
 
 
 def _controllers(args) -> int:
     from backend.bench import controllers
 
     return _emit(args, controllers.run(mc=args.mc, quick=args.quick, png=args.png or None,
-                                       progress=_progress(args)))
+                                       progress=progress(args)))
 
 
 def _api(args) -> int:
@@ -49,7 +44,7 @@ def _api(args) -> int:
 
     return _emit(args, api.run(seconds=args.seconds, rate_hz=args.rate_hz, ws_clients=args.ws_clients,
                                e2e=not args.no_e2e, load=not args.no_load,
-                               placement_error_mm=args.placement_error_mm, progress=_progress(args)))
+                               placement_error_mm=args.placement_error_mm, progress=progress(args)))
 
 
 def register(sub) -> None:
@@ -59,8 +54,7 @@ def register(sub) -> None:
     s.add_argument("--seconds", type=float, default=10.0)
     s.add_argument("--repeats", type=int, default=5)
     s.add_argument("--batch-runs", type=int, default=64)
-    s.add_argument("--json", action="store_true")
-    s.add_argument("--quiet", action="store_true")
+    add_output_flags(s)
     s.set_defaults(func=_sim)
     lo = bsub.add_parser("localize", help="find, centre and range the detector in the simulated world")
     lo.add_argument("--distance-m", type=float, default=40.0)
@@ -69,15 +63,13 @@ def register(sub) -> None:
     lo.add_argument("--trials", type=int, default=200)
     lo.add_argument("--seed", type=int, default=0)
     lo.add_argument("--workers", type=int, default=1, help="worker processes for the trials")
-    lo.add_argument("--json", action="store_true")
-    lo.add_argument("--quiet", action="store_true")
+    add_output_flags(lo)
     lo.set_defaults(func=_localize)
     c = bsub.add_parser("controllers", help="thesis step-response tables and our controller on the reference rig")
     c.add_argument("--mc", type=int, default=200, help="Monte Carlo plants for the best controller (0: none)")
     c.add_argument("--quick", action="store_true", help="shorter runs, at most 20 Monte Carlo plants")
     c.add_argument("--png", default="bench-controllers.png", help="step-response figure ('' for none)")
-    c.add_argument("--json", action="store_true")
-    c.add_argument("--quiet", action="store_true")
+    add_output_flags(c)
     c.set_defaults(func=_controllers)
     a = bsub.add_parser("api", help="service p99 under load, telemetry fan-out, end-to-end flatness in sim")
     a.add_argument("--seconds", type=float, default=10.0, help="length of each load phase")
@@ -87,6 +79,5 @@ def register(sub) -> None:
     a.add_argument("--no-load", action="store_true", help="skip the load and WebSocket phases")
     a.add_argument("--placement-error-mm", type=float, default=5.0,
                    help="simulated operator's placement error in the end-to-end run")
-    a.add_argument("--json", action="store_true")
-    a.add_argument("--quiet", action="store_true")
+    add_output_flags(a)
     a.set_defaults(func=_api)

@@ -4,20 +4,14 @@ prints one clean JSON document on stdout."""
 
 from __future__ import annotations
 
-import sys
-
-
-def _progress(args):
-    if getattr(args, "quiet", False):
-        return lambda s: None
-    return lambda s: print(s, file=sys.stderr, flush=True)
+from backend.cli.common import add_output_flags, progress
 
 
 def _diagnose(args) -> int:
     from backend.analysis.diagnosis import diagnose
 
     rep = diagnose(args.log, args.model, args.validate, out_dir=args.out, horizon=args.horizon,
-                   block_s=args.block_s, progress=_progress(args))
+                   block_s=args.block_s, progress=progress(args))
     if args.out:
         from pathlib import Path
 
@@ -42,7 +36,7 @@ def _diagnose(args) -> int:
 def _benchmark(args) -> int:
     from backend.analysis.diagnosis.benchmark import run_benchmark
 
-    rep = run_benchmark(cases=args.cases, seed=args.seed, workers=args.workers, progress=_progress(args))
+    rep = run_benchmark(cases=args.cases, seed=args.seed, workers=args.workers, progress=progress(args))
     if args.json:
         print(rep.model_dump_json(indent=2))
         return 0
@@ -62,13 +56,11 @@ def register(sub) -> None:
     p.add_argument("--out", default=None, help="directory for PNG plots and diagnosis.json")
     p.add_argument("--horizon", type=int, default=50, help="prediction horizon in samples (dc_motor_gear)")
     p.add_argument("--block-s", type=float, default=None, help="length of the alternating held-out blocks")
-    p.add_argument("--json", action="store_true")
-    p.add_argument("--quiet", action="store_true")
+    add_output_flags(p)
     p.set_defaults(func=_diagnose)
     b = sub.add_parser("diagnose-benchmark", help="blind check of the diagnosis on simulated logs")
     b.add_argument("--cases", type=int, default=40)
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--workers", type=int, default=2)
-    b.add_argument("--json", action="store_true")
-    b.add_argument("--quiet", action="store_true")
+    add_output_flags(b)
     b.set_defaults(func=_benchmark)
