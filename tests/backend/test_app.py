@@ -123,16 +123,16 @@ def test_connect_while_a_job_runs_is_refused(client):
 
 
 def test_stream_carries_job_state_telemetry_and_live_psd_readings(client, settings):
+    """What every WebSocket client of /api/v1/stream receives (the fan-out to real WebSocket
+    clients is measured by `laseralign bench api`)."""
     spec = {"kind": "measure", "unattended": True, "point": {"x_mm": 3000.0, "y_mm": 500.0},
             "transmitter_x_mm": settings.sim_tx_x_mm, "transmitter_y_mm": settings.sim_tx_y_mm}
-    seen = set()
-    with client.websocket_connect("/api/v1/stream") as ws:
-        assert client.post("/api/v1/jobs", json=spec).status_code == 201
-        for _ in range(20000):
-            doc = ws.receive_json()
-            seen.add(doc["type"])
-            if doc["type"] == "psd":
-                assert any(h is not None for h in doc["h_mm"])
-            if {"job", "telemetry", "psd"} <= seen:
-                break
-    assert {"job", "telemetry", "psd"} <= seen
+    q = client.app.state.service.broadcaster.subscribe()
+    job = client.post("/api/v1/jobs", json=spec).json()
+    assert wait_state(client, job["id"], ("completed", "failed"))["state"] == "completed"
+    docs = []
+    while not q.empty():
+        docs.append(q.get_nowait())
+    kinds = {d["type"] for d in docs}
+    assert {"job", "telemetry", "psd"} <= kinds
+    assert any(h is not None for d in docs if d["type"] == "psd" for h in d["h_mm"])
