@@ -7,9 +7,11 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 JobKind = Literal["localize", "align", "measure", "flatness_grid"]
-JobState = Literal["queued", "running", "waiting_for_operator", "paused", "completed", "failed", "cancelled"]
-ACTIVE_STATES = ("queued", "running", "waiting_for_operator", "paused")
-FINAL_STATES = ("completed", "failed", "cancelled")
+JobState = Literal["queued", "running", "waiting_for_operator", "waiting_for_device", "paused",
+                   "completed", "incomplete", "failed", "cancelled"]
+ACTIVE_STATES = ("queued", "running", "waiting_for_operator", "waiting_for_device", "paused")
+# completed: every point measured; incomplete: some measured, some failed; failed: none, or the job could not run
+FINAL_STATES = ("completed", "incomplete", "failed", "cancelled")
 
 
 class GridPoint(BaseModel):
@@ -83,7 +85,16 @@ class JobCreate(BaseModel):
     drift_correct: bool = Field(default=False, description="subtract the fitted laser drift from the heights")
     transmitter_x_mm: float = 0.0
     transmitter_y_mm: float = 0.0
-    transmitter_heading_rad: float = 0.0
+    transmitter_heading_rad: float | None = Field(
+        default=0.0, description="entered heading; null: unknown, the first point is searched over the full turn")
+    transmitter_position_tolerance_mm: float = Field(
+        default=300.0, ge=0, le=5000, description="how far the entered position may be off")
+    transmitter_heading_tolerance_rad: float = Field(
+        default=0.26, ge=0, le=3.1416, description="how far the entered heading may be off (0.26 rad ~ 15 deg)")
+    link_timeout_s: float = Field(default=300.0, gt=0, le=86400,
+                                  description="a lost device link fails the job only after this long")
+    beam_block_timeout_s: float = Field(default=10.0, gt=0, le=600,
+                                        description="vanished readings: wait this long, then retry the point")
 
 
 class PointPublic(BaseModel):
@@ -100,6 +111,8 @@ class PointPublic(BaseModel):
     attempts: int = 0
     n_readings: int = 0
     sequence: int | None = Field(default=None, description="order in which the point was measured (1 = first)")
+    failure_reason: str | None = Field(
+        default=None, description="why a point failed: not found in window, beam blocked, quality gate, device lost…")
 
 
 class Prompt(BaseModel):

@@ -43,6 +43,7 @@ class PointRow(Base):
     attempts: Mapped[int] = mapped_column(Integer, default=0)
     n_readings: Mapped[int] = mapped_column(Integer, default=0)
     sequence: Mapped[int | None] = mapped_column(Integer, nullable=True)  # order in which it was measured
+    failure_reason: Mapped[str | None] = mapped_column(Text, nullable=True)  # why a failed point failed
 
 
 class ReadingRow(Base):

@@ -116,7 +116,8 @@ class Repo:
                                 sequence=r.sequence,
                                 height_mm=r.height_mm, spread_mm=r.spread_mm,
                                 centring_residual_mm=r.centring_residual_mm, distance_m=r.distance_m,
-                                bearing_rad=r.bearing_rad, attempts=r.attempts, n_readings=r.n_readings)
+                                bearing_rad=r.bearing_rad, attempts=r.attempts, n_readings=r.n_readings,
+                                failure_reason=r.failure_reason)
                     for r in rows]
 
     def record_point(self, job_id: int, index: int, *, state: str, readings: list[tuple[float, float, float]],
