@@ -7,6 +7,12 @@ Carlo over ``mc`` perturbed plants (sim/control/robustness.py) checks the ``best
 ``best`` is run as deployed: the start-up identification (sim/control/identify.py) on its own
 power-up of the rig first, its plant time reported separately; the Monte Carlo does the same per
 plant. A PNG of the step responses (like the thesis's Fig 4.12 and 4.25) is written to ``png``.
+
+The small-step table (issue 13, sim/control/small_steps.py) times 0.1 mrad-0.1 rad steps of
+``best`` against the discrete-time (500 Hz ZOH) minimum-time bound of each plant, on the
+reference rig and on ``small_plants`` perturbed plants. The Monte Carlo runs on ``mc_seeds``,
+which should not be the tuning seeds (robustness.TUNING_SEEDS); it reports each pass rate with a
+Wilson 95 % interval.
 """
 
 from __future__ import annotations
@@ -20,7 +26,16 @@ from sim.control import make_controller, min_time_bound_s, run_closed_loop, step
 from sim.control.identify import identify_drive
 from sim.control.lqi import THESIS_EQ_4_32_K, lqi_gains
 from sim.control.pid import TABLE_4_2_ITAE
-from sim.control.robustness import lqi_loop_margins, meets_targets, monte_carlo, pid_loop_margins
+from sim.control.robustness import (
+    TUNING_SEEDS,
+    identify_plant,
+    lqi_loop_margins,
+    meets_targets,
+    monte_carlo,
+    monte_carlo_plants,
+    pid_loop_margins,
+)
+from sim.control.small_steps import SLACK_S, SMALL_STEPS_RAD, small_step_table
 from sim.params import CONTROL_PERIOD_S
 from sim.plant import Plant
 from sim.rig import reference_rig
@@ -43,6 +58,15 @@ def _finite(x):
     if isinstance(x, float) and not math.isfinite(x):
         return None
     return x
+
+
+def _clean(x):
+    """JSON-safe copy: non-finite floats become None, recursively."""
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    return _finite(x)
 
 
 def _plot(traces: dict, png: str) -> None:
@@ -76,7 +100,11 @@ def _plot(traces: dict, png: str) -> None:
     plt.close(fig)
 
 
+DEFAULT_MC_SEEDS = (101,)
+
+
 def run(mc: int = 200, quick: bool = False, png: str | None = "bench-controllers.png", seed: int = 1,
+        mc_seeds: tuple[int, ...] = DEFAULT_MC_SEEDS, small_plants: int = 20,
         progress: Callable[[str], None] = lambda s: None) -> dict:
     rig = reference_rig()
     duration_s = 3.0 if quick else 8.0
@@ -118,14 +146,59 @@ def run(mc: int = 200, quick: bool = False, png: str | None = "bench-controllers
                          "pid_itae": pid_loop_margins(TABLE_4_2_ITAE),
                          "pid_itae_no_current_filter": pid_loop_margins(TABLE_4_2_ITAE, current_filter_sos=False),
                          "lqi_ema_speed": lqi_loop_margins(k), "lqi_true_state": lqi_loop_margins(k, ema_alpha=None)}
+    n_small = min(small_plants, 5) if quick else small_plants
+    progress(f"small steps: best on the reference rig and {n_small} perturbed plants (seed {mc_seeds[0]}) ...")
+    cases = [(rig, seed, ident)] + [(p.rig, p.seed, identify_plant(p))
+                                    for p in monte_carlo_plants(n_small, seed=mc_seeds[0])]
+    result["small_steps"] = {
+        "criterion": f"settling into +-min(50 urad, 20 % of the step) <= discrete-time bound + {SLACK_S * 1e3:g} ms",
+        "bound": "minimum time at 500 Hz ZOH, |V| <= 6 V, 3-state model (sim/control/bound.py)",
+        "perturbed_seed": mc_seeds[0],
+        "rows": [{k: _finite(v) for k, v in r.items()} for r in small_step_table(cases, SMALL_STEPS_RAD,
+                                                                                  progress=progress)]}
     if mc > 0:
         n_mc = min(mc, 20) if quick else mc
-        progress(f"Monte Carlo: best on {n_mc} plants x {len(STEPS_RAD)} steps ...")
-        result["monte_carlo"] = {k2: (_finite(v) if not isinstance(v, list) else
-                                      [{a: _finite(b) for a, b in s.items()} for s in v])
-                                 for k2, v in monte_carlo("best", STEPS_RAD, n_plants=n_mc, identify=True,
-                                                             progress=progress).items()}
+        if set(mc_seeds) & set(TUNING_SEEDS):
+            progress(f"warning: Monte Carlo seeds {mc_seeds} include the tuning seeds {TUNING_SEEDS}")
+        progress(f"Monte Carlo: best on {n_mc} plants x {len(mc_seeds)} seeds x {len(STEPS_RAD)} steps ...")
+        result["monte_carlo"] = _clean(monte_carlo("best", STEPS_RAD, n_plants=n_mc, seed=tuple(mc_seeds),
+                                                    identify=True, progress=progress))
     if png:
         _plot(traces, png)
         result["png"] = png
     return result
+
+
+def _ms(v) -> str:
+    return "-" if v is None else f"{1e3 * v:.1f}"
+
+
+def text_summary(result: dict) -> str:
+    """The step table, the small-step table and the Monte Carlo, for a person."""
+    out = ["controller           step rad  overshoot %  settle(50urad) s  bound s"]
+    for r in result["rows"]:
+        t = r["settling_50urad_s"]
+        out.append(f"{r['controller']:<18} {r['step_rad']:>10.4g} {r['overshoot_pct']:>12.2f} "
+                   f"{'-' if t is None else f'{t:.3f}':>17} {r['min_time_bound_s']:>8.4f}")
+    ss = result["small_steps"]
+    out += ["", f"small steps of best: {ss['criterion']}",
+            "step mrad  band urad  bound ms  settle ms  excess ms  meets  perturbed: meets  excess median/max ms"]
+    for r in ss["rows"]:
+        line = (f"{1e3 * r['step_rad']:>9.4g} {1e6 * r['band_rad']:>10.0f} {_ms(r['bound_s']):>9} "
+                f"{_ms(r['settling_s']):>10} {_ms(r['excess_s']):>10} {str(r['meets']):>6}")
+        if "perturbed_plants" in r:
+            line += (f"  {r['perturbed_meets_rate']:>14.0%} of {r['perturbed_plants']}  "
+                     f"{_ms(r['perturbed_excess_median_s'])}/{_ms(r['perturbed_excess_max_s'])}")
+        out.append(line)
+    mc = result.get("monte_carlo")
+    if mc:
+        out += ["", f"Monte Carlo of best: {mc['n_plants']} plants, seeds {mc['seeds']} "
+                    f"({'fresh: not' if mc['fresh'] else 'NOT fresh: includes'} the tuning seeds {mc['tuning_seeds']})"]
+        for st in mc["steps"]:
+            lo, hi = st["pass_rate_ci95"]
+            out.append(f"  step {st['step_rad']:<8.4g} pass {100 * st['pass_rate']:5.1f} % "
+                       f"(95 % CI {100 * lo:.1f}-{100 * hi:.1f} %)")
+        lo, hi = mc["pass_rate_all_steps_ci95"]
+        out.append(f"  all steps      pass {100 * mc['pass_rate_all_steps']:5.1f} % "
+                   f"(95 % CI {100 * lo:.1f}-{100 * hi:.1f} %)")
+    return "\n".join(out)

@@ -35,8 +35,16 @@ def _localize(args) -> int:
 def _controllers(args) -> int:
     from backend.bench import controllers
 
-    return _emit(args, controllers.run(mc=args.mc, quick=args.quick, png=args.png or None,
-                                       progress=progress(args)))
+    try:
+        seeds = tuple(int(v) for v in args.mc_seeds.split(","))
+    except ValueError:
+        raise ValueError(f"--mc-seeds must be comma-separated integers like 101,102; got {args.mc_seeds!r}") from None
+    result = controllers.run(mc=args.mc, quick=args.quick, png=args.png or None, mc_seeds=seeds,
+                             small_plants=args.small_plants, progress=progress(args))
+    if args.json:
+        return _emit(args, result)
+    print(controllers.text_summary(result))
+    return 0
 
 
 def _api(args) -> int:
@@ -67,6 +75,10 @@ def register(sub) -> None:
     lo.set_defaults(func=_localize)
     c = bsub.add_parser("controllers", help="thesis step-response tables and our controller on the reference rig")
     c.add_argument("--mc", type=int, default=200, help="Monte Carlo plants for the best controller (0: none)")
+    c.add_argument("--mc-seeds", default="101", help="Monte Carlo seeds, comma-separated, --mc plants each "
+                   "(default 101; seed 0 was used for tuning)")
+    c.add_argument("--small-plants", type=int, default=20,
+                   help="perturbed plants for the small-step table (from the first --mc-seeds seed)")
     c.add_argument("--quick", action="store_true", help="shorter runs, at most 20 Monte Carlo plants")
     c.add_argument("--png", default="bench-controllers.png", help="step-response figure ('' for none)")
     add_output_flags(c)

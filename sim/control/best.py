@@ -30,6 +30,19 @@ truth. Pieces:
   stiction differs from the estimate still starts), then the moving law takes over;
 * dead band: inside +-``deadband_rad`` and at rest the output is 0 and static friction holds
   the head (no hunting; the thesis's steady-state error goal is met inside the band).
+
+Landing law (issue 13, the default with an identified ``model``): a move that starts at least
+``landing_min_rad`` (2 mrad) from the target replaces the continuous PTOS law above by its
+discrete-time form: each period the voltage is the one that, held over the period (exact ZOH of
+the reduced model, friction at the present speed), puts the predicted (distance, speed) on the
+braking curve, capped near the target by the line w = ``landing_k_lin_per_s`` x d (500 s^-1: one
+period per e-fold, the most the 2 ms sampling carries without chatter). The continuous law's linear
+zone (250 s^-1 up to ~8.7 mrad, where that line meets the curve) spent ~20 ms creeping over the
+last mrad; the landing law brakes on the curve to the target (0.1 rad: 56 ms against 68 ms, bound
+38 ms). Moves shorter than 2 mrad keep the PTOS law with ``k_lin_per_s`` = 400 s^-1 (250 for the
+nominal firmware twin): there the breakaway dominates, and the landing law, which counts the full
+breakaway friction right after the head breaks free, overshoots. The law is chosen when a move
+starts from rest; a stall near the target finishes with the PTOS law.
 """
 
 from __future__ import annotations
@@ -93,19 +106,30 @@ class StoppingCurves:
         return (self.k * (self.u_b + self.friction.level_v(w)) + w) / (self.tau * max(w, 1e-6))
 
 
+NOMINAL_K_LIN_PER_S = 250.0
+IDENTIFIED_K_LIN_PER_S = 400.0
+
+
 class BestController:
     def __init__(self, name: str = "best", drive: DriveParams = NOMINAL,
                  friction: FrictionEstimate = THESIS_FRICTION, brake_fraction: float = 0.75,
-                 k_lin_per_s: float = 250.0, k_v_v_per_rad_s: float = 3.0,
+                 k_lin_per_s: float | None = None, k_v_v_per_rad_s: float = 3.0,
                  observer_poles: tuple[float, float, float] = (0.4, 0.45, 0.7),
                  deadband_rad: float = 12e-6, ramp_start: float = 0.85, ramp_v_per_s: float = 50.0,
                  coast_friction_fraction: float = 0.8, fine_zone_rad: float = 5e-4,
                  ff_fraction: float = 1.0, learn_breakaway: bool = False, k_iv_v_per_rad: float = 0.0,
-                 v_int_max_v: float = 1.0,
+                 v_int_max_v: float = 1.0, landing: bool | None = None, landing_k_lin_per_s: float = 500.0,
+                 landing_min_rad: float = 2e-3,
                  model: DriveIdentification | None = None, friction_brake_curve: bool | None = None,
                  encoder_quantum_rad: float | None = None, dt_s: float = DT_S):
         self.name = name
         self.dt_s = dt_s
+        # the deployed tuning (an identified plant) differs from the firmware twin's (nominal model)
+        identified = model is not None
+        if k_lin_per_s is None:
+            k_lin_per_s = IDENTIFIED_K_LIN_PER_S if identified else NOMINAL_K_LIN_PER_S
+        if landing is None:
+            landing = identified
         self.v_max = drive.supply_voltage_v
         if model is not None:
             # identified at start-up (sim/control/identify.py): K, tau and friction of this plant
@@ -152,6 +176,9 @@ class BestController:
                     hi = mid
             self.d_lin = hi
         self.ff_fraction = ff_fraction
+        self.landing = landing
+        self.landing_k_lin = landing_k_lin_per_s
+        self.landing_min = landing_min_rad
         self.learn = learn_breakaway
         self.k_iv = k_iv_v_per_rad
         self.v_int_max = v_int_max_v
@@ -181,6 +208,7 @@ class BestController:
         self.still_samples = 0
         self.v_int = 0.0
         self.fscale = 1.0
+        self.move_landing = False
 
     def _observe(self, theta_meas: float) -> None:
         # predict with the command applied over the last period, minus estimated friction
@@ -207,6 +235,37 @@ class BestController:
         elif self.still_samples >= 2:  # < 1 count in 2 samples: slower than 1.3 mrad/s
             self.stuck = True
 
+    def _curve_speed(self, d: float) -> float:
+        """Signed speed of the braking curve at signed distance d (towards the target > 0)."""
+        a = abs(d)
+        if self.brake_curve is not None:
+            w = self.brake_curve.speed(a)
+        else:
+            w = braking_speed_rad_s(a, self.c_brake, self.tau)
+        w = min(w, self.landing_k_lin * a)
+        return w if d >= 0.0 else -w
+
+    def _landing_voltage(self, d: float, s: float) -> float:
+        """Discrete-time approach to the braking curve: the voltage that, held over the next period
+        (exact ZOH of the reduced model, friction at the present speed), puts the predicted state
+        (distance d', speed v') on the curve, v' = W(d'). The prediction is monotone in the input, so
+        bisection finds it; beyond the supply it saturates (full acceleration far from the curve).
+        This replaces the continuous PTOS law and its linear zone, whose exponential approach spent
+        ~20 ms on the last few mrad; on the curve the head brakes at U_b + friction to a stop at d = 0."""
+        v = s * self.omega_hat
+        lo, hi = -2.0 * self.v_max, 2.0 * self.v_max
+        for _ in range(32):
+            p = 0.5 * (lo + hi)
+            d1 = d - self._c_th * v - self._d_th * p
+            v1 = self._a_w * v + self._b_w * p
+            if v1 > self._curve_speed(d1):
+                hi = p
+            else:
+                lo = p
+        w_f = self.omega_hat if abs(self.omega_hat) > 1e-3 else s * 1e-3
+        f = self.fscale * self.friction.level_v(w_f) * sign(w_f)
+        return s * 0.5 * (lo + hi) + f - self.d_hat
+
     def update(self, inp: ControlInput) -> float:
         self._observe(inp.theta_rad)
         if self.stuck:
@@ -230,6 +289,9 @@ class BestController:
         omega_cmd = s * w_cmd
         u_model = (omega_cmd - self.tau * slope * self.omega_hat) / self.k
         if self.stuck:
+            # a move starts from rest: the landing law for long moves, the PTOS law for short ones
+            self.move_landing = self.landing and d >= self.landing_min
+        if self.stuck:
             # breakaway search: ramp from below the estimated breakaway until the encoder moves
             if self.ramp_v == 0.0:
                 held = abs(self.u_prev) if self.u_prev * s > 0.0 else 0.0
@@ -239,11 +301,14 @@ class BestController:
                 self.ramp_v += self.ramp_rate * self.dt_s
             u = s * self.ramp_v + u_model + self.k_v * omega_cmd
             self.v_int = 0.0
-        elif d < self.fine_zone and s * self.omega_hat > 0.0 and (
+        elif not self.move_landing and d < self.fine_zone and s * self.omega_hat > 0.0 and (
                 braking_distance_rad(abs(self.omega_hat), self.c_coast * self.fscale, self.tau) >= d):
             # final approach: friction alone stops the head within the remaining distance
             self.ramp_v = 0.0
             u = 0.0
+        elif self.move_landing:
+            self.ramp_v = 0.0
+            u = self._landing_voltage(d, s)
         else:
             self.ramp_v = 0.0
             w_f = self.omega_hat if abs(self.omega_hat) > 1e-3 else omega_cmd

@@ -87,3 +87,22 @@ def min_time_bound_s(step_rad: float, drive: DriveParams = NOMINAL, supply_v: fl
         else:
             lo = mid
     return hi
+
+
+def min_time_bound_discrete_s(step_rad: float, drive: DriveParams = NOMINAL, supply_v: float = 6.0,
+                              period_s: float | None = None) -> float:
+    """Minimum time of the same move when the voltage can only change every control period (the
+    500 Hz loop's zero-order hold): the smallest N such that N held inputs |V| <= supply_v bring
+    the 3-state model of eq 3.10 (corrected) exactly to rest at the step (the feasibility LP of
+    ``min_time_bound_s`` with M = N pieces of one period each), returned as N * period_s. It is at
+    least the continuous bound and at most one period above the best N-piece approximation of it."""
+    from sim.params import CONTROL_PERIOD_S
+
+    ts = CONTROL_PERIOD_S if period_s is None else period_s
+    if step_rad == 0.0:
+        return 0.0
+    a, b, _, _ = state_space_matrices(drive)
+    n = max(1, int(math.floor(min_time_bound_s(step_rad, drive, supply_v) / ts)))
+    while not _feasible(step_rad, n * ts, a, b, supply_v, n):
+        n += 1
+    return n * ts

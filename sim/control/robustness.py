@@ -35,6 +35,25 @@ TARGET_TIME_FACTOR = 1.3
 TARGET_TIME_SLACK_S = 0.05
 TARGET_OVERSHOOT_PCT = 0.5
 TARGET_SSE_MM_PER_M = 0.025
+# Monte Carlo seeds whose plants were looked at while the ``best`` controller was designed and tuned
+# (docs/controllers.md): seed 0 (the first 200 plants; 12 and 40 of them for the 2026-12 landing
+# law). Figures are reported on other seeds.
+TUNING_SEEDS = (0,)
+WILSON_Z_95 = 1.959963984540054
+
+
+def wilson_interval(k: int, n: int, z: float = WILSON_Z_95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion k/n (default 95 %): centre
+    (k + z^2/2)/(n + z^2), half-width z sqrt(k(n - k)/n + z^2/4)/(n + z^2). Unlike the normal
+    approximation it stays inside [0, 1] and is not zero-width at k = 0 or k = n."""
+    if n <= 0:
+        raise ValueError(f"need n >= 1 trials, got {n}")
+    if not 0 <= k <= n:
+        raise ValueError(f"successes k = {k} outside 0..{n}")
+    z2 = z * z
+    centre = (k + 0.5 * z2) / (n + z2)
+    half = z * math.sqrt(k * (n - k) / n + 0.25 * z2) / (n + z2)
+    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 @dataclass(frozen=True)
@@ -97,14 +116,18 @@ def identify_plant(p: McPlant) -> DriveIdentification:
     return identify_drive(Plant(p.rig, seed=p.seed + 500_000))
 
 
-def monte_carlo(controller_name: str, steps_rad, n_plants: int = 200, seed: int = 0, spread: float = 0.2,
-                identify: bool = False, progress=lambda s: None, **options) -> dict:
-    """Run every plant on every step; returns per-step pass rates and the worst cases. With
+def monte_carlo(controller_name: str, steps_rad, n_plants: int = 200, seed: int | tuple[int, ...] = 0,
+                spread: float = 0.2, identify: bool = False, progress=lambda s: None, **options) -> dict:
+    """Run every plant on every step; returns per-step pass rates with their Wilson 95 % intervals
+    and the worst cases. ``seed`` may be several seeds: ``n_plants`` plants of each, pooled. With
     ``identify`` each plant is first identified at power-up and the controller gets the result as
     ``model=``; the experiment's plant time is reported in ``identification_s``."""
-    plants = monte_carlo_plants(n_plants, seed, spread)
-    out = {"controller": controller_name, "n_plants": n_plants, "spread": spread, "identify": identify,
-           "steps": []}
+    seeds = (seed,) if isinstance(seed, int) else tuple(seed)
+    plants = [p for sd in seeds for p in monte_carlo_plants(n_plants, sd, spread)]
+    n_plants = len(plants)
+    out = {"controller": controller_name, "n_plants": n_plants, "seeds": list(seeds),
+           "tuning_seeds": list(TUNING_SEEDS), "fresh": not set(seeds) & set(TUNING_SEEDS),
+           "spread": spread, "identify": identify, "steps": []}
     models = [identify_plant(p) for p in plants] if identify else [None] * n_plants
     if identify:
         dur = np.array([m.duration_s for m in models])
@@ -128,6 +151,8 @@ def monte_carlo(controller_name: str, steps_rad, n_plants: int = 200, seed: int 
         out["steps"].append({
             "step_rad": float(step),
             "pass_rate": float(passed.mean()),
+            "pass_count": int(passed.sum()),
+            "pass_rate_ci95": list(wilson_interval(int(passed.sum()), n_plants)),
             "settling_over_bound_median": float(np.median(ratio)),
             "settling_over_bound_p95": float(np.percentile(ratio, 95)),
             "overshoot_pct_max": float(max(r[2] for r in rows)),
@@ -135,6 +160,8 @@ def monte_carlo(controller_name: str, steps_rad, n_plants: int = 200, seed: int 
         })
         progress(f"  {controller_name} step {step:g} rad: pass {passed.mean() * 100:.1f} %")
     out["pass_rate_all_steps"] = float(all_pass.mean())
+    out["pass_count_all_steps"] = int(all_pass.sum())
+    out["pass_rate_all_steps_ci95"] = list(wilson_interval(int(all_pass.sum()), n_plants))
     return out
 
 

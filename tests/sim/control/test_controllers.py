@@ -160,9 +160,32 @@ def test_best_meets_the_targets_on_the_reference_rig(step):
     assert meets_targets(m, min_time_bound_s(step))
 
 
-def test_small_monte_carlo_runs_and_reports_pass_rates():
-    r = monte_carlo("best", (0.1,), n_plants=3)
-    assert r["n_plants"] == 3 and 0.0 <= r["steps"][0]["pass_rate"] <= 1.0
+def test_monte_carlo_tells_a_settling_controller_from_one_that_hunts():
+    # pid_itae without friction feed-forward hunts in a stick-slip cycle on every plant (docs);
+    # pid_itae_ff settles the 0.1 rad step but overshoots 4 % (target 0.5 %): both must fail
+    bad = monte_carlo("pid_itae", (0.1,), n_plants=3, seed=7)
+    assert bad["pass_count_all_steps"] == 0 and bad["steps"][0]["pass_rate"] == 0.0
+    lo, hi = bad["pass_rate_all_steps_ci95"]
+    assert lo == 0.0 and hi == pytest.approx(0.5615, abs=1e-4)  # Wilson upper bound of 0/3
+    assert bad["seeds"] == [7] and bad["fresh"]
+
+
+def test_wilson_interval_matches_published_values():
+    from sim.control.robustness import wilson_interval
+
+    assert wilson_interval(0, 10) == pytest.approx((0.0, 0.2775), abs=1e-4)
+    assert wilson_interval(5, 10) == pytest.approx((0.2366, 0.7634), abs=1e-4)
+    assert wilson_interval(190, 200) == pytest.approx((0.9104, 0.9726), abs=1e-4)  # by hand, z = 1.96
+    with pytest.raises(ValueError, match="outside 0..3"):
+        wilson_interval(4, 3)
+
+
+def test_monte_carlo_pools_several_seeds():
+    from sim.control.robustness import monte_carlo_plants
+
+    r = monte_carlo("pid_itae", (0.1,), n_plants=1, seed=(3, 4))
+    assert r["n_plants"] == 2 and r["seeds"] == [3, 4]
+    assert monte_carlo_plants(1, 3)[0].scales != monte_carlo_plants(1, 4)[0].scales
 
 
 def test_identification_recovers_a_perturbed_plant():
@@ -183,10 +206,10 @@ def test_identification_recovers_a_perturbed_plant():
         fr.stribeck_velocity_rad_s / d.gear_ratio, rel=0.15)
 
 
-def test_small_identified_monte_carlo_reports_identification_time():
-    r = monte_carlo("best", (1e-3,), n_plants=4, identify=True)
-    assert r["identify"] and r["identification_s"]["max"] > 0.0
-    assert 0.0 <= r["pass_rate_all_steps"] <= 1.0
+def test_identified_monte_carlo_passes_the_1_mrad_step_on_fresh_plants():
+    r = monte_carlo("best", (1e-3,), n_plants=3, seed=11, identify=True)
+    assert r["identify"] and 2.8 < r["identification_s"]["median"] < 3.8  # ~3.2 s of plant time
+    assert r["pass_count_all_steps"] == 3, r["steps"]
 
 
 def test_optimal_itae_pid_reproduces_table_4_4():
