@@ -47,6 +47,13 @@ def _controllers(args) -> int:
     return 0
 
 
+def _feasibility(args) -> int:
+    from backend.bench import feasibility
+
+    return _emit(args, feasibility.run(trials=args.trials, cold_trials=args.cold_trials, seed=args.seed,
+                                       progress=progress(args)))
+
+
 def _api(args) -> int:
     from backend.bench import api
 
@@ -83,6 +90,12 @@ def register(sub) -> None:
     c.add_argument("--png", default="bench-controllers.png", help="step-response figure ('' for none)")
     add_output_flags(c)
     c.set_defaults(func=_controllers)
+    f = bsub.add_parser("feasibility", help="the localization feasibility model against the full simulation")
+    f.add_argument("--trials", type=int, default=5, help="simulated trials per grid-prior cell (default 5)")
+    f.add_argument("--cold-trials", type=int, default=16, help="simulated trials per cold-search cell (default 16)")
+    f.add_argument("--seed", type=int, default=5)
+    add_output_flags(f)
+    f.set_defaults(func=_feasibility)
     a = bsub.add_parser("api", help="service p99 under load, telemetry fan-out, end-to-end flatness in sim")
     a.add_argument("--seconds", type=float, default=10.0, help="length of each load phase")
     a.add_argument("--rate-hz", type=float, default=100.0)

@@ -95,6 +95,7 @@ def simulate_cell(distance_m: float, dwell_s: float, latency_s: float, jitter_s:
     on_s = max(dwell_s, SAMPLE_PERIOD_S)
     lat_max = latency_s + 4 * jitter_s + 1 / s.reading_rate_hz
     jit = jitter_s * rng.uniform(-1, 1, (n, 4))
+    near = np.zeros(n, dtype=bool)  # cold search: seen by the fast first pass
     if prior == "grid":
         w = math.atan(s.placement_tol_mm / 1000 / distance_m) + half
         omega = float(dwell_limited_speed_rad_s(distance_m * 1.02 + 0.05, on_s, safety=s.safety))
@@ -104,14 +105,22 @@ def simulate_cell(distance_m: float, dwell_s: float, latency_s: float, jitter_s:
         omega = float(dwell_limited_speed_rad_s(40.0, on_s, safety=s.cold_safety))
         fast = float(dwell_limited_speed_rad_s(s.near_distance_m, on_s, safety=s.cold_safety))
         pos = rng.uniform(0.03, SEARCH_RANGE_RAD - 0.03, n)
-        near = distance_m <= s.near_distance_m
+        # the fast pass sees the detector when the spot stays on the PSD for the dwell AND one of
+        # the simulator's 2 ms beam samples falls inside that on-time (sim/optics.py DetectorSim):
+        # certain up to near_distance_m, and with probability t_on / 2 ms beyond it while
+        # t_on >= dwell (a 1 ms detector is seen by the fast pass at 5 m about half the time; the
+        # first model took it as never, 1.6-3x too slow there)
+        t_on = 2 * half / fast
+        p_fast = min(1.0, t_on / SAMPLE_PERIOD_S) if t_on >= dwell_s * (1 - 1e-9) else 0.0
+        near = rng.random(n) < p_fast
         t_search = np.where(near, pos / fast, SEARCH_RANGE_RAD / fast + (SEARCH_RANGE_RAD - pos) / omega)
-        omega = fast if near else omega
+        omega = np.where(near, fast, omega)
     t_detect = t_search + on_s + latency_s + jit[:, 0]
     # ours: exit and readings, crossing, centring, measure
     a = 0.85 * half
     omega_d = min(2 * a * s.reading_rate_hz / s.crossing_readings, float(dwell_limited_speed_rad_s(distance_m, on_s,
                                                                                                   safety=s.safety)))
+    omega = np.broadcast_to(omega, (n,))
     n_cross = max(int(2 * a / omega_d * s.reading_rate_hz), 3)
     t_ours = (t_detect + 2 * half / omega + 1 / s.reading_rate_hz + 4 * jitter_s
               + _move_s(omega * lat_max + a) + 2 * a / omega_d + lat_max + 1 / s.reading_rate_hz + 4 * jitter_s
@@ -127,11 +136,12 @@ def simulate_cell(distance_m: float, dwell_s: float, latency_s: float, jitter_s:
     # S1 (trigger only): angle error omega * (jitter_entry - jitter_exit) / 2, plus quantisation
     ang_s1 = np.abs(omega * (jit[:, 1] + jit[:, 2]) / 2 + rng.uniform(-q / 2, q / 2, n))
     t_s1 = t_detect + 2 * half / omega + latency_s + _move_s(omega * lat_max)
-    detectable = omega * on_s <= 2 * half * 1.0001
+    detectable = near | (omega * on_s <= 2 * half * 1.0001)
     ok_s1 = detectable & (1000 * distance_m * np.tan(ang_s1) <= ALIGN_REQUIREMENT_MM)
-    ok_ours = np.full(n, detectable)
+    ok_ours = detectable.copy()
     return {
         "ours": {"median_s": float(np.median(t_ours)), "p95_s": float(np.percentile(t_ours, 95)),
+                 "mean_s": float(np.mean(t_ours)),
                  "median_angle_error_urad": float(1e6 * np.median(ang_ours)),
                  "median_beam_error_mm": float(1000 * distance_m * np.median(ang_ours)),
                  "median_distance_error_pct": float(np.median(dist_ours)), "success_rate": float(np.mean(ok_ours))},
@@ -140,6 +150,11 @@ def simulate_cell(distance_m: float, dwell_s: float, latency_s: float, jitter_s:
                "median_beam_error_mm": float(1000 * distance_m * np.median(ang_s1)),
                "success_rate": float(np.mean(ok_s1))},
     }
+
+
+# the two detectors of the simulated bench (backend.bench.localize), as cells of the map:
+# (dwell, latency, jitter); both lie on the map's axes
+SIM_DETECTOR_CELLS = {"thesis": (0.05, 0.15, 0.01), "fast": (0.001, 0.01, 0.001)}
 
 
 def feasibility_map(prior: str = "none", s: MapSettings = MapSettings(), distances_m=DISTANCES_M, dwells_s=DWELLS_S,

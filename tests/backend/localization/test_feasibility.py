@@ -51,3 +51,38 @@ def test_fast_model_agrees_with_the_simulated_bench():
     assert sim["median_s"] == pytest.approx(model["median_s"], rel=0.3)
     assert sim["success_rate"] == 1.0 and sim["false_detections"] == 0
     assert not math.isnan(sim["median_distance_error_pct"])
+
+
+def test_the_fast_pass_sees_a_1_ms_detector_at_5_m_about_half_the_time():
+    # on-time at 5 m in the fast pass (2.5 m speed, safety 0.95): 2 * 2 mrad / 3.8 rad/s = 1.05 ms,
+    # above the 1 ms dwell, and a 2 ms beam sample falls inside it with probability 0.53
+    from backend.localization.feasibility import SEARCH_RANGE_RAD
+    from backend.localization.geometry import dwell_limited_speed_rad_s
+
+    fast = float(dwell_limited_speed_rad_s(2.5, 0.002, safety=0.95))
+    fast_pass_s = SEARCH_RANGE_RAD / fast
+    frac = {}
+    for d in (2.0, 5.0, 10.0):
+        cell = simulate_cell(d, 0.001, 0.01, 0.001, "none", MapSettings(trials=4000))["ours"]
+        assert cell["success_rate"] == 1.0
+        frac[d] = cell
+    # found in the fast pass: the whole localization is then shorter than the fast pass + 1.5 s
+    assert frac[2.0]["p95_s"] < fast_pass_s + 1.5
+    assert frac[10.0]["median_s"] > fast_pass_s + 1.5  # 10 m: 0.53 ms on-time < dwell, never seen
+    assert frac[5.0]["median_s"] < fast_pass_s + 1.5 < frac[5.0]["p95_s"]  # the two groups
+    assert frac[5.0]["mean_s"] == pytest.approx(0.47 * frac[10.0]["mean_s"] + 0.53 * frac[2.0]["mean_s"], rel=0.1)
+
+
+def test_the_thesis_detector_is_never_seen_by_the_fast_pass_beyond_2_5_m():
+    near = simulate_cell(2.0, 0.05, 0.15, 0.01, "none")["ours"]
+    far = simulate_cell(5.0, 0.05, 0.15, 0.01, "none")["ours"]
+    assert far["median_s"] > 5 * near["median_s"]
+
+
+def test_model_agrees_with_the_simulation_at_a_grid_cell_of_the_fast_detector():
+    from backend.bench.feasibility import run as check
+
+    r = check(trials=2, cold_trials=0, distances_m=(5.0,), priors=("grid",), detectors=("fast",))
+    (row,) = r["rows"]
+    assert row["sim_success_rate"] == 1.0
+    assert row["ratio_mean"] == pytest.approx(1.0, abs=0.25)
