@@ -10,8 +10,11 @@ time and error budget of each plan step of ``backend.plans.localize.localize`` (
 the trigger-only S1 strategy (thesis ch. 7), with the random parts drawn per trial: where the
 detector is in its window, the latency jitter, the encoder's quantisation phase and the PSD noise.
 Time constants of the moves come from the reference rig under sim.control's ``best`` controller
-(``MOVE_*`` below); ``tests/backend/localization/test_feasibility.py`` checks the model against
-the simulated bench at one operating point.
+(``MOVE_*`` below). ``laseralign bench feasibility`` (backend/bench/feasibility.py) checks the
+model against the full simulation on every cell the simulator can run (the map's distances x both
+priors at the two simulated detectors, ``SIM_DETECTOR_CELLS``); docs/localization.md states the
+largest deviation. The cold search's fast first pass sees a detector beyond ``near_distance_m``
+with the probability the simulator's 2 ms beam sampling gives it (see ``simulate_cell``).
 """
 
 from __future__ import annotations

@@ -95,7 +95,8 @@ def min_time_bound_discrete_s(step_rad: float, drive: DriveParams = NOMINAL, sup
     500 Hz loop's zero-order hold): the smallest N such that N held inputs |V| <= supply_v bring
     the 3-state model of eq 3.10 (corrected) exactly to rest at the step (the feasibility LP of
     ``min_time_bound_s`` with M = N pieces of one period each), returned as N * period_s. It is at
-    least the continuous bound and at most one period above the best N-piece approximation of it."""
+    least the continuous bound, and at least 3 periods for any step (rest at the target fixes the
+    three states i, theta, omega). The search starts at floor(continuous bound / period)."""
     from sim.params import CONTROL_PERIOD_S
 
     ts = CONTROL_PERIOD_S if period_s is None else period_s
