@@ -129,11 +129,16 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _z(v: float) -> float:
+    """No "-0" in the summary for a slope that is zero up to LP round-off."""
+    return 0.0 if abs(v) < 1e-12 else v
+
+
 def summary(r: ShimsResult) -> str:
     pl = r.plane
     out = [f"reference  {r.reference}" + (f" through feet {r.ref_points}" if r.ref_points else ""),
-           f"plane      z = {pl.a:.6g}*x {pl.b:+.6g}*y {pl.c_mm:+.4f} mm "
-           f"(slopes {pl.slope_x_mm_per_m:.4f}, {pl.slope_y_mm_per_m:.4f} mm/m)"]
+           f"plane      z = {_z(pl.a):.6g}*x {_z(pl.b):+.6g}*y {pl.c_mm:+.4f} mm "
+           f"(slopes {_z(pl.slope_x_mm_per_m):.4f}, {_z(pl.slope_y_mm_per_m):.4f} mm/m)"]
     names = r.labels or [str(i) for i in range(len(r.shims_mm))]
     for i, name in enumerate(names):
         line = f"foot {name:>6}  height {r.heights_mm[i]:+.4f}  shim {r.shims_mm[i]:.4f} mm"
