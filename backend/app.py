@@ -8,12 +8,13 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 
-from backend.api import devices, diagnosis, health, jobs, sim, stream, ui
+from backend.api import devices, diagnosis, health, jobs, sim, stream, ui, webhooks
 from backend.jobs.devices import open_node, service_devices
 from backend.jobs.runner import JobError
 from backend.plans.jobs import job_plan
 from backend.service import Service
 from backend.settings import Settings
+from backend.storage.automation import IdempotencyConflict
 from backend.storage.repo import NotFound
 
 
@@ -42,6 +43,11 @@ def create_app(settings: Settings | None = None, devices_factory=None, plan_fact
     async def _conflict(request: Request, exc: JobError):
         return JSONResponse({"detail": str(exc)}, status_code=409)
 
-    for r in (health.router, devices.router, jobs.router, sim.router, stream.router, diagnosis.router, ui.router):
+    @app.exception_handler(IdempotencyConflict)
+    async def _idempotency_conflict(request: Request, exc: IdempotencyConflict):
+        return JSONResponse({"detail": str(exc)}, status_code=409)
+
+    for r in (health.router, devices.router, jobs.router, sim.router, stream.router, diagnosis.router, ui.router,
+              webhooks.router):
         app.include_router(r)
     return app

@@ -8,8 +8,10 @@ from collections.abc import Callable
 from backend.api.stream import Broadcaster
 from backend.jobs.runner import JobRunner, PlanFactory
 from backend.settings import Settings
+from backend.storage.automation import IdempotencyStore, WebhookStore
 from backend.storage.db import make_engine, make_sessionmaker
 from backend.storage.repo import Repo
+from backend.webhooks.dispatcher import WebhookDispatcher
 
 
 class Service:
@@ -21,11 +23,18 @@ class Service:
         self.plan_factory = plan_factory
         self.broadcaster = Broadcaster()
         self.engine = make_engine(settings.db_url)
-        self.repo = Repo(make_sessionmaker(self.engine))
+        sessions = make_sessionmaker(self.engine)
+        self.repo = Repo(sessions)
+        self.idempotency = IdempotencyStore(sessions)
+        self.webhook_store = WebhookStore(sessions)
+        self.webhooks = WebhookDispatcher(self.webhook_store, self.repo, self.broadcaster,
+                                          retry_delays_s=settings.webhook_retry_delays_s,
+                                          timeout_s=settings.webhook_timeout_s)
         self.devices: dict = {}
         self.runner: JobRunner | None = None
 
     async def start(self) -> None:
+        await self.webhooks.start()
         self.devices = await self.devices_factory(self.settings, self.broadcaster.publish)
         self.runner = JobRunner(self.repo, self.devices, self.plan_factory, self.broadcaster.publish)
         await self.runner.start()
@@ -33,6 +42,7 @@ class Service:
     async def stop(self) -> None:
         if self.runner is not None:
             await self.runner.stop()
+        await self.webhooks.stop()
         for dev in reversed(list(self.devices.values())):
             close = getattr(dev, "close", None)
             if close is not None:

@@ -23,3 +23,5 @@ class Settings(BaseSettings):
     sim_tx_x_mm: float = -1500.0  # where the simulated transmitter really stands on the floor
     sim_tx_y_mm: float = -1500.0
     sim_tx_heading_rad: float = 0.0
+    webhook_retry_delays_s: list[float] = [1.0, 5.0, 30.0, 120.0, 600.0]  # backoff between delivery attempts
+    webhook_timeout_s: float = 5.0

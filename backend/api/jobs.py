@@ -12,6 +12,7 @@ from fastapi.responses import PlainTextResponse
 
 from api_schema.jobs import JobCreate, JobPublic, JobsPublic, PointPublic
 from backend.api.deps import MAX_ID, Auth, JobId, Service
+from backend.api.idempotency import IdempotencyKey, idempotent
 from backend.jobs.results import job_results
 from backend.jobs.runner import JobError
 from backend.storage.repo import NotFound
@@ -28,10 +29,14 @@ def _call(fn, *args):
         raise HTTPException(status.HTTP_409_CONFLICT, str(exc)) from None
 
 
-@router.post("", response_model=JobPublic, status_code=status.HTTP_201_CREATED)
-def create_job(body: JobCreate, service: Service, _: Auth) -> JobPublic:
-    job_id = _call(service.runner.submit, body)
-    return service.repo.job(job_id)
+@router.post("", response_model=JobPublic, status_code=status.HTTP_201_CREATED,
+             responses={409: {"description": "Idempotency-Key reused with another body"}})
+def create_job(body: JobCreate, service: Service, _: Auth, idempotency_key: IdempotencyKey = None):
+    """Create a job. With ``Idempotency-Key`` a retried request returns the first job, not a second one."""
+    def create() -> dict:
+        return service.repo.job(_call(service.runner.submit, body)).model_dump(mode="json")
+
+    return idempotent(service.idempotency, idempotency_key, "POST /api/v1/jobs", body, create)
 
 
 @router.get("", response_model=JobsPublic)

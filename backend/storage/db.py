@@ -9,6 +9,7 @@ from sqlalchemy import create_engine, event
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import sessionmaker
 
+from backend.storage import automation  # noqa: F401  (registers the automation tables)
 from backend.storage.models import Base
 
 

@@ -1,0 +1,1 @@
+"""Webhooks (issue 15): events from the live stream, signed POSTs with retries and a delivery log."""
