@@ -14,7 +14,8 @@ from backend.settings import Settings
 from backend.webhooks.dispatcher import event_of
 from backend.webhooks.signing import sign, verify
 
-MEASURE = {"kind": "measure", "point": {"x_mm": 1500, "y_mm": 0}, "unattended": True}
+MEASURE = {"kind": "measure", "point": {"x_mm": 1500, "y_mm": 0}, "unattended": True,
+           "transmitter_x_mm": -1500, "transmitter_y_mm": -1500}  # where the served simulator stands
 
 
 @pytest.fixture

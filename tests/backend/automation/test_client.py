@@ -1,0 +1,132 @@
+"""The Python client against a served simulator (uvicorn on loopback, lockstep sim): every route,
+sync and async, errors as typed exceptions; every example in examples/ runs and exits 0."""
+
+import asyncio
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from api_schema.jobs import GridPoint, JobCreate, JobPublic, PointPublic, RectangularGrid
+from backend.client import AsyncClient, Client, Conflict, Invalid, NotFoundError, Unauthorized
+from tests.frontend.conftest import ServerThread, free_port
+
+ROOT = Path(__file__).resolve().parents[3]
+MEASURE = JobCreate(kind="measure", unattended=True, point=GridPoint(x_mm=1500, y_mm=0),
+                   transmitter_x_mm=-1500, transmitter_y_mm=-1500)  # where the served simulator stands
+
+
+@pytest.fixture(scope="module")
+def served(tmp_path_factory):
+    from backend.app import create_app
+    from backend.settings import Settings
+
+    db = tmp_path_factory.mktemp("client") / "client.sqlite"
+    settings = Settings(db_url=f"sqlite:///{db}", sim_realtime=False, webhook_retry_delays_s=[0.05])
+    with ServerThread(create_app(settings), free_port()) as srv:
+        srv.token = srv.app.state.service.repo.create_token("client-tests")
+        yield srv
+        with Client(srv.url, token=srv.token) as c:  # leave nothing running into the shutdown
+            for j in c.jobs(limit=500).data:
+                if j.state not in ("completed", "incomplete", "failed", "cancelled"):
+                    c.cancel(j.id)
+            for j in c.jobs(limit=500).data:
+                c.wait(j.id, timeout_s=120, poll_s=0.05)
+
+
+@pytest.fixture
+def client(served):
+    with Client(served.url, token=served.token) as c:
+        yield c
+
+
+def test_jobs_routes(client):
+    job = client.create_job(MEASURE, idempotency_key="client-measure")
+    again = client.create_job(MEASURE, idempotency_key="client-measure")
+    assert isinstance(job, JobPublic) and again.id == job.id
+    with pytest.raises(Conflict, match="Idempotency-Key"):
+        client.create_job(MEASURE.model_copy(update={"tolerance_mm": 1.0}), idempotency_key="client-measure")
+    done = client.wait(job.id, timeout_s=300, poll_s=0.05)
+    assert done.state == "completed" and client.job(job.id).id == job.id
+    assert any(j.id == job.id for j in client.jobs().data)
+    pts = client.points(job.id)
+    assert isinstance(pts[0], PointPublic) and pts[0].height_mm is not None
+    assert client.results(job.id, tolerance_mm=0.5)["tolerance_mm"] == 0.5
+    assert client.traces(job.id, point=0)["documents"]
+    assert client.export_json(job.id)["job"]["id"] == job.id
+    assert client.export_csv(job.id).splitlines()[0].startswith("index,")
+    with pytest.raises(Conflict):
+        client.confirm(job.id)  # finished: not waiting for the operator
+    with pytest.raises(NotFoundError):
+        client.job(10**9)
+
+
+def test_control_routes(client):
+    grid = JobCreate(kind="flatness_grid", grid=RectangularGrid(rows=1, columns=2, spacing_x_mm=500,
+                                                                spacing_y_mm=500, origin_x_mm=1000),
+                    transmitter_x_mm=-1500, transmitter_y_mm=-1500)
+    job = client.create_job(grid)  # attended: waits for the operator's confirm
+    for _ in range(2000):
+        if client.job(job.id).state == "waiting_for_operator":
+            break
+    assert client.job(job.id).state == "waiting_for_operator"
+    assert client.pause(job.id).id == job.id
+    assert client.resume(job.id).id == job.id
+    client.cancel(job.id)
+    assert client.wait(job.id, timeout_s=120, poll_s=0.05).state == "cancelled"
+
+
+def test_service_sim_and_ui_routes(client):
+    assert client.health()["device"] == "sim"
+    assert "default" in str(client.devices())
+    assert len(client.sim_step_response(step_rad=0.2, duration_s=1.0)["t_s"]) == 500
+    assert "surface" in str(client.sim_truth()).lower() or client.sim_truth()
+    assert client.ui_config()
+    assert len(client.ui_grid_preview({"kind": "rectangular", "rows": 2, "columns": 2, "spacing_x_mm": 100,
+                                       "spacing_y_mm": 100})) == 4
+    assert client.ui_reports() is not None
+    with pytest.raises(Invalid, match="step_rad"):
+        client.sim_step_response(step_rad="abc")
+
+
+def test_webhook_routes(client):
+    hook = client.create_webhook("http://127.0.0.1:9/x", ["job.failed"], "secret-123")
+    assert client.webhook(hook.id).url == "http://127.0.0.1:9/x"
+    assert any(h.id == hook.id for h in client.webhooks().data)
+    assert client.deliveries(hook.id) == []
+    client.delete_webhook(hook.id)
+    with pytest.raises(NotFoundError):
+        client.webhook(hook.id)
+
+
+def test_a_bad_token_is_unauthorized(served):
+    with Client(served.url, token="nope") as c, pytest.raises(Unauthorized):
+        c.create_job(MEASURE)
+
+
+def test_wait_ws_is_told_by_the_stream(client):
+    job = client.create_job(MEASURE)
+    assert client.wait_ws(job.id, timeout_s=300).state == "completed"
+
+
+def test_async_client(served):
+    async def run():
+        async with AsyncClient(served.url, token=served.token) as c:
+            assert (await c.health())["device"] == "sim"
+            job = await c.create_job(MEASURE, idempotency_key="async-1")
+            assert (await c.create_job(MEASURE, idempotency_key="async-1")).id == job.id
+            done = await c.wait(job.id, timeout_s=300, poll_s=0.05)
+            return done, await c.points(job.id)
+
+    done, pts = asyncio.run(run())
+    assert done.state == "completed" and pts[0].height_mm is not None
+
+
+@pytest.mark.parametrize("example", sorted(p.name for p in (ROOT / "examples").glob("*.py")
+                                           if not p.name.startswith("_")))
+def test_example_runs(served, example):
+    r = subprocess.run([sys.executable, str(ROOT / "examples" / example), "--base-url", served.url,
+                        "--token", served.token], capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert r.returncode == 0, f"{example} exited {r.returncode}\n{r.stdout}\n{r.stderr}"
+    assert r.stdout.strip()
