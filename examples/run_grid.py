@@ -37,11 +37,12 @@ def main() -> int:
             print(f"error: {exc}", file=sys.stderr)
             return 1
     print(f"job {job.id}: {job.state}, {job.points_done} of {job.points_total} points measured")
-    for ref in ("least_squares", "minimum_zone", "three_point"):
-        block = res.get(ref) or {}
-        if "flatness_mm" in block:
-            print(f"  {ref:14s} flatness {block['flatness_mm']:.4f} mm")
-    return 0 if job.state == "completed" else 1
+    refs = res.get("references") or {}
+    for name, block in refs.items():
+        print(f"  {name:14s} flatness {block['flatness_mm']:.4f} mm")
+    if not refs:
+        print(f"no flatness: {res.get('note')}", file=sys.stderr)
+    return 0 if job.state == "completed" and "minimum-zone" in refs else 1
 
 
 if __name__ == "__main__":

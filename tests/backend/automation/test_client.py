@@ -130,3 +130,5 @@ def test_example_runs(served, example):
                         "--token", served.token], capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert r.returncode == 0, f"{example} exited {r.returncode}\n{r.stdout}\n{r.stderr}"
     assert r.stdout.strip()
+    if example == "run_grid.py":
+        assert "minimum-zone   flatness" in r.stdout
