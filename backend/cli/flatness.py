@@ -10,7 +10,6 @@ they give the laser drift (linear in the row number) and are left out of the fla
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +26,7 @@ from backend.analysis.flatness import (
     evaluate_flatness,
 )
 from backend.analysis.flatness_result import result_document
+from backend.cli.csvtable import read_table
 
 REQUIRED_COLUMNS = ("x_mm", "y_mm", "height_mm")
 OPTIONAL_COLUMNS = ("u_mm",)
@@ -46,47 +46,11 @@ class PointsTable:
 
 def read_points_csv(path: str | Path) -> PointsTable:
     """Parse a points CSV; every problem is a ValueError naming the row and column."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no such points file: {path}")
-    with path.open(newline="") as fh:
-        lines = [(n, row) for n, row in enumerate(csv.reader(fh), start=1) if any(c.strip() for c in row)]
-    if not lines:
-        raise ValueError(f"{path} is empty: expected a header {','.join(REQUIRED_COLUMNS)}")
-    header = [c.strip() for c in lines[0][1]]
-    if all(_is_number(c) for c in header):
-        raise ValueError(f"{path} has no header row: the first line must name {','.join(REQUIRED_COLUMNS)}")
-    for name in REQUIRED_COLUMNS:
-        if name not in header:
-            raise ValueError(f"missing column {name!r} (header has: {', '.join(header)})")
-    wanted = [c for c in (*REQUIRED_COLUMNS, *OPTIONAL_COLUMNS) if c in header]
-    rows = []
-    for k, (line, cells) in enumerate(lines[1:]):
-        where = f"data row {k} (line {line})"
-        if len(cells) != len(header):
-            raise ValueError(f"{where} has {len(cells)} cells but the header has {len(header)}")
-        values: dict[str, float] = {}
-        for name in wanted:
-            text = cells[header.index(name)].strip()
-            try:
-                v = float(text)
-            except ValueError:
-                raise ValueError(f"non-numeric value {text!r} in column {name}, {where}") from None
-            if not math.isfinite(v):
-                raise ValueError(f"{'NaN' if math.isnan(v) else 'infinite'} value in column {name}, {where}")
-            if name == "u_mm" and v < 0:
-                raise ValueError(f"negative u_mm {v} in {where}")
-            values[name] = v
-        rows.append(FlatnessPointRow(**values))
-    return PointsTable(rows)
-
-
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
+    rows = read_table(path, REQUIRED_COLUMNS, OPTIONAL_COLUMNS, text_columns=())
+    for k, r in enumerate(rows):
+        if r.get("u_mm", 0.0) < 0:
+            raise ValueError(f"negative u_mm {r['u_mm']} in data row {k}")
+    return PointsTable([FlatnessPointRow(**r) for r in rows])
 
 
 def parse_ref_points(text: str) -> tuple[int, int, int]:

@@ -12,14 +12,13 @@ shims nearest to its ideal shim, and residual_mm says how far each foot then is 
 from __future__ import annotations
 
 import argparse
-import csv
-import math
 from pathlib import Path
 
 from api_schema.flatness import FlatnessPlane
 from api_schema.shims import ShimsResult
 from backend.analysis.flatness import duplicate_points
 from backend.analysis.shims import DEFAULT_MAX_PIECES, SHIM_REFERENCES, ShimPlan, compute_shims
+from backend.cli.csvtable import read_table
 from backend.cli.flatness import parse_ref_points
 
 REQUIRED_COLUMNS = ("x_mm", "y_mm", "height_mm")
@@ -28,42 +27,16 @@ REQUIRED_COLUMNS = ("x_mm", "y_mm", "height_mm")
 def read_feet_csv(path: str | Path) -> tuple[list[list[float]], list[str] | None]:
     """Rows [x_mm, y_mm, height_mm] and the labels (None without a label column); every problem is
     a ValueError naming the row and the column."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no such feet file: {path}")
-    with path.open(newline="") as fh:
-        lines = [(n, row) for n, row in enumerate(csv.reader(fh), start=1) if any(c.strip() for c in row)]
-    if not lines:
-        raise ValueError(f"{path} is empty: expected a header {','.join(REQUIRED_COLUMNS)}")
-    header = [c.strip() for c in lines[0][1]]
-    for name in REQUIRED_COLUMNS:
-        if name not in header:
-            raise ValueError(f"{path}: missing column {name!r} in the header (it has: {', '.join(header)})")
-    rows, labels = [], []
-    for k, (line, cells) in enumerate(lines[1:]):
-        where = f"foot row {k} (line {line})"
-        if len(cells) != len(header):
-            raise ValueError(f"{where} has {len(cells)} cells but the header has {len(header)}")
-        values = []
-        for name in REQUIRED_COLUMNS:
-            text = cells[header.index(name)].strip()
-            try:
-                v = float(text)
-            except ValueError:
-                raise ValueError(f"non-numeric value {text!r} in column {name}, {where}") from None
-            if not math.isfinite(v):
-                raise ValueError(f"{'NaN' if math.isnan(v) else 'infinite'} value in column {name}, {where}")
-            values.append(v)
-        rows.append(values)
-        if "label" in header:
-            labels.append(cells[header.index("label")].strip())
+    table = read_table(path, REQUIRED_COLUMNS, row_name="foot row", what="feet")
+    rows = [[r[c] for c in REQUIRED_COLUMNS] for r in table]
+    labels = [r["label"] for r in table] if table and "label" in table[0] else None
     if len(rows) < 3:
         raise ValueError(f"{path}: need at least 3 feet, got {len(rows)}")
     dup = duplicate_points([r[0] for r in rows], [r[1] for r in rows])
     if dup:
         i, j = dup[0]
         raise ValueError(f"foot rows {i} and {j} have the same x_mm, y_mm ({rows[i][0]:g}, {rows[i][1]:g})")
-    return rows, (labels if "label" in header else None)
+    return rows, labels
 
 
 def parse_shim_set_text(text: str) -> list[float]:
