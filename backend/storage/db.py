@@ -1,5 +1,6 @@
 """Engine and sessions. SQLite by default (file, WAL journal, foreign keys on); PostgreSQL or
-any SQLAlchemy URL by setting."""
+any SQLAlchemy URL by setting. The schema is made and kept current by the Alembic migrations
+(backend/storage/migrate.py)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from sqlalchemy import create_engine, event
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import sessionmaker
 
-from backend.storage.models import Base
+from backend.storage.migrate import upgrade_to_head
 
 
 def make_engine(url: str) -> Engine:
@@ -26,7 +27,7 @@ def make_engine(url: str) -> Engine:
             cur.execute("PRAGMA foreign_keys=ON")
             cur.close()
 
-    Base.metadata.create_all(engine)
+    upgrade_to_head(engine)  # migrations, not create_all: existing files keep their data
     return engine
 
 
