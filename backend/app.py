@@ -9,6 +9,7 @@ from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 
 from backend.api import devices, diagnosis, health, jobs, sim, stream, ui
+from backend.api.headers import SecurityHeaders
 from backend.jobs.devices import open_node, service_devices
 from backend.jobs.runner import JobError
 from backend.plans.jobs import job_plan
@@ -33,6 +34,7 @@ def create_app(settings: Settings | None = None, devices_factory=None, plan_fact
     app = FastAPI(title="laseralign", version="0.1.0", lifespan=lifespan,
                   description="Automated laser alignment and flatness measurement")
     app.state.settings = settings
+    app.add_middleware(SecurityHeaders)
 
     @app.exception_handler(NotFound)
     async def _not_found(request: Request, exc: NotFound):

@@ -3,14 +3,13 @@ traces, export. Domain errors become HTTP errors here and only here."""
 
 from __future__ import annotations
 
-import csv
-import io
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, HTTPException, Query, status
 from fastapi.responses import PlainTextResponse
 
 from api_schema.jobs import JobCreate, JobPublic, JobsPublic, PointPublic
+from backend.api.csv_export import csv_text
 from backend.api.deps import MAX_ID, Auth, JobId, Service
 from backend.jobs.results import job_results
 from backend.jobs.runner import JobError
@@ -85,13 +84,8 @@ def export(job_id: JobId, service: Service, format: Literal["csv", "json"] = "js
     job = _call(service.repo.job, job_id)
     points = service.repo.points(job_id)
     if format == "csv":
-        buf = io.StringIO()
-        fields = list(PointPublic.model_fields)
-        w = csv.DictWriter(buf, fieldnames=fields)
-        w.writeheader()
-        for p in points:
-            w.writerow(p.model_dump())
-        return PlainTextResponse(buf.getvalue(), media_type="text/csv",
+        text = csv_text(list(PointPublic.model_fields), (p.model_dump() for p in points))
+        return PlainTextResponse(text, media_type="text/csv",
                                  headers={"Content-Disposition": f'attachment; filename="job-{job_id}.csv"'})
     return {"job": job.model_dump(), "points": [p.model_dump() for p in points],
             "readings": service.repo.readings(job_id),

@@ -1,5 +1,6 @@
 // laseralign tablet console: screens, job creation, the run loop with operator prompts, results.
 import { api, download, openStream, schema, store, units } from "./api.js";
+import { fill, h } from "./dom.js";
 import { drawPoints, drawTarget } from "./plot.js";
 import { initResults, showResults } from "./results.js";
 import { initTraces, showTraces } from "./traces.js";
@@ -62,24 +63,24 @@ function applySchema() {
 async function showDevice() {
   const d = await api("GET", "/api/v1/devices");
   state.devices = d.devices;
-  $("#device-list").innerHTML = Object.entries(d.devices).map(([name, s]) => `
-    <div class="card"><h3>${name} <span class="state ${s.connected ? "completed" : "failed"}">
-      ${s.connected ? "connected" : "not connected"}</span></h3>
-      <div class="kv"><span>Kind</span><b>${s.kind === "sim" ? "Simulator" : (s.kind || "?")}</b></div>
-      <div class="kv"><span>Laser</span><b>${s.laser_on ? "ON" : "off"}</b></div>
-      <div class="kv"><span>Motor</span><b>${s.mode ?? "—"}</b></div>
-      <div class="kv"><span>Battery</span><b>${s.battery_pct != null ? s.battery_pct.toFixed(0) + " %" : "—"}</b></div>
-      <div class="kv"><span>Fault</span><b>${s.fault || "none"}</b></div></div>`).join("");
+  const kv = (k, v) => h("div", { class: "kv" }, h("span", {}, k), h("b", {}, v));
+  fill($("#device-list"), Object.entries(d.devices).map(([name, s]) => h("div", { class: "card" },
+    h("h3", {}, `${name} `, h("span", { class: `state ${s.connected ? "completed" : "failed"}` },
+      s.connected ? "connected" : "not connected")),
+    kv("Kind", s.kind === "sim" ? "Simulator" : (s.kind || "?")), kv("Laser", s.laser_on ? "ON" : "off"),
+    kv("Motor", s.mode ?? "—"), kv("Battery", s.battery_pct != null ? `${s.battery_pct.toFixed(0)} %` : "—"),
+    kv("Fault", s.fault || "none"))));
   const c = $("#connect");
   const path = "/api/v1/devices/connect";
   if (schema.hasPath(path)) {
     const req = schema.requestSchema(path);
     const fields = Object.entries((req && req.properties) || { url: { type: "string" } })
       .filter(([, p]) => (p.type || (p.anyOf && p.anyOf[0].type)) === "string");
-    c.innerHTML = `<h3>Connect a device</h3><p class="note">"sim" or a serial URL (for example /dev/ttyUSB0 or
-      socket://host:port).</p>${fields.map(([k, p]) => `<label class="field">${p.title || k}
-      <input name="${k}" placeholder="${p.default ?? "sim"}"></label>`).join("")}
-      <button id="connect-go" class="big primary">Connect</button>`;
+    fill(c, h("h3", {}, "Connect a device"),
+      h("p", { class: "note" }, '"sim" or a serial URL (for example /dev/ttyUSB0 or socket://host:port).'),
+      fields.map(([k, p]) => h("label", { class: "field" }, p.title || k,
+        h("input", { name: k, placeholder: p.default ?? "sim" }))),
+      h("button", { id: "connect-go", class: "big primary" }, "Connect"));
     $("#connect-go").onclick = () => guarded(async () => {
       const body = {};
       fields.forEach(([k]) => { const v = c.querySelector(`[name=${k}]`).value; if (v) body[k] = v; });
@@ -88,9 +89,9 @@ async function showDevice() {
       await showDevice();
     });
   } else {
-    c.innerHTML = `<h3>Connect a device</h3><p>The service is using <b>${state.config.device}</b>.
-      To connect a transmitter on a serial URL, restart the service with
-      <code>laseralign serve --device URL</code> (for example <code>--device /dev/ttyUSB0</code>).</p>`;
+    fill(c, h("h3", {}, "Connect a device"), h("p", {}, "The service is using ", h("b", {}, state.config.device),
+      ". To connect a transmitter on a serial URL, restart the service with ",
+      h("code", {}, "laseralign serve --device URL"), " (for example ", h("code", {}, "--device /dev/ttyUSB0"), ")."));
   }
 }
 
@@ -231,7 +232,7 @@ async function updatePsd() {
 function renderRun() {
   const job = state.job;
   const title = $("#run-title");
-  title.innerHTML = `Job ${job.id} <span class="state ${job.state}" id="job-state">${STATE_TEXT[job.state] || job.state}</span>`;
+  fill(title, `Job ${job.id} `, h("span", { class: `state ${job.state}`, id: "job-state" }, STATE_TEXT[job.state] || job.state));
   const frac = job.points_total ? job.points_done / job.points_total : 0;
   $("#progress-bar").style.width = `${(frac * 100).toFixed(1)}%`;
   const k = Math.min(job.points_done + (job.state === "completed" ? 0 : 1), job.points_total);
@@ -286,11 +287,12 @@ function renderWarnings() {
     }
     return p.distance_m == null ? "the beam did not find the detector" : "quality gate not met";
   };
-  box.innerHTML = `<h3>Quality gate</h3><ul>${bad.map((p) => `<li><b>${p.label || p.index + 1}</b> failed after
-    ${p.attempts} attempt(s): ${why(p)}.</li>`).join("")}${retried.map((p) => `<li>${p.label || p.index + 1}
-    needed ${p.attempts} attempts (re-measured automatically).</li>`).join("")}</ul>
-    ${bad.length && ["completed", "failed", "cancelled"].includes(state.job.state)
-    ? `<button id="remeasure" class="big primary">Re-measure ${bad.length} failed point(s)</button>` : ""}`;
+  fill(box, h("h3", {}, "Quality gate"), h("ul", {},
+    bad.map((p) => h("li", {}, h("b", {}, p.label || String(p.index + 1)),
+      ` failed after ${p.attempts} attempt(s): ${why(p)}.`)),
+    retried.map((p) => h("li", {}, `${p.label || p.index + 1} needed ${p.attempts} attempts (re-measured automatically).`))),
+  bad.length && ["completed", "failed", "cancelled"].includes(state.job.state)
+    ? h("button", { id: "remeasure", class: "big primary" }, `Re-measure ${bad.length} failed point(s)`) : null);
   const rb = $("#remeasure");
   if (rb) {
     rb.onclick = () => guarded(() => {
@@ -366,14 +368,15 @@ async function showReports() {
   const r = await api("GET", "/api/v1/ui/reports");
   const box = $("#reports");
   if (!r.reports.length) {
-    box.innerHTML = `<div class="card"><p>No reports on this machine yet.</p><p class="note">Diagnosis:
-      <code>laseralign diagnose LOG.csv --model MODEL.json --out var/reports/diagnosis-NAME</code>.
-      Localization feasibility maps appear here once they are written to docs/img/.</p></div>`;
+    fill(box, h("div", { class: "card" }, h("p", {}, "No reports on this machine yet."), h("p", { class: "note" },
+      "Diagnosis: ", h("code", {}, "laseralign diagnose LOG.csv --model MODEL.json --out var/reports/diagnosis-NAME"),
+      ". Localization feasibility maps appear here once they are written to docs/img/.")));
     return;
   }
-  box.innerHTML = r.reports.map((x) => `<div class="card"><h3>${x.name} <span class="muted">(${x.kind})</span></h3>
-    ${x.format === "json" ? `<a class="button" href="${x.url}" target="_blank">Open report</a>`
-    : `<a href="${x.url}" target="_blank"><img class="report-img" src="${x.url}" alt="${x.name}"></a>`}</div>`).join("");
+  fill(box, r.reports.map((x) => h("div", { class: "card" },
+    h("h3", {}, `${x.name} `, h("span", { class: "muted" }, `(${x.kind})`)),
+    x.format === "json" ? h("a", { class: "button", href: x.url, target: "_blank" }, "Open report")
+      : h("a", { href: x.url, target: "_blank" }, h("img", { class: "report-img", src: x.url, alt: x.name })))));
 }
 
 function showSettings() {
@@ -395,6 +398,7 @@ async function main() {
   applySchema();
   $$("#nav button").forEach((b) => { b.onclick = () => go(b.dataset.screen); });
   $$("#templates button").forEach((b) => { b.onclick = () => selectTemplate(b.dataset.template); });
+  $("#job-form").addEventListener("submit", (ev) => ev.preventDefault());
   $("#job-form").addEventListener("input", (ev) => {
     if (ev.target.dataset.len !== undefined) ev.target.dataset.mm = units.toMm(ev.target.value);
     schedulePreview();

@@ -1,6 +1,7 @@
 // Results screen: flatness for each reference method, pass/fail against a tolerance, the deviation
 // heat map with its colour scale, the point table, CSV/JSON export and the printable report.
 import { api, store, units } from "./api.js";
+import { fill, h } from "./dom.js";
 import { drawHeatMap } from "./plot.js";
 
 const $ = (sel) => document.querySelector(sel);
@@ -18,8 +19,8 @@ export function initResults(c) {
 export async function showResults(jobId) {
   const jobs = await api("GET", "/api/v1/jobs?limit=100");
   const sel = $("#results-job");
-  sel.innerHTML = jobs.data.map((j) => `<option value="${j.id}">Job ${j.id} · ${j.kind} · ${j.state} ·
-    ${j.points_done}/${j.points_total}</option>`).join("");
+  fill(sel, jobs.data.map((j) => h("option", { value: j.id },
+    `Job ${j.id} · ${j.kind} · ${j.state} · ${j.points_done}/${j.points_total}`)));
   const id = jobId || store.jobId || (jobs.data[0] && jobs.data[0].id);
   if (!id) { $("#results-title").textContent = "No jobs yet"; return; }
   sel.value = String(id);
@@ -41,16 +42,16 @@ async function load(id, keepTol = false) {
 }
 
 function badge(r) {
-  if (r.passed == null) return "";
-  if (r.near_limit) return `<span class="badge marginal">${r.passed ? "PASS" : "FAIL"} (marginal)</span>`;
-  return `<span class="badge ${r.passed ? "pass" : "fail"}">${r.passed ? "PASS" : "FAIL"}</span>`;
+  if (r.passed == null) return null;
+  if (r.near_limit) return h("span", { class: "badge marginal" }, `${r.passed ? "PASS" : "FAIL"} (marginal)`);
+  return h("span", { class: `badge ${r.passed ? "pass" : "fail"}` }, r.passed ? "PASS" : "FAIL");
 }
 
 function render() {
   const { job, points, results } = current;
   const u = units.len();
   $$u().forEach((e) => { e.textContent = `(${u})`; });
-  $("#results-title").innerHTML = `Flatness report · job ${job.id} <span class="state ${job.state}">${job.state}</span>`;
+  fill($("#results-title"), `Flatness report · job ${job.id} `, h("span", { class: `state ${job.state}` }, job.state));
   const measured = points.filter((p) => p.state === "measured").length;
   $("#results-meta").textContent = `${new Date(job.created_at).toLocaleString()} · device ${job.device} · `
     + `${measured} of ${points.length} points measured · tolerance `
@@ -68,11 +69,11 @@ function render() {
     v.textContent = `${mz.passed ? "PASS" : "FAIL"}: flatness ${units.height(mz.flatness_mm)} against `
       + `${units.height(results.tolerance_mm)} (minimum zone)${mz.near_limit ? " — marginal, within the uncertainty" : ""}`;
   }
-  $("#flatness").innerHTML = Object.entries(refs).map(([k, r]) => `<div class="card flat" data-ref="${k}">
-      <h3>${REF_NAMES[k] || k} ${badge(r)}</h3>
-      <div class="value">${units.height(r.flatness_mm)}</div>
-      <div class="muted">u = ${units.height(r.u_flatness_mm)} · slope x ${units.slope(r.plane.slope_x_mm_per_m)},
-        y ${units.slope(r.plane.slope_y_mm_per_m)}</div></div>`).join("");
+  fill($("#flatness"), Object.entries(refs).map(([k, r]) => h("div", { class: "card flat", dataset: { ref: k } },
+    h("h3", {}, `${REF_NAMES[k] || k} `, badge(r)),
+    h("div", { class: "value" }, units.height(r.flatness_mm)),
+    h("div", { class: "muted" }, `u = ${units.height(r.u_flatness_mm)} · slope x ${units.slope(r.plane.slope_x_mm_per_m)}, `
+      + `y ${units.slope(r.plane.slope_y_mm_per_m)}`))));
   // deviations from the least-squares plane, by point index
   const dev = {};
   if (ls) ls.point_rows.forEach((row, i) => { dev[row] = ls.deviations_mm[i]; });
@@ -81,12 +82,13 @@ function render() {
   const fmt = (mm) => { const v = units.heightValue(mm); return `${v > 0 ? "+" : ""}${v.toFixed(units.inch ? 5 : 3)}`; };
   fmt.unit = units.len();
   drawHeatMap($("#heatmap"), pts, fmt);
-  $("#points-table").innerHTML = `<thead><tr><th>Point</th><th>x (${u})</th><th>y (${u})</th><th>Height</th>
-      <th>Deviation</th><th>Spread</th><th>Attempts</th><th>State</th></tr></thead><tbody>${points.map((p) => `<tr>
-      <td>${p.label || p.index + 1}</td><td>${units.fromMm(p.x_mm).toFixed(units.inch ? 2 : 0)}</td>
-      <td>${units.fromMm(p.y_mm).toFixed(units.inch ? 2 : 0)}</td><td>${units.height(p.height_mm)}</td>
-      <td>${dev[p.index] !== undefined ? units.height(dev[p.index], true) : "—"}</td><td>${units.height(p.spread_mm)}</td>
-      <td>${p.attempts}</td><td><span class="state ${p.state}">${p.state}</span></td></tr>`).join("")}</tbody>`;
+  fill($("#points-table"), h("thead", {}, h("tr", {}, ["Point", `x (${u})`, `y (${u})`, "Height", "Deviation", "Spread",
+    "Attempts", "State"].map((t) => h("th", {}, t)))),
+  h("tbody", {}, points.map((p) => h("tr", { dataset: { index: p.index } },
+    h("td", {}, p.label || String(p.index + 1)), h("td", {}, units.fromMm(p.x_mm).toFixed(units.inch ? 2 : 0)),
+    h("td", {}, units.fromMm(p.y_mm).toFixed(units.inch ? 2 : 0)), h("td", {}, units.height(p.height_mm)),
+    h("td", {}, dev[p.index] !== undefined ? units.height(dev[p.index], true) : "—"), h("td", {}, units.height(p.spread_mm)),
+    h("td", {}, String(p.attempts)), h("td", {}, h("span", { class: `state ${p.state}` }, p.state))))));
   $("#export-csv").href = `/api/v1/jobs/${job.id}/export?format=csv`;
   $("#export-csv").setAttribute("download", `job-${job.id}.csv`);
   $("#export-json").href = `/api/v1/jobs/${job.id}/export?format=json`;

@@ -2,6 +2,7 @@
 // of its final setpoint step; and a trigger-style capture (step a setpoint on the simulated
 // reference rig, capture, show the metrics, export the captured range).
 import { api, download, store } from "./api.js";
+import { fill, h } from "./dom.js";
 import { drawLines } from "./plot.js";
 
 const $ = (sel) => document.querySelector(sel);
@@ -19,10 +20,9 @@ const METRICS = [
   ["itae", "ITAE", (v) => v.toExponential(3)],
 ];
 
-function metricsHtml(m) {
-  if (!m) return "<div>No setpoint step to evaluate in this trace.</div>";
-  return METRICS.map(([k, label, f]) => `<div data-metric="${k}">${label}<b>${m[k] == null ? "—" : f(m[k])}</b></div>`)
-    .join("");
+function metricsNodes(m) {
+  if (!m) return [h("div", {}, "No setpoint step to evaluate in this trace.")];
+  return METRICS.map(([k, label, f]) => h("div", { dataset: { metric: k } }, label, h("b", {}, m[k] == null ? "—" : f(m[k]))));
 }
 
 export function initTraces(c) {
@@ -36,10 +36,10 @@ export function initTraces(c) {
 export async function showTraces(id) {
   jobId = id || store.jobId;
   const sel = $("#trace-point");
-  if (!jobId) { sel.innerHTML = "<option>no job</option>"; return; }
+  if (!jobId) { fill(sel, h("option", {}, "no job")); return; }
   const pts = await api("GET", `/api/v1/jobs/${jobId}/points`);
-  sel.innerHTML = pts.filter((p) => p.state !== "pending")
-    .map((p) => `<option value="${p.index}">${p.label || p.index + 1} (${p.state})</option>`).join("");
+  fill(sel, pts.filter((p) => p.state !== "pending")
+    .map((p) => h("option", { value: p.index }, `${p.label || p.index + 1} (${p.state})`)));
   if (sel.options.length) await showPoint();
 }
 
@@ -58,7 +58,7 @@ async function showPoint() {
     { x: t, y: a.telemetry.current_a, label: "current (A)", colour: "#1a7f37" }], { ylabel: "V, A", marker: mark });
   drawLines($("#trace-psd"), a.psd ? [{ x: a.psd.t_arrival_s, y: a.psd.h_mm, label: "PSD h (mm)", colour: "#cf222e" }]
     : [], { ylabel: "mm", marker: mark });
-  $("#trace-metrics").innerHTML = metricsHtml(a.metrics);
+  fill($("#trace-metrics"), metricsNodes(a.metrics));
 }
 
 async function runCapture() {
@@ -86,7 +86,7 @@ async function rangeMetrics() {
   const pick = (a) => idx.map((i) => a[i]);
   const m = await api("POST", "/api/v1/ui/step-metrics", { t_s: pick(capture.t_s), theta_rad: pick(capture.theta_rad),
     theta_ref_final_rad: capture.step_rad, theta0_rad: 0, voltage_v: pick(capture.voltage_v), t_step_s: 0 });
-  $("#cap-out").innerHTML = metricsHtml(m);
+  fill($("#cap-out"), metricsNodes(m));
 }
 
 function exportRange() {

@@ -136,3 +136,42 @@ def test_stream_carries_job_state_telemetry_and_live_psd_readings(client, settin
     kinds = {d["type"] for d in docs}
     assert {"job", "telemetry", "psd"} <= kinds
     assert any(h is not None for d in docs if d["type"] == "psd" for h in d["h_mm"])
+
+
+def test_console_is_served_with_a_strict_content_security_policy(client):
+    r = client.get("/")
+    csp = r.headers["content-security-policy"]
+    assert "script-src 'self'" in csp and "frame-ancestors 'none'" in csp and "object-src 'none'" in csp
+    assert "unsafe-inline" not in csp and "unsafe-eval" not in csp
+    assert r.headers["x-content-type-options"] == "nosniff"
+    assert client.get("/ui/app.js").headers["content-security-policy"] == csp
+    api = client.get("/api/v1/health")
+    assert api.headers["x-content-type-options"] == "nosniff"
+
+
+def test_console_page_has_no_inline_script_or_handlers():
+    import re
+    from pathlib import Path
+
+    html = (Path(__file__).resolve().parents[2] / "frontend" / "static" / "index.html").read_text()
+    assert not re.search(r"\son[a-z]+\s*=", html), "inline event handler in index.html"
+    assert all("src=" in tag for tag in re.findall(r"<script[^>]*>", html))
+    js = "".join(p.read_text() for p in (Path(__file__).resolve().parents[2] / "frontend" / "static").glob("*.js"))
+    assert ".innerHTML =" not in js and "insertAdjacentHTML" not in js and "outerHTML =" not in js
+
+
+def test_csv_export_neutralises_formula_cells(client):
+    from backend.api.csv_export import neutralise
+
+    assert [neutralise(v) for v in ("=1+2", "+A1", "-2+3", "@SUM(A1)", "\tx", "plain", -0.25, 3)] == [
+        "'=1+2", "'+A1", "'-2+3", "'@SUM(A1)", "'\tx", "plain", -0.25, 3]
+    pts = [{"x_mm": 0, "y_mm": 0, "label": '=HYPERLINK("http://evil","x")'}, {"x_mm": 1000, "y_mm": 0, "label": "@A"},
+           {"x_mm": 0, "y_mm": 1000, "label": "ok"}]
+    spec = {"kind": "flatness_grid", "grid": {"kind": "free", "points": pts}}
+    job_id = client.post("/api/v1/jobs", json=spec).json()["id"]
+    client.post(f"/api/v1/jobs/{job_id}/cancel")
+    import csv as csvmod
+    import io
+
+    rows = list(csvmod.DictReader(io.StringIO(client.get(f"/api/v1/jobs/{job_id}/export?format=csv").text)))
+    assert [r["label"] for r in rows] == ["'=HYPERLINK(\"http://evil\",\"x\")", "'@A", "ok"]

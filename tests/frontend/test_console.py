@@ -57,7 +57,8 @@ def test_operator_runs_a_whole_sim_job_and_reads_the_results(browser_page: Page,
     # step by step: one prompt per point (and the plan's drift-check revisits), each confirmed with the big button
     seen = []
     while True:
-        page.wait_for_function("!document.querySelector('#prompt').hidden"
+        # predicates as functions: the console's CSP forbids evaluating strings (no 'unsafe-eval')
+        page.wait_for_function("() => !document.querySelector('#prompt').hidden"
                                " || !document.querySelector('#to-results').hidden")
         if page.locator("#to-results").is_visible():
             break
