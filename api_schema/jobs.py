@@ -95,6 +95,8 @@ class JobCreate(BaseModel):
                                   description="a lost device link fails the job only after this long")
     beam_block_timeout_s: float = Field(default=10.0, gt=0, le=600,
                                         description="vanished readings: wait this long, then retry the point")
+    asset_id: int | None = Field(default=None, ge=1, le=2**62, description=(
+        "the asset (machine bed, surface plate, floor) this job measures: POST /api/v1/assets"))
 
 
 class PointPublic(BaseModel):

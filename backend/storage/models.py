@@ -1,4 +1,5 @@
-"""ORM tables: jobs, points, readings, documents, tokens (SQLAlchemy 2 declarative)."""
+"""ORM tables: jobs, points, readings, documents, tokens, evaluations, assets (SQLAlchemy 2 declarative).
+Every change here needs an Alembic revision (docs/service.md, "Schema changes")."""
 
 from __future__ import annotations
 
@@ -23,6 +24,7 @@ class JobRow(Base):
     prompt_json: Mapped[str | None] = mapped_column(Text, nullable=True)
     error: Mapped[str | None] = mapped_column(Text, nullable=True)
     result_json: Mapped[str | None] = mapped_column(Text, nullable=True)
+    asset_id: Mapped[int | None] = mapped_column(ForeignKey("assets.id"), nullable=True, index=True)
 
 
 class PointRow(Base):
@@ -73,4 +75,26 @@ class TokenRow(Base):
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     name: Mapped[str] = mapped_column(String(64))
     token_sha256: Mapped[str] = mapped_column(String(64), unique=True)
+    created_at: Mapped[str] = mapped_column(String(40))
+
+
+class EvaluationRow(Base):
+    """A re-evaluation of a job from its stored readings (issue 14): the request and the result
+    document. The job's own points and result are never changed by it."""
+
+    __tablename__ = "evaluations"
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    job_id: Mapped[int] = mapped_column(ForeignKey("jobs.id"), index=True)
+    created_at: Mapped[str] = mapped_column(String(40))
+    request_json: Mapped[str] = mapped_column(Text)
+    result_json: Mapped[str] = mapped_column(Text)
+
+
+class AssetRow(Base):
+    """The machine bed, surface plate or floor being measured; jobs name it by ``asset_id``."""
+
+    __tablename__ = "assets"
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(200))
+    description: Mapped[str] = mapped_column(Text, default="")
     created_at: Mapped[str] = mapped_column(String(40))

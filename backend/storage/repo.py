@@ -13,7 +13,7 @@ from sqlalchemy.orm import sessionmaker
 
 from api_schema.jobs import ACTIVE_STATES, JobCreate, JobPublic, PointPublic, Prompt
 from backend.jobs.grids import grid_points
-from backend.storage.models import DocumentRow, JobRow, PointRow, ReadingRow, TokenRow
+from backend.storage.models import AssetRow, DocumentRow, JobRow, PointRow, ReadingRow, TokenRow
 
 
 class NotFound(LookupError):
@@ -40,8 +40,10 @@ class Repo:
     def create_job(self, spec: JobCreate) -> int:
         with self.sessions.begin() as s:
             now = _now()
+            if spec.asset_id is not None and s.get(AssetRow, spec.asset_id) is None:
+                raise NotFound(f"asset {spec.asset_id} does not exist (asset_id)")
             job = JobRow(kind=spec.kind, state="queued", device=spec.device, spec_json=spec.model_dump_json(),
-                         created_at=now, updated_at=now)
+                         created_at=now, updated_at=now, asset_id=spec.asset_id)
             s.add(job)
             s.flush()
             for i, p in enumerate(_job_points(spec)):

@@ -1,0 +1,53 @@
+"""Re-evaluation of a job from its stored readings (issue 14, item 2): POST evaluates and keeps the
+evaluation with the job, GET lists them. The job's own points and result never change."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, HTTPException, status
+
+from api_schema.workbench import EvaluateRequest
+from backend.api.deps import Auth, JobId, Service
+from backend.jobs.evaluate import EvaluationError, evaluate_job
+from backend.storage.repo import NotFound
+from backend.storage.workbench import Workbench
+
+router = APIRouter(prefix="/api/v1/jobs", tags=["evaluations"])
+
+
+def _job(service, job_id: int):
+    try:
+        return service.repo.job(job_id)
+    except NotFound as exc:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, str(exc)) from None
+
+
+def evaluation_of(service, job_id: int, req: EvaluateRequest) -> dict:
+    """The evaluation document of a request (not stored); 404 unknown job, 422 what cannot be evaluated."""
+    job = _job(service, job_id)
+    tol = req.tolerance_mm if req.tolerance_mm is not None else job.spec.tolerance_mm
+    try:
+        doc = evaluate_job(service.repo.points(job_id), service.repo.readings(job_id), req, tol,
+                           revisits=(job.result or {}).get("drift_revisits"), correct=job.spec.drift_correct)
+    except EvaluationError as exc:
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, str(exc)) from None
+    return {"job_id": job_id, "state": job.state, **doc}
+
+
+@router.post("/{job_id}/evaluate", status_code=status.HTTP_201_CREATED)
+def evaluate(job_id: JobId, body: EvaluateRequest, service: Service, _: Auth) -> dict:
+    """Evaluate the job again from its stored readings, without re-measuring: points excluded, the
+    sigma rule's outliers listed (and left out), another reference or tolerance. Returns the result
+    document of GET /jobs/{id}/results plus `flatness_mm` of `reference` at the top level; kept as an
+    evaluation of the job (`evaluation_id`)."""
+    doc = evaluation_of(service, job_id, body)
+    return Workbench(service.repo.sessions).add_evaluation(job_id, body.model_dump(), doc)
+
+
+@router.get("/{job_id}/evaluations")
+def evaluations(job_id: JobId, service: Service) -> dict:
+    """Every evaluation kept with the job, oldest first."""
+    try:
+        data = Workbench(service.repo.sessions).evaluations(job_id)
+    except NotFound as exc:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, str(exc)) from None
+    return {"job_id": job_id, "data": data, "count": len(data)}
