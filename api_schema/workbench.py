@@ -86,6 +86,7 @@ class CompareResult(BaseModel):
     to_job: int
     align: CompareAlign
     matched_by: Literal["label", "position"]
+    ref_points: list[int] | None = Field(default=None, description="align=ref-points: the from-job point indices used")
     points: list[ComparePoint]
     flatness_from_mm: float = Field(description="minimum-zone flatness of the common points, first job")
     flatness_to_mm: float

@@ -6,9 +6,9 @@ A ``Surface`` is a sum of components, each a frozen dataclass with a vectorised
 dicts, so the service can report the truth next to a measurement.
 
 Components: ``Plane`` (offset and tilt), ``Bow`` (parabolic or spherical sag), ``Twist`` (saddle
-h = c x y), ``Bump`` (Gaussian), ``Waviness`` (a sinusoid along a direction) and ``Flange``
-(heights around an annulus). A flange is undefined off its ring: it returns NaN there (or raises,
-``outside="raise"``), and NaN propagates through the sum.
+h = c x y), ``Bump`` (Gaussian), ``Disc`` (flat-topped, a shim), ``Waviness`` (a sinusoid along a
+direction) and ``Flange`` (heights around an annulus). A flange is undefined off its ring: it returns
+NaN there (or raises, ``outside="raise"``), and NaN propagates through the sum.
 """
 
 from __future__ import annotations
@@ -96,6 +96,22 @@ class Bump:
 
 
 @dataclass(frozen=True)
+class Disc:
+    """A flat-topped disc: h = delta inside the circle of ``radius_mm`` (edge included), 0 outside; a
+    shim or a chip under the surface, raised (or lowered, delta < 0) by a fixed amount."""
+
+    delta_mm: float
+    centre_x_mm: float
+    centre_y_mm: float
+    radius_mm: float
+
+    def height_mm(self, x_mm, y_mm) -> np.ndarray:
+        x, y = _xy(x_mm, y_mm)
+        r2 = (x - self.centre_x_mm) ** 2 + (y - self.centre_y_mm) ** 2
+        return np.where(r2 <= self.radius_mm**2, self.delta_mm, 0.0)
+
+
+@dataclass(frozen=True)
 class Waviness:
     """h = A sin(2 pi s / wavelength + phase), s the coordinate along ``direction_rad`` (0: x)."""
 
@@ -153,8 +169,8 @@ class Flange:
         return np.where(inside, h, np.nan)
 
 
-_COMPONENTS = {cls.__name__.lower(): cls for cls in (Plane, Bow, Twist, Bump, Waviness, Flange)}
-Component = Plane | Bow | Twist | Bump | Waviness | Flange
+_COMPONENTS = {cls.__name__.lower(): cls for cls in (Plane, Bow, Twist, Bump, Disc, Waviness, Flange)}
+Component = Plane | Bow | Twist | Bump | Disc | Waviness | Flange
 
 
 def _component_to_dict(component: Component) -> dict:

@@ -1,4 +1,6 @@
-"""Sim-only routes: the truth behind the simulated world, for end-to-end accuracy checks."""
+"""Sim-only routes: the truth behind the simulated world, for end-to-end accuracy checks, and changes
+to the simulated floor between measurements. The world is the one the device factory built
+(``service.world()``, None on real hardware): no route asks whether the device is simulated."""
 
 from __future__ import annotations
 
@@ -6,7 +8,9 @@ from typing import Annotated
 
 from fastapi import APIRouter, HTTPException, Query, status
 
-from backend.api.deps import MAX_ID, Service
+from api_schema.sim import SimAdjust
+from backend.api.deps import MAX_ID, Auth, Service
+from sim.surfaces import Disc
 
 router = APIRouter(prefix="/api/v1/sim", tags=["sim"])
 
@@ -32,3 +36,15 @@ def truth(service: Service, job_id: Annotated[int | None, Query(ge=1, le=MAX_ID)
                            placed_height_mm=float(world.surface_height_mm(q.x_mm, q.y_mm)))
             out["points"].append(row)
     return out
+
+
+@router.post("/adjust")
+def adjust(body: SimAdjust, service: Service, _: Auth) -> dict:
+    """Raise (or lower) a flat disc of the simulated floor: every placement from now on stands on the
+    changed surface. Returns the truth with the new surface. 404 on real hardware."""
+    world = service.world()
+    if world is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, "no simulated world: the device is real hardware")
+    world.surface = world.surface + Disc(delta_mm=body.delta_mm, centre_x_mm=body.x_mm, centre_y_mm=body.y_mm,
+                                         radius_mm=body.radius_mm)
+    return world.truth()

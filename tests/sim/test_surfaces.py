@@ -126,3 +126,12 @@ def test_unknown_kinds_are_rejected():
         random_surface(0, kind="crater")
     with pytest.raises(ValueError, match="unknown surface component kind"):
         Surface.from_dict({"components": [{"kind": "crater"}]})
+
+
+def test_disc_raises_by_delta_inside_its_radius_only():
+    from sim.surfaces import Disc
+
+    d = Disc(delta_mm=0.2, centre_x_mm=1000.0, centre_y_mm=0.0, radius_mm=300.0)
+    assert d.height_mm([1000.0, 1300.0, 1301.0, 0.0], [0.0, 0.0, 0.0, 0.0]) == pytest.approx([0.2, 0.2, 0.0, 0.0])
+    s = Surface((Plane(offset_mm=1.0), d))
+    assert Surface.from_dict(json.loads(json.dumps(s.to_dict()))) == s
