@@ -97,6 +97,7 @@ class JobCreate(BaseModel):
                                         description="vanished readings: wait this long, then retry the point")
     asset_id: int | None = Field(default=None, ge=1, le=2**62, description=(
         "the asset (machine bed, surface plate, floor) this job measures: POST /api/v1/assets"))
+    operator_name: str | None = Field(default=None, max_length=200, description="who measured (on the report)")
 
 
 class PointPublic(BaseModel):

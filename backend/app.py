@@ -8,7 +8,7 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 
-from backend.api import assets, devices, diagnosis, evaluate, health, jobs, sim, stream, ui
+from backend.api import assets, devices, diagnosis, evaluate, health, jobs, reports, sim, stream, ui
 from backend.api.headers import SecurityHeaders
 from backend.jobs.devices import open_node, service_devices
 from backend.jobs.runner import JobError
@@ -46,6 +46,6 @@ def create_app(settings: Settings | None = None, devices_factory=None, plan_fact
 
     for r in (health.router, devices.router, jobs.router, sim.router, stream.router, diagnosis.router, ui.router):
         app.include_router(r)
-    for r in (evaluate.router, assets.router):  # the flatness workbench (issue 14)
+    for r in (evaluate.router, assets.router, reports.router):  # the flatness workbench (issue 14)
         app.include_router(r)
     return app
