@@ -1,5 +1,6 @@
 // laseralign tablet console: screens, job creation, the run loop with operator prompts, results.
 import { api, download, openStream, schema, store, units } from "./api.js";
+import { assetOptions, initAssets, showAssets } from "./assets.js";
 import { fill, h } from "./dom.js";
 import { drawPoints, drawTarget } from "./plot.js";
 import { initResults, showResults } from "./results.js";
@@ -25,7 +26,8 @@ async function guarded(fn) {
 
 // ---- screens ------------------------------------------------------------------------------
 const SHOW = { device: showDevice, new: showNew, run: refreshRun, results: () => showResults(state.job && state.job.id),
-  traces: () => showTraces(state.job && state.job.id), reports: showReports, settings: showSettings };
+  traces: () => showTraces(state.job && state.job.id), reports: showReports, settings: showSettings,
+  assets: () => showAssets() };
 
 export function go(name) {
   $$(".screen").forEach((s) => { s.hidden = s.id !== `screen-${name}`; });
@@ -131,6 +133,10 @@ export function jobSpec(grid) {
       max_attempts: num("max_attempts") } };
   const tol = $("#job-form [name=tolerance]").value;
   if (tol !== "" && Number(tol) > 0) spec.tolerance_mm = units.toMm(tol);
+  const asset = $("#job-form [name=asset_id]").value;
+  if (asset) spec.asset_id = Number(asset);
+  const who = $("#job-form [name=operator_name]").value.trim();
+  if (who) spec.operator_name = who;
   return spec;
 }
 
@@ -153,6 +159,8 @@ function schedulePreview() { clearTimeout(previewTimer); previewTimer = setTimeo
 
 async function showNew() {
   $("#unattended-row").hidden = !state.config.simulated;
+  const sel = $("#job-form [name=asset_id]");
+  await assetOptions(sel, sel.value ? Number(sel.value) : null);
   if (state.config.simulated && !state.truth) {
     state.truth = await api("GET", "/api/v1/sim/truth");
     // the operator measures the transmitter's position on the floor; on the simulator the truth is known
@@ -422,6 +430,7 @@ async function main() {
   $("#settings-save").onclick = () => { store.token = $("#settings-token").value; toast("Token saved"); };
   initResults({ go, toast, state });
   initTraces({ toast, state });
+  initAssets({ toast, state });
   // first run: choose the units once and enter the token
   $$("#setup-units button").forEach((b) => { b.onclick = () => setUnits(b.dataset.units); });
   $("#setup-save").onclick = () => {

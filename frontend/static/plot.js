@@ -99,12 +99,14 @@ export function colour(t) {
 }
 
 // heat map of deviations (inverse-distance interpolation between measured points) and a colour
-// scale labelled with fmt(value in mm)
-export function drawHeatMap(canvas, pts, fmt) {  // fmt(mm) -> label, fmt.unit: its unit
+// scale labelled with fmt(value in mm). ``marks``: points drawn as crosses (excluded, no value).
+// Returns hit(px, py): the index in pts or marks ({kind, i}) of the point nearest a tap, or null.
+export function drawHeatMap(canvas, pts, fmt, marks = []) {  // fmt(mm) -> label, fmt.unit: its unit
   const { ctx, w, h } = setup(canvas);
-  if (pts.length < 1) return;
+  if (pts.length < 1) return () => null;
   const barW = 96;
-  const f = floorFrame(pts.map((p) => p.x_mm), pts.map((p) => p.y_mm), w - barW, h);
+  const all = pts.concat(marks);
+  const f = floorFrame(all.map((p) => p.x_mm), all.map((p) => p.y_mm), w - barW, h);
   const vals = pts.map((p) => p.dev_mm);
   const lim = Math.max(...vals.map(Math.abs), 1e-9);
   const cell = 6;
@@ -128,8 +130,16 @@ export function drawHeatMap(canvas, pts, fmt) {  // fmt(mm) -> label, fmt.unit: 
   for (const p of pts) {
     ctx.fillStyle = "#111";
     ctx.beginPath(); ctx.arc(f.X(p.x_mm), f.Y(p.y_mm), 4, 0, 2 * Math.PI); ctx.fill();
-    if (pts.length <= 40) ctx.fillText(p.label, f.X(p.x_mm) + 6, f.Y(p.y_mm) - 6);
+    if (all.length <= 40) ctx.fillText(p.label, f.X(p.x_mm) + 6, f.Y(p.y_mm) - 6);
   }
+  ctx.strokeStyle = "#111"; ctx.lineWidth = 2.5;
+  for (const p of marks) {
+    const X = f.X(p.x_mm), Y = f.Y(p.y_mm);
+    ctx.beginPath(); ctx.moveTo(X - 7, Y - 7); ctx.lineTo(X + 7, Y + 7); ctx.moveTo(X + 7, Y - 7); ctx.lineTo(X - 7, Y + 7);
+    ctx.stroke();
+    if (all.length <= 40) { ctx.fillStyle = "#555"; ctx.fillText(p.label, X + 9, Y - 7); }
+  }
+  ctx.lineWidth = 1;
   // colour scale
   const bx = w - barW + 14, by = 20, bh = h - 40;
   for (let i = 0; i < bh; i++) {
@@ -143,6 +153,52 @@ export function drawHeatMap(canvas, pts, fmt) {  // fmt(mm) -> label, fmt.unit: 
     const y = by + (1 - (k + 1) / 2) * bh;
     ctx.fillText(fmt(k * lim), bx + 22, y + 4);
   }
+  return (px, py) => {
+    let best = null, bestD = 40 * 40;  // a fingertip: within 40 px
+    all.forEach((p, i) => {
+      const d2 = (f.X(p.x_mm) - px) ** 2 + (f.Y(p.y_mm) - py) ** 2;
+      if (d2 < bestD) { bestD = d2; best = i < pts.length ? { kind: "pt", i } : { kind: "mark", i: i - pts.length }; }
+    });
+    return best;
+  };
+}
+
+// flatness over time: one marker per job, [{label, value_mm, passed}], tolerance line, fmt(mm) labels
+export function drawTrend(canvas, items, fmt, tolerance_mm = null) {
+  const { ctx, w, h } = setup(canvas);
+  const L = 78, R = 14, T = 16, B = 34;
+  const vals = items.map((it) => it.value_mm).filter((v) => v != null);
+  if (!vals.length) { ctx.fillText("no measured jobs yet", w / 2 - 60, h / 2); return; }
+  let y1 = Math.max(...vals, tolerance_mm || 0) * 1.15 || 1;
+  const y0 = 0;
+  const X = (i) => L + (items.length === 1 ? 0.5 : i / (items.length - 1)) * (w - L - R);
+  const Y = (v) => T + (1 - (v - y0) / (y1 - y0)) * (h - T - B);
+  ctx.strokeStyle = "#d0d7de"; ctx.fillStyle = "#555";
+  for (let k = 0; k <= 4; k++) {
+    const v = y0 + (y1 - y0) * k / 4;
+    ctx.beginPath(); ctx.moveTo(L, Y(v)); ctx.lineTo(w - R, Y(v)); ctx.stroke();
+    ctx.fillText(fmt(v), 4, Y(v) + 4);
+  }
+  if (tolerance_mm) {
+    ctx.strokeStyle = "#cf222e"; ctx.setLineDash([6, 4]);
+    ctx.beginPath(); ctx.moveTo(L, Y(tolerance_mm)); ctx.lineTo(w - R, Y(tolerance_mm)); ctx.stroke();
+    ctx.setLineDash([]); ctx.fillStyle = "#cf222e"; ctx.fillText("tolerance", w - R - 64, Y(tolerance_mm) - 5);
+  }
+  ctx.strokeStyle = "#0b5cad"; ctx.lineWidth = 2; ctx.beginPath();
+  let pen = false;
+  items.forEach((it, i) => {
+    if (it.value_mm == null) { pen = false; return; }
+    if (pen) ctx.lineTo(X(i), Y(it.value_mm)); else ctx.moveTo(X(i), Y(it.value_mm));
+    pen = true;
+  });
+  ctx.stroke(); ctx.lineWidth = 1;
+  items.forEach((it, i) => {
+    ctx.fillStyle = "#555";
+    ctx.fillText(it.label, Math.min(Math.max(X(i) - 20, 0), w - 60), h - 10);
+    if (it.value_mm == null) return;
+    ctx.fillStyle = it.passed === false ? "#cf222e" : it.passed ? "#1a7f37" : "#0b5cad";
+    ctx.beginPath(); ctx.arc(X(i), Y(it.value_mm), 6, 0, 2 * Math.PI); ctx.fill();
+  });
 }
 
 // line plot of several series [{x[], y[], label, colour}] with an axis label; range [t0, t1]

@@ -1,5 +1,7 @@
 // Results screen: flatness for each reference method, pass/fail against a tolerance, the deviation
-// heat map with its colour scale, the point table, CSV/JSON export and the printable report.
+// heat map with its colour scale, the point table, CSV/JSON export, the server's PDF report and a
+// copy of the table for spreadsheets. Re-evaluation: tap a point (table row or map) to exclude it,
+// choose a reference and an outlier rule, Re-evaluate: POST /jobs/{id}/evaluate, kept with the job.
 import { api, store, units } from "./api.js";
 import { fill, h } from "./dom.js";
 import { drawHeatMap } from "./plot.js";
@@ -7,13 +9,40 @@ import { drawHeatMap } from "./plot.js";
 const $ = (sel) => document.querySelector(sel);
 const REF_NAMES = { "least-squares": "Least squares", "minimum-zone": "Minimum zone", "three-point": "Three point" };
 let ctx = null;
-let current = null; // {job, points, results}
+let current = null; // {job, points, results, evaluations, evaluation, excluded: Set, hit}
 
 export function initResults(c) {
   ctx = c;
-  $("#results-job").onchange = () => load(Number($("#results-job").value)).catch((e) => ctx.toast(e.message, true));
-  $("#results-apply").onclick = () => load(current && current.job.id, true).catch((e) => ctx.toast(e.message, true));
+  const err = (e) => ctx.toast(e.message, true);
+  $("#results-job").onchange = () => load(Number($("#results-job").value)).catch(err);
+  $("#results-apply").onclick = () => load(current && current.job.id, true).catch(err);
   $("#print").onclick = () => window.print();
+  $("#eval-run").onclick = () => reevaluate().catch(err);
+  $("#eval-original").onclick = () => { if (current) { current.evaluation = null; render(); } };
+  $("#eval-list").onchange = () => {
+    const id = Number($("#eval-list").value);
+    current.evaluation = current.evaluations.find((e) => e.evaluation_id === id) || null;
+    render();
+  };
+  $("#copy-table").onclick = () => copyTable().catch(err);
+  $("#points-table").addEventListener("click", (ev) => {
+    const tr = ev.target.closest("tbody tr");
+    if (tr) toggle(Number(tr.dataset.index));
+  });
+  $("#heatmap").addEventListener("click", (ev) => {
+    if (!current || !current.hit) return;
+    const r = ev.currentTarget.getBoundingClientRect();
+    const found = current.hit(ev.clientX - r.left, ev.clientY - r.top);
+    if (found) toggle(found.index);
+  });
+}
+
+function toggle(index) {
+  if (!current) return;
+  const p = current.points.find((q) => q.index === index);
+  if (!p || p.state !== "measured") return;
+  if (current.excluded.has(index)) current.excluded.delete(index); else current.excluded.add(index);
+  render();
 }
 
 export async function showResults(jobId) {
@@ -27,17 +56,38 @@ export async function showResults(jobId) {
   await load(id);
 }
 
+function tolerance() {
+  const v = $("#results-tol").value;
+  return v !== "" && Number(v) > 0 ? units.toMm(v) : null;
+}
+
 async function load(id, keepTol = false) {
   if (!id) return;
   const job = await api("GET", `/api/v1/jobs/${id}`);
-  const tolInput = $("#results-tol");
-  if (!keepTol) tolInput.value = job.spec.tolerance_mm ? Number(units.fromMm(job.spec.tolerance_mm).toFixed(5)) : "";
-  const tolMm = tolInput.value !== "" && Number(tolInput.value) > 0 ? units.toMm(tolInput.value) : null;
-  const [points, results] = await Promise.all([
+  if (!keepTol) $("#results-tol").value = job.spec.tolerance_mm ? Number(units.fromMm(job.spec.tolerance_mm).toFixed(5)) : "";
+  const tolMm = tolerance();
+  const [points, results, evals] = await Promise.all([
     api("GET", `/api/v1/jobs/${id}/points`),
     api("GET", `/api/v1/jobs/${id}/results${tolMm ? `?tolerance_mm=${tolMm}` : ""}`),
+    api("GET", `/api/v1/jobs/${id}/evaluations`),
   ]);
-  current = { job, points, results };
+  const same = current && current.job.id === id;
+  current = { job, points, results, evaluations: evals.data, evaluation: same ? current.evaluation : null,
+    excluded: same ? current.excluded : new Set(), hit: null };
+  render();
+}
+
+async function reevaluate() {
+  if (!current) return;
+  const body = { exclude: [...current.excluded].sort((a, b) => a - b), reference: $("#eval-reference").value };
+  const sigma = $("#eval-sigma").value;
+  if (sigma !== "" && Number(sigma) > 0) body.outlier_sigma = Number(sigma);
+  const tol = tolerance();
+  if (tol) body.tolerance_mm = tol;
+  const ev = await api("POST", `/api/v1/jobs/${current.job.id}/evaluate`, body);
+  current.evaluations.push(ev);
+  current.evaluation = ev;
+  ctx.toast(`Evaluation ${ev.evaluation_id}: flatness ${units.height(ev.flatness_mm)}`);
   render();
 }
 
@@ -47,52 +97,111 @@ function badge(r) {
   return h("span", { class: `badge ${r.passed ? "pass" : "fail"}` }, r.passed ? "PASS" : "FAIL");
 }
 
+function label(p) { return p.label || String(p.index + 1); }
+
+function renderVerdict(res, refName) {
+  const refs = res.references || {};
+  const r = refs[refName] || refs["least-squares"];
+  const v = $("#verdict");
+  if (!r) { v.className = "verdict"; v.textContent = res.note || "No results yet"; return; }
+  const name = (REF_NAMES[r.reference] || r.reference).toLowerCase();
+  if (r.passed == null) {
+    v.className = "verdict"; v.textContent = `Flatness ${units.height(r.flatness_mm)} (${name})`;
+    return;
+  }
+  v.className = `verdict ${r.passed ? "pass" : "fail"}`;
+  v.textContent = `${r.passed ? "PASS" : "FAIL"}: flatness ${units.height(r.flatness_mm)} against `
+    + `${units.height(res.tolerance_mm)} (${name})${r.near_limit ? " — marginal, within the uncertainty" : ""}`;
+}
+
 function render() {
-  const { job, points, results } = current;
+  const { job, points, evaluation } = current;
+  const res = evaluation || current.results;
   const u = units.len();
-  $$u().forEach((e) => { e.textContent = `(${u})`; });
+  [...document.querySelectorAll("#screen-results .u")].forEach((e) => { e.textContent = `(${u})`; });
   fill($("#results-title"), `Flatness report · job ${job.id} `, h("span", { class: `state ${job.state}` }, job.state));
   const measured = points.filter((p) => p.state === "measured").length;
   $("#results-meta").textContent = `${new Date(job.created_at).toLocaleString()} · device ${job.device} · `
     + `${measured} of ${points.length} points measured · tolerance `
-    + `${results.tolerance_mm ? units.height(results.tolerance_mm) : "none"}`;
-  const refs = results.references || {};
-  const ls = refs["least-squares"];
-  const v = $("#verdict");
-  if (!ls) {
-    v.className = "verdict"; v.textContent = results.note || "No results yet";
-  } else if (ls.passed == null) {
-    v.className = "verdict"; v.textContent = `Flatness ${units.height(refs["minimum-zone"]?.flatness_mm ?? ls.flatness_mm)}`;
-  } else {
-    const mz = refs["minimum-zone"] || ls;
-    v.className = `verdict ${mz.passed ? "pass" : "fail"}`;
-    v.textContent = `${mz.passed ? "PASS" : "FAIL"}: flatness ${units.height(mz.flatness_mm)} against `
-      + `${units.height(results.tolerance_mm)} (minimum zone)${mz.near_limit ? " — marginal, within the uncertainty" : ""}`;
-  }
+    + `${res.tolerance_mm ? units.height(res.tolerance_mm) : "none"}`;
+  renderVerdict(res, evaluation ? evaluation.reference : "minimum-zone");
+  const refs = res.references || {};
   fill($("#flatness"), Object.entries(refs).map(([k, r]) => h("div", { class: "card flat", dataset: { ref: k } },
     h("h3", {}, `${REF_NAMES[k] || k} `, badge(r)),
     h("div", { class: "value" }, units.height(r.flatness_mm)),
-    h("div", { class: "muted" }, `u = ${units.height(r.u_flatness_mm)} · slope x ${units.slope(r.plane.slope_x_mm_per_m)}, `
-      + `y ${units.slope(r.plane.slope_y_mm_per_m)}`))));
+    h("div", { class: "muted" }, `U = ${units.height(r.expanded_uncertainty_mm)} (k = 2) · slope x `
+      + `${units.slope(r.plane.slope_x_mm_per_m)}, y ${units.slope(r.plane.slope_y_mm_per_m)}`))));
+  renderEvaluationNote();
   // deviations from the least-squares plane, by point index
+  const ls = refs["least-squares"];
   const dev = {};
   if (ls) ls.point_rows.forEach((row, i) => { dev[row] = ls.deviations_mm[i]; });
-  const pts = points.filter((p) => dev[p.index] !== undefined)
-    .map((p) => ({ x_mm: p.x_mm, y_mm: p.y_mm, dev_mm: dev[p.index], label: p.label || String(p.index + 1) }));
+  const used = points.filter((p) => dev[p.index] !== undefined);
+  const pts = used.map((p) => ({ x_mm: p.x_mm, y_mm: p.y_mm, dev_mm: dev[p.index], label: label(p), index: p.index }));
+  const left = evaluation ? new Set([...(evaluation.exclude || []), ...(evaluation.outliers || []).map((o) => o.index)])
+    : new Set();
+  const marks = points.filter((p) => p.state === "measured" && dev[p.index] === undefined
+    && (current.excluded.has(p.index) || left.has(p.index)))
+    .map((p) => ({ x_mm: p.x_mm, y_mm: p.y_mm, label: label(p), index: p.index }));
   const fmt = (mm) => { const v = units.heightValue(mm); return `${v > 0 ? "+" : ""}${v.toFixed(units.inch ? 5 : 3)}`; };
   fmt.unit = units.len();
-  drawHeatMap($("#heatmap"), pts, fmt);
+  const hit = drawHeatMap($("#heatmap"), pts, fmt, marks);
+  current.hit = (px, py) => { const f = hit(px, py); return f && (f.kind === "pt" ? pts[f.i] : marks[f.i]); };
+  const outl = new Set((evaluation && evaluation.outliers || []).map((o) => o.index));
   fill($("#points-table"), h("thead", {}, h("tr", {}, ["Point", `x (${u})`, `y (${u})`, "Height", "Deviation", "Spread",
     "Attempts", "State"].map((t) => h("th", {}, t)))),
-  h("tbody", {}, points.map((p) => h("tr", { dataset: { index: p.index } },
-    h("td", {}, p.label || String(p.index + 1)), h("td", {}, units.fromMm(p.x_mm).toFixed(units.inch ? 2 : 0)),
-    h("td", {}, units.fromMm(p.y_mm).toFixed(units.inch ? 2 : 0)), h("td", {}, units.height(p.height_mm)),
-    h("td", {}, dev[p.index] !== undefined ? units.height(dev[p.index], true) : "—"), h("td", {}, units.height(p.spread_mm)),
-    h("td", {}, String(p.attempts)), h("td", {}, h("span", { class: `state ${p.state}` }, p.state))))));
+  h("tbody", {}, points.map((p) => h("tr", { dataset: { index: p.index },
+    class: current.excluded.has(p.index) ? "excluded" : outl.has(p.index) ? "outlier" : null },
+  h("td", {}, label(p)), h("td", {}, units.fromMm(p.x_mm).toFixed(units.inch ? 2 : 0)),
+  h("td", {}, units.fromMm(p.y_mm).toFixed(units.inch ? 2 : 0)), h("td", {}, units.height(p.height_mm)),
+  h("td", {}, dev[p.index] !== undefined ? units.height(dev[p.index], true) : "—"), h("td", {}, units.height(p.spread_mm)),
+  h("td", {}, String(p.attempts)), h("td", {}, h("span", { class: `state ${p.state}` }, p.state))))));
+  $("#eval-count").textContent = current.excluded.size ? `${current.excluded.size} point(s) marked to exclude` : "";
+  fill($("#eval-list"), h("option", { value: "" }, current.evaluations.length ? "Evaluations…" : "no evaluations yet"),
+    current.evaluations.map((e) => h("option", { value: e.evaluation_id, selected: evaluation
+      && e.evaluation_id === evaluation.evaluation_id }, `#${e.evaluation_id} · ${REF_NAMES[e.reference] || e.reference}`
+      + ` · ${units.height(e.flatness_mm)} · ${e.exclude.length} excluded`)));
+  $("#eval-original").disabled = !evaluation;
   $("#export-csv").href = `/api/v1/jobs/${job.id}/export?format=csv`;
   $("#export-csv").setAttribute("download", `job-${job.id}.csv`);
   $("#export-json").href = `/api/v1/jobs/${job.id}/export?format=json`;
   $("#export-json").setAttribute("download", `job-${job.id}.json`);
+  $("#report-pdf").href = `/api/v1/jobs/${job.id}/report.pdf${evaluation ? `?evaluation=${evaluation.evaluation_id}` : ""}`;
 }
 
-function $$u() { return [...document.querySelectorAll("#screen-results .u")]; }
+function renderEvaluationNote() {
+  const e = current.evaluation;
+  const box = $("#eval-note");
+  box.hidden = !e;
+  if (!e) return;
+  const byIndex = Object.fromEntries(current.points.map((p) => [p.index, label(p)]));
+  fill(box, h("b", {}, `Evaluation ${e.evaluation_id}`), ` (${REF_NAMES[e.reference] || e.reference}, from the stored readings): `,
+    `flatness ${units.height(e.flatness_mm)}. Excluded: `, e.exclude.length ? e.exclude.map((i) => byIndex[i]).join(", ") : "none",
+    ". Outliers", e.outlier_sigma ? ` (${e.outlier_sigma} σ)` : "", ": ",
+    e.outliers.length ? e.outliers.map((o) => `${byIndex[o.index]} (${units.height(o.deviation_mm, true)})`).join(", ")
+      : "none", ". The job's own result is unchanged.");
+}
+
+// the table as tab-separated text for a spreadsheet; cells that would be formulas are neutralised
+// (OWASP CSV injection: a leading = + - @ tab or CR gets a quote), numbers stay numbers
+export function tableText(table) {
+  const number = /^[-+]?\d+(\.\d+)?( ?(mm|in|%))?$/;
+  const safe = (t) => (/^[=+\-@\t\r]/.test(t) && !number.test(t) ? `'${t}` : t);
+  return [...table.querySelectorAll("tr")].map((tr) => [...tr.children]
+    .map((c) => safe(c.textContent.trim().replace(/[\t\n]+/g, " "))).join("\t")).join("\n") + "\n";
+}
+
+async function copyTable() {
+  const text = tableText($("#points-table"));
+  try {
+    await navigator.clipboard.writeText(text);
+  } catch (_) {  // no clipboard API (plain http beyond loopback): the selection fallback
+    const ta = h("textarea", { class: "offscreen" });
+    ta.value = text;
+    document.body.append(ta);
+    ta.select();
+    document.execCommand("copy");
+    ta.remove();
+  }
+  ctx.toast("Table copied: paste it into a spreadsheet");
+}
