@@ -64,3 +64,22 @@ def test_jobs_points_and_readings_round_trip_on_postgres(pg_url):
     token = repo.create_token("pg")
     assert repo.token_valid(token) and not repo.token_valid("nope")
     engine.dispose()
+
+
+def test_migrations_reach_head_on_postgres_with_the_asset_foreign_key(pg_url):
+    from sqlalchemy import inspect
+
+    from backend.storage.migrate import current_revision, head_revision
+    from backend.storage.workbench import Workbench
+
+    engine = make_engine(pg_url)  # the schema the first test made, upgraded again: idempotent
+    assert current_revision(engine) == head_revision()
+    fks = inspect(engine).get_foreign_keys("jobs")
+    assert any(fk["referred_table"] == "assets" and fk["constrained_columns"] == ["asset_id"] for fk in fks)
+    wb = Workbench(make_sessionmaker(engine))
+    asset_id = wb.create_asset("plate", "")
+    job_id = Repo(make_sessionmaker(engine)).create_job(JobCreate(kind="measure", point={"x_mm": 1, "y_mm": 2},
+                                                                  asset_id=asset_id))
+    assert wb.asset_job_ids(asset_id) == [job_id]
+    assert wb.add_evaluation(job_id, {}, {"flatness_mm": 1.0})["job_id"] == job_id
+    engine.dispose()
