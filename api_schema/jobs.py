@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 JobKind = Literal["localize", "align", "measure", "flatness_grid"]
 JobState = Literal["queued", "running", "waiting_for_operator", "waiting_for_device", "paused",
@@ -30,6 +30,32 @@ class RectangularGrid(BaseModel):
     spacing_y_mm: float = Field(gt=0)
     origin_x_mm: float = 0.0
     origin_y_mm: float = 0.0
+    cells_off: list[tuple[Annotated[int, Field(ge=1)], Annotated[int, Field(ge=1)]]] = Field(
+        default_factory=list, max_length=10000,
+        description="[row, column] pairs (1-based, as in the labels R<row>C<col>) not measured: obstacles")
+
+    @model_validator(mode="after")
+    def _cells_in_grid(self):
+        bad = [list(c) for c in self.cells_off if c[0] > self.rows or c[1] > self.columns]
+        if bad:
+            raise ValueError(f"cells_off {bad} lie outside the {self.rows} x {self.columns} grid")
+        if len(set(self.cells_off)) >= self.rows * self.columns:
+            raise ValueError("cells_off switches off every cell of the grid")
+        return self
+
+
+class UnionJackGrid(BaseModel):
+    """The Union Jack pattern of surface plates (ASME B89.3.7, Moody's eight lines): the four edges,
+    the two diagonals and the two centre lines of a rectangle, each line divided into ``segments``
+    equal steps (even, so the lines cross at stations)."""
+
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["union_jack"] = "union_jack"
+    length_x_mm: float = Field(gt=0, le=1e5)
+    width_y_mm: float = Field(gt=0, le=1e5)
+    segments: int = Field(default=4, ge=2, le=100, multiple_of=2, description="steps along every line (even)")
+    origin_x_mm: float = 0.0
+    origin_y_mm: float = 0.0
 
 
 class CircularGrid(BaseModel):
@@ -50,7 +76,7 @@ class FreeGrid(BaseModel):
     points: list[GridPoint] = Field(min_length=1, max_length=2000)
 
 
-Grid = Annotated[RectangularGrid | CircularGrid | FreeGrid, Field(discriminator="kind")]
+Grid = Annotated[RectangularGrid | CircularGrid | FreeGrid | UnionJackGrid, Field(discriminator="kind")]
 
 
 class SimOperator(BaseModel):

@@ -40,8 +40,12 @@ def pattern_text(spec) -> str:
     kind = d.pop("kind")
     if kind == "free":
         return f"free list of {len(d['points'])} points"
+    if kind == "union_jack":
+        return (f"Union Jack (eight lines, ASME B89.3.7): {d['length_x_mm']:.0f} x {d['width_y_mm']:.0f} mm, "
+                f"{d['segments']} steps per line")
     return f"{kind}: " + ", ".join(f"{k} {v}" for k, v in d.items() if not isinstance(v, list | dict)) + (
-        f", radii_mm {d['radii_mm']}" if "radii_mm" in d else "")
+        f", radii_mm {d['radii_mm']}" if "radii_mm" in d else "") + (
+        f", {len(d['cells_off'])} cells off (obstacles)" if d.get("cells_off") else "")
 
 
 def _kv(rows) -> Table:

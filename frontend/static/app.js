@@ -104,8 +104,14 @@ function len(name) { return units.toMm($(`#job-form [name=${name}]`).value); }
 function gridFromForm() {
   const t = state.template;
   if (t === "rectangular") {
+    const off = $("#job-form [name=cells_off]").value.match(/R\s*\d+\s*C\s*\d+/gi) || [];
     return { kind: "rectangular", rows: num("rows"), columns: num("columns"), spacing_x_mm: len("spacing_x"),
-      spacing_y_mm: len("spacing_y"), origin_x_mm: len("origin_x"), origin_y_mm: len("origin_y") };
+      spacing_y_mm: len("spacing_y"), origin_x_mm: len("origin_x"), origin_y_mm: len("origin_y"),
+      cells_off: off.map((c) => c.toUpperCase().replace(/\s/g, "").slice(1).split("C").map(Number)) };
+  }
+  if (t === "union_jack") {
+    return { kind: "union_jack", length_x_mm: len("uj_length"), width_y_mm: len("uj_width"), segments: num("uj_segments"),
+      origin_x_mm: len("uj_origin_x"), origin_y_mm: len("uj_origin_y") };
   }
   if (t === "circular") {
     const radii = $("#job-form [name=radii]").value.split(/[,;\s]+/).filter(Boolean).map((v) => units.toMm(v));

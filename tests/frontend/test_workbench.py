@@ -150,3 +150,23 @@ def test_new_job_form_names_the_asset_and_operator(browser_page: Page, server, a
     page.fill("#job-form [name=operator_name]", "A. Fitter")
     spec = page.evaluate("() => import('/ui/app.js').then((m) => m.jobSpec({kind: 'free', points: []}))")
     assert spec["asset_id"] == asset["id"] and spec["operator_name"] == "A. Fitter"
+
+
+@pytest.mark.parametrize("browser_page, size", SIZES, indirect=["browser_page"], ids=[s for _, s in SIZES])
+def test_union_jack_and_obstacle_templates_preview_their_points(browser_page: Page, server, artifacts, size):
+    page = browser_page
+    open_console(page, server, 1)
+    page.click("nav [data-screen=new]")
+    page.click("#templates [data-template=rectangular]")
+    page.fill("#job-form [name=rows]", "3")
+    page.fill("#job-form [name=columns]", "3")
+    page.fill("#job-form [name=cells_off]", "R2C2, r3c1")
+    expect(page.locator("#preview-count")).to_have_text("7 points")
+    page.click("#templates [data-template=union_jack]")
+    page.fill("#job-form [name=uj_segments]", "4")
+    expect(page.locator("#preview-count")).to_have_text("25 points")
+    page.screenshot(path=str(artifacts / f"{size}-12-union-jack-preview.png"), full_page=True)
+    page.fill("#job-form [name=uj_segments]", "3")
+    expect(page.locator("#preview-count")).to_contain_text("multiple of 2")
+    expect(page.locator("#start-job")).to_be_disabled()
+    assert page.js_errors == []
