@@ -95,3 +95,11 @@ class CompareResult(BaseModel):
     difference_rms_mm: float
     unmatched_from: list[int] = Field(default_factory=list)
     unmatched_to: list[int] = Field(default_factory=list)
+
+
+class MergeRequest(BaseModel):
+    """Jobs measured from different transmitter stations over one floor frame, merged by label."""
+
+    model_config = ConfigDict(extra="forbid")
+    jobs: list[Annotated[int, Field(ge=1, le=2**62)]] = Field(min_length=2, max_length=50,
+                                                              description="the first job's laser plane is the frame")

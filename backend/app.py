@@ -46,6 +46,7 @@ def create_app(settings: Settings | None = None, devices_factory=None, plan_fact
 
     for r in (health.router, devices.router, jobs.router, sim.router, stream.router, diagnosis.router, ui.router):
         app.include_router(r)
-    for r in (evaluate.router, assets.router, reports.router):  # the flatness workbench (issue 14)
+    # the flatness workbench (issue 14)
+    for r in (evaluate.router, evaluate.merge_router, assets.router, reports.router):
         app.include_router(r)
     return app

@@ -1,13 +1,15 @@
 """Re-evaluation of a job from its stored readings (issue 14, item 2): POST evaluates and keeps the
-evaluation with the job, GET lists them. The job's own points and result never change."""
+evaluation with the job, GET lists them. The job's own points and result never change. And the merge
+of jobs measured from several transmitter stations (item 1)."""
 
 from __future__ import annotations
 
 from fastapi import APIRouter, HTTPException, status
 
-from api_schema.workbench import EvaluateRequest
+from api_schema.workbench import EvaluateRequest, MergeRequest
 from backend.api.deps import Auth, JobId, Service
 from backend.jobs.evaluate import EvaluationError, evaluate_job
+from backend.jobs.stations import MergeError, merge_stations
 from backend.storage.repo import NotFound
 from backend.storage.workbench import Workbench
 
@@ -51,3 +53,21 @@ def evaluations(job_id: JobId, service: Service) -> dict:
     except NotFound as exc:
         raise HTTPException(status.HTTP_404_NOT_FOUND, str(exc)) from None
     return {"job_id": job_id, "data": data, "count": len(data)}
+
+
+merge_router = APIRouter(prefix="/api/v1/stations", tags=["evaluations"])
+
+
+@merge_router.post("/merge")
+def merge(body: MergeRequest, service: Service) -> dict:
+    """Merge jobs measured from several transmitter stations through their common points (by label):
+    each station's tilt and offset by least squares, the merged heights, the merge residuals and the
+    minimum-zone flatness of the merged map. Nothing is stored."""
+    stations = []
+    for job_id in body.jobs:
+        _job(service, job_id)
+        stations.append((job_id, service.repo.points(job_id)))
+    try:
+        return merge_stations(stations)
+    except MergeError as exc:
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, str(exc)) from None
