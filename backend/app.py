@@ -8,7 +8,8 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 
-from backend.api import devices, diagnosis, health, jobs, sim, stream, ui, webhooks
+from backend.api import assets, devices, diagnosis, evaluate, health, jobs, reports, sim, stream, ui, webhooks
+from backend.api.headers import SecurityHeaders
 from backend.jobs.devices import open_node, service_devices
 from backend.jobs.runner import JobError
 from backend.plans.jobs import job_plan
@@ -34,6 +35,7 @@ def create_app(settings: Settings | None = None, devices_factory=None, plan_fact
     app = FastAPI(title="laseralign", version="0.1.0", lifespan=lifespan,
                   description="Automated laser alignment and flatness measurement")
     app.state.settings = settings
+    app.add_middleware(SecurityHeaders)
 
     @app.exception_handler(NotFound)
     async def _not_found(request: Request, exc: NotFound):
@@ -49,5 +51,8 @@ def create_app(settings: Settings | None = None, devices_factory=None, plan_fact
 
     for r in (health.router, devices.router, jobs.router, sim.router, stream.router, diagnosis.router, ui.router,
               webhooks.router):
+        app.include_router(r)
+    # the flatness workbench (issue 14)
+    for r in (evaluate.router, evaluate.merge_router, assets.router, reports.router):
         app.include_router(r)
     return app

@@ -7,10 +7,10 @@ import json
 import threading
 from datetime import UTC, datetime, timedelta
 
-from sqlalchemy import Boolean, Float, ForeignKey, Integer, String, Text, UniqueConstraint, delete, select
-from sqlalchemy.orm import Mapped, mapped_column, sessionmaker
+from sqlalchemy import delete, select
+from sqlalchemy.orm import sessionmaker
 
-from backend.storage.models import Base
+from backend.storage.models import DeliveryRow, IdempotencyRow, WebhookRow
 
 IDEMPOTENCY_TTL = timedelta(hours=24)
 
@@ -21,43 +21,6 @@ def _now() -> datetime:
 
 def _iso(t: datetime) -> str:
     return t.isoformat(timespec="milliseconds")
-
-
-class IdempotencyRow(Base):
-    __tablename__ = "idempotency_keys"
-    __table_args__ = (UniqueConstraint("scope", "key", name="uq_idempotency"),)
-    id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    scope: Mapped[str] = mapped_column(String(200))  # "POST /api/v1/jobs"
-    key: Mapped[str] = mapped_column(String(255))
-    body_sha256: Mapped[str] = mapped_column(String(64))
-    status_code: Mapped[int] = mapped_column(Integer)
-    response_json: Mapped[str] = mapped_column(Text)
-    created_at: Mapped[str] = mapped_column(String(40), index=True)
-
-
-class WebhookRow(Base):
-    __tablename__ = "webhooks"
-    id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    url: Mapped[str] = mapped_column(Text)
-    events_json: Mapped[str] = mapped_column(Text)
-    secret: Mapped[str] = mapped_column(Text)  # needed in clear to sign; never returned by the API
-    created_at: Mapped[str] = mapped_column(String(40))
-    active: Mapped[bool] = mapped_column(Boolean, default=True)
-
-
-class DeliveryRow(Base):
-    __tablename__ = "webhook_deliveries"
-    id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    webhook_id: Mapped[int] = mapped_column(ForeignKey("webhooks.id", ondelete="CASCADE"), index=True)
-    delivery_id: Mapped[str] = mapped_column(String(64), index=True)
-    event: Mapped[str] = mapped_column(String(64))
-    attempt: Mapped[int] = mapped_column(Integer)
-    at: Mapped[str] = mapped_column(String(40))
-    status_code: Mapped[int | None] = mapped_column(Integer, nullable=True)
-    ok: Mapped[bool] = mapped_column(Boolean, default=False)
-    error: Mapped[str | None] = mapped_column(Text, nullable=True)
-    duration_s: Mapped[float | None] = mapped_column(Float, nullable=True)
-    next_retry_s: Mapped[float | None] = mapped_column(Float, nullable=True)
 
 
 class IdempotencyConflict(ValueError):

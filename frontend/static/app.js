@@ -1,5 +1,7 @@
 // laseralign tablet console: screens, job creation, the run loop with operator prompts, results.
 import { api, download, openStream, schema, store, units } from "./api.js";
+import { assetOptions, initAssets, showAssets } from "./assets.js";
+import { fill, h } from "./dom.js";
 import { drawPoints, drawTarget } from "./plot.js";
 import { initResults, showResults } from "./results.js";
 import { initTraces, showTraces } from "./traces.js";
@@ -24,7 +26,8 @@ async function guarded(fn) {
 
 // ---- screens ------------------------------------------------------------------------------
 const SHOW = { device: showDevice, new: showNew, run: refreshRun, results: () => showResults(state.job && state.job.id),
-  traces: () => showTraces(state.job && state.job.id), reports: showReports, settings: showSettings };
+  traces: () => showTraces(state.job && state.job.id), reports: showReports, settings: showSettings,
+  assets: () => showAssets() };
 
 export function go(name) {
   $$(".screen").forEach((s) => { s.hidden = s.id !== `screen-${name}`; });
@@ -62,24 +65,24 @@ function applySchema() {
 async function showDevice() {
   const d = await api("GET", "/api/v1/devices");
   state.devices = d.devices;
-  $("#device-list").innerHTML = Object.entries(d.devices).map(([name, s]) => `
-    <div class="card"><h3>${name} <span class="state ${s.connected ? "completed" : "failed"}">
-      ${s.connected ? "connected" : "not connected"}</span></h3>
-      <div class="kv"><span>Kind</span><b>${s.kind === "sim" ? "Simulator" : (s.kind || "?")}</b></div>
-      <div class="kv"><span>Laser</span><b>${s.laser_on ? "ON" : "off"}</b></div>
-      <div class="kv"><span>Motor</span><b>${s.mode ?? "—"}</b></div>
-      <div class="kv"><span>Battery</span><b>${s.battery_pct != null ? s.battery_pct.toFixed(0) + " %" : "—"}</b></div>
-      <div class="kv"><span>Fault</span><b>${s.fault || "none"}</b></div></div>`).join("");
+  const kv = (k, v) => h("div", { class: "kv" }, h("span", {}, k), h("b", {}, v));
+  fill($("#device-list"), Object.entries(d.devices).map(([name, s]) => h("div", { class: "card" },
+    h("h3", {}, `${name} `, h("span", { class: `state ${s.connected ? "completed" : "failed"}` },
+      s.connected ? "connected" : "not connected")),
+    kv("Kind", s.kind === "sim" ? "Simulator" : (s.kind || "?")), kv("Laser", s.laser_on ? "ON" : "off"),
+    kv("Motor", s.mode ?? "—"), kv("Battery", s.battery_pct != null ? `${s.battery_pct.toFixed(0)} %` : "—"),
+    kv("Fault", s.fault || "none"))));
   const c = $("#connect");
   const path = "/api/v1/devices/connect";
   if (schema.hasPath(path)) {
     const req = schema.requestSchema(path);
     const fields = Object.entries((req && req.properties) || { url: { type: "string" } })
       .filter(([, p]) => (p.type || (p.anyOf && p.anyOf[0].type)) === "string");
-    c.innerHTML = `<h3>Connect a device</h3><p class="note">"sim" or a serial URL (for example /dev/ttyUSB0 or
-      socket://host:port).</p>${fields.map(([k, p]) => `<label class="field">${p.title || k}
-      <input name="${k}" placeholder="${p.default ?? "sim"}"></label>`).join("")}
-      <button id="connect-go" class="big primary">Connect</button>`;
+    fill(c, h("h3", {}, "Connect a device"),
+      h("p", { class: "note" }, '"sim" or a serial URL (for example /dev/ttyUSB0 or socket://host:port).'),
+      fields.map(([k, p]) => h("label", { class: "field" }, p.title || k,
+        h("input", { name: k, placeholder: p.default ?? "sim" }))),
+      h("button", { id: "connect-go", class: "big primary" }, "Connect"));
     $("#connect-go").onclick = () => guarded(async () => {
       const body = {};
       fields.forEach(([k]) => { const v = c.querySelector(`[name=${k}]`).value; if (v) body[k] = v; });
@@ -88,9 +91,9 @@ async function showDevice() {
       await showDevice();
     });
   } else {
-    c.innerHTML = `<h3>Connect a device</h3><p>The service is using <b>${state.config.device}</b>.
-      To connect a transmitter on a serial URL, restart the service with
-      <code>laseralign serve --device URL</code> (for example <code>--device /dev/ttyUSB0</code>).</p>`;
+    fill(c, h("h3", {}, "Connect a device"), h("p", {}, "The service is using ", h("b", {}, state.config.device),
+      ". To connect a transmitter on a serial URL, restart the service with ",
+      h("code", {}, "laseralign serve --device URL"), " (for example ", h("code", {}, "--device /dev/ttyUSB0"), ")."));
   }
 }
 
@@ -101,8 +104,14 @@ function len(name) { return units.toMm($(`#job-form [name=${name}]`).value); }
 function gridFromForm() {
   const t = state.template;
   if (t === "rectangular") {
+    const off = $("#job-form [name=cells_off]").value.match(/R\s*\d+\s*C\s*\d+/gi) || [];
     return { kind: "rectangular", rows: num("rows"), columns: num("columns"), spacing_x_mm: len("spacing_x"),
-      spacing_y_mm: len("spacing_y"), origin_x_mm: len("origin_x"), origin_y_mm: len("origin_y") };
+      spacing_y_mm: len("spacing_y"), origin_x_mm: len("origin_x"), origin_y_mm: len("origin_y"),
+      cells_off: off.map((c) => c.toUpperCase().replace(/\s/g, "").slice(1).split("C").map(Number)) };
+  }
+  if (t === "union_jack") {
+    return { kind: "union_jack", length_x_mm: len("uj_length"), width_y_mm: len("uj_width"), segments: num("uj_segments"),
+      origin_x_mm: len("uj_origin_x"), origin_y_mm: len("uj_origin_y") };
   }
   if (t === "circular") {
     const radii = $("#job-form [name=radii]").value.split(/[,;\s]+/).filter(Boolean).map((v) => units.toMm(v));
@@ -130,6 +139,10 @@ export function jobSpec(grid) {
       max_attempts: num("max_attempts") } };
   const tol = $("#job-form [name=tolerance]").value;
   if (tol !== "" && Number(tol) > 0) spec.tolerance_mm = units.toMm(tol);
+  const asset = $("#job-form [name=asset_id]").value;
+  if (asset) spec.asset_id = Number(asset);
+  const who = $("#job-form [name=operator_name]").value.trim();
+  if (who) spec.operator_name = who;
   return spec;
 }
 
@@ -152,6 +165,8 @@ function schedulePreview() { clearTimeout(previewTimer); previewTimer = setTimeo
 
 async function showNew() {
   $("#unattended-row").hidden = !state.config.simulated;
+  const sel = $("#job-form [name=asset_id]");
+  await assetOptions(sel, sel.value ? Number(sel.value) : null);
   if (state.config.simulated && !state.truth) {
     state.truth = await api("GET", "/api/v1/sim/truth");
     // the operator measures the transmitter's position on the floor; on the simulator the truth is known
@@ -231,7 +246,7 @@ async function updatePsd() {
 function renderRun() {
   const job = state.job;
   const title = $("#run-title");
-  title.innerHTML = `Job ${job.id} <span class="state ${job.state}" id="job-state">${STATE_TEXT[job.state] || job.state}</span>`;
+  fill(title, `Job ${job.id} `, h("span", { class: `state ${job.state}`, id: "job-state" }, STATE_TEXT[job.state] || job.state));
   const frac = job.points_total ? job.points_done / job.points_total : 0;
   $("#progress-bar").style.width = `${(frac * 100).toFixed(1)}%`;
   const k = Math.min(job.points_done + (job.state === "completed" ? 0 : 1), job.points_total);
@@ -286,11 +301,12 @@ function renderWarnings() {
     }
     return p.distance_m == null ? "the beam did not find the detector" : "quality gate not met";
   };
-  box.innerHTML = `<h3>Quality gate</h3><ul>${bad.map((p) => `<li><b>${p.label || p.index + 1}</b> failed after
-    ${p.attempts} attempt(s): ${why(p)}.</li>`).join("")}${retried.map((p) => `<li>${p.label || p.index + 1}
-    needed ${p.attempts} attempts (re-measured automatically).</li>`).join("")}</ul>
-    ${bad.length && ["completed", "failed", "cancelled"].includes(state.job.state)
-    ? `<button id="remeasure" class="big primary">Re-measure ${bad.length} failed point(s)</button>` : ""}`;
+  fill(box, h("h3", {}, "Quality gate"), h("ul", {},
+    bad.map((p) => h("li", {}, h("b", {}, p.label || String(p.index + 1)),
+      ` failed after ${p.attempts} attempt(s): ${why(p)}.`)),
+    retried.map((p) => h("li", {}, `${p.label || p.index + 1} needed ${p.attempts} attempts (re-measured automatically).`))),
+  bad.length && ["completed", "failed", "cancelled"].includes(state.job.state)
+    ? h("button", { id: "remeasure", class: "big primary" }, `Re-measure ${bad.length} failed point(s)`) : null);
   const rb = $("#remeasure");
   if (rb) {
     rb.onclick = () => guarded(() => {
@@ -366,14 +382,15 @@ async function showReports() {
   const r = await api("GET", "/api/v1/ui/reports");
   const box = $("#reports");
   if (!r.reports.length) {
-    box.innerHTML = `<div class="card"><p>No reports on this machine yet.</p><p class="note">Diagnosis:
-      <code>laseralign diagnose LOG.csv --model MODEL.json --out var/reports/diagnosis-NAME</code>.
-      Localization feasibility maps appear here once they are written to docs/img/.</p></div>`;
+    fill(box, h("div", { class: "card" }, h("p", {}, "No reports on this machine yet."), h("p", { class: "note" },
+      "Diagnosis: ", h("code", {}, "laseralign diagnose LOG.csv --model MODEL.json --out var/reports/diagnosis-NAME"),
+      ". Localization feasibility maps appear here once they are written to docs/img/.")));
     return;
   }
-  box.innerHTML = r.reports.map((x) => `<div class="card"><h3>${x.name} <span class="muted">(${x.kind})</span></h3>
-    ${x.format === "json" ? `<a class="button" href="${x.url}" target="_blank">Open report</a>`
-    : `<a href="${x.url}" target="_blank"><img class="report-img" src="${x.url}" alt="${x.name}"></a>`}</div>`).join("");
+  fill(box, r.reports.map((x) => h("div", { class: "card" },
+    h("h3", {}, `${x.name} `, h("span", { class: "muted" }, `(${x.kind})`)),
+    x.format === "json" ? h("a", { class: "button", href: x.url, target: "_blank" }, "Open report")
+      : h("a", { href: x.url, target: "_blank" }, h("img", { class: "report-img", src: x.url, alt: x.name })))));
 }
 
 function showSettings() {
@@ -395,6 +412,7 @@ async function main() {
   applySchema();
   $$("#nav button").forEach((b) => { b.onclick = () => go(b.dataset.screen); });
   $$("#templates button").forEach((b) => { b.onclick = () => selectTemplate(b.dataset.template); });
+  $("#job-form").addEventListener("submit", (ev) => ev.preventDefault());
   $("#job-form").addEventListener("input", (ev) => {
     if (ev.target.dataset.len !== undefined) ev.target.dataset.mm = units.toMm(ev.target.value);
     schedulePreview();
@@ -418,6 +436,7 @@ async function main() {
   $("#settings-save").onclick = () => { store.token = $("#settings-token").value; toast("Token saved"); };
   initResults({ go, toast, state });
   initTraces({ toast, state });
+  initAssets({ toast, state });
   // first run: choose the units once and enter the token
   $$("#setup-units button").forEach((b) => { b.onclick = () => setUnits(b.dataset.units); });
   $("#setup-save").onclick = () => {

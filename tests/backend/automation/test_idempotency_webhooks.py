@@ -121,7 +121,11 @@ def test_webhook_gets_job_completed_signed(client):
         doc = json.loads(body)
         assert doc["event"] == "job.completed" and doc["data"]["id"] == job["id"]
         assert doc["data"]["state"] == "completed" and headers["X-Laseralign-Delivery"] == doc["delivery_id"]
-        log = client.get(f"/api/v1/webhooks/{hook.json()['id']}/deliveries").json()
+        log: list = []
+        deadline = time.monotonic() + 60  # the attempt is logged just after the receiver answered
+        while not log and time.monotonic() < deadline:
+            log = client.get(f"/api/v1/webhooks/{hook.json()['id']}/deliveries").json()
+            time.sleep(0.02)
         assert [d["ok"] for d in log] == [True]
     finally:
         rx.close()
