@@ -9,6 +9,7 @@ from fastapi import APIRouter, HTTPException, Path, Query, status
 
 from api_schema.workbench import AssetCreate, AssetJob, AssetPublic, AssetsPublic, CompareAlign, CompareResult
 from backend.api.deps import MAX_ID, Auth, Service
+from backend.api.idempotency import IdempotencyKey, idempotent
 from backend.jobs.compare import CompareError, compare_points
 from backend.jobs.results import job_results
 from backend.storage.repo import NotFound
@@ -43,10 +44,14 @@ def asset_public(service, asset_id: int) -> AssetPublic:
     return AssetPublic(**a, jobs=[job_summary(service, j) for j in wb.asset_job_ids(asset_id)])
 
 
-@router.post("", response_model=AssetPublic, status_code=status.HTTP_201_CREATED)
-def create_asset(body: AssetCreate, service: Service, _: Auth) -> AssetPublic:
-    asset_id = Workbench(service.repo.sessions).create_asset(body.name, body.description)
-    return asset_public(service, asset_id)
+@router.post("", response_model=AssetPublic, status_code=status.HTTP_201_CREATED,
+             responses={409: {"description": "Idempotency-Key reused with another body"}})
+def create_asset(body: AssetCreate, service: Service, _: Auth, idempotency_key: IdempotencyKey = None):
+    def create() -> dict:
+        asset_id = Workbench(service.repo.sessions).create_asset(body.name, body.description)
+        return asset_public(service, asset_id).model_dump(mode="json")
+
+    return idempotent(service.idempotency, idempotency_key, "POST /api/v1/assets", body, create)
 
 
 @router.get("", response_model=AssetsPublic)
@@ -68,10 +73,10 @@ def _ref_points(text: str | None) -> list[int] | None:
     try:
         refs = [int(v) for v in text.split(",")]
     except ValueError:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, f"ref_points must be three point indices "
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"ref_points must be three point indices "
                             f"i,j,k; got {text!r}") from None
     if len(refs) != 3 or len(set(refs)) != 3:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, f"ref_points must be three different point "
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"ref_points must be three different point "
                             f"indices i,j,k; got {text!r}")
     return refs
 
@@ -93,11 +98,11 @@ def compare(asset_id: AssetId, service: Service,
     for name, job_id in (("from_job", from_job), ("to_job", to_job)):
         _404(service.repo.job, job_id)
         if job_id not in owned:
-            raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY,
+            raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT,
                                 f"{name} {job_id} is not a job of asset {asset_id}")
     try:
         doc = compare_points(service.repo.points(from_job), service.repo.points(to_job), align,
                              _ref_points(ref_points), match_mm)
     except CompareError as exc:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, str(exc)) from None
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, str(exc)) from None
     return CompareResult(asset_id=asset_id, from_job=from_job, to_job=to_job, **doc)

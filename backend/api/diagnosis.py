@@ -41,6 +41,6 @@ def post_diagnose(body: DiagnoseRequest, _: Auth) -> DiagnosisReport:
         try:
             rep = diagnose(log, body.model, val, out_dir=out)
         except (ValueError, KeyError) as exc:
-            raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, str(exc)) from None
+            raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, str(exc)) from None
     (out / "diagnosis.json").write_text(rep.model_dump_json(indent=2))
     return rep

@@ -8,6 +8,7 @@ from fastapi import APIRouter, HTTPException, status
 
 from api_schema.workbench import EvaluateRequest, MergeRequest
 from backend.api.deps import Auth, JobId, Service
+from backend.api.idempotency import IdempotencyKey, idempotent
 from backend.jobs.evaluate import EvaluationError, evaluate_job
 from backend.jobs.stations import MergeError, merge_stations
 from backend.storage.repo import NotFound
@@ -31,18 +32,22 @@ def evaluation_of(service, job_id: int, req: EvaluateRequest) -> dict:
         doc = evaluate_job(service.repo.points(job_id), service.repo.readings(job_id), req, tol,
                            revisits=(job.result or {}).get("drift_revisits"), correct=job.spec.drift_correct)
     except EvaluationError as exc:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, str(exc)) from None
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, str(exc)) from None
     return {"job_id": job_id, "state": job.state, **doc}
 
 
-@router.post("/{job_id}/evaluate", status_code=status.HTTP_201_CREATED)
-def evaluate(job_id: JobId, body: EvaluateRequest, service: Service, _: Auth) -> dict:
+@router.post("/{job_id}/evaluate", status_code=status.HTTP_201_CREATED,
+             responses={409: {"description": "Idempotency-Key reused with another body"}})
+def evaluate(job_id: JobId, body: EvaluateRequest, service: Service, _: Auth, idempotency_key: IdempotencyKey = None):
     """Evaluate the job again from its stored readings, without re-measuring: points excluded, the
     sigma rule's outliers listed (and left out), another reference or tolerance. Returns the result
     document of GET /jobs/{id}/results plus `flatness_mm` of `reference` at the top level; kept as an
     evaluation of the job (`evaluation_id`)."""
-    doc = evaluation_of(service, job_id, body)
-    return Workbench(service.repo.sessions).add_evaluation(job_id, body.model_dump(), doc)
+    def create() -> dict:
+        doc = evaluation_of(service, job_id, body)
+        return Workbench(service.repo.sessions).add_evaluation(job_id, body.model_dump(), doc)
+
+    return idempotent(service.idempotency, idempotency_key, f"POST /api/v1/jobs/{job_id}/evaluate", body, create)
 
 
 @router.get("/{job_id}/evaluations")
@@ -70,4 +75,4 @@ def merge(body: MergeRequest, service: Service) -> dict:
     try:
         return merge_stations(stations)
     except MergeError as exc:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, str(exc)) from None
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, str(exc)) from None

@@ -89,12 +89,12 @@ def metrics(body: StepMetricsIn) -> dict:
     """Overshoot, rise 10-90 %, settling (2 % and +-50 urad), steady-state error, ITAE, peak voltage of
     a captured step (sim/control/metrics.step_metrics). A pure computation: nothing is written."""
     if len(body.t_s) != len(body.theta_rad):
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, "t_s and theta_rad differ in length")
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, "t_s and theta_rad differ in length")
     try:
         return _clean(step_metrics(body.t_s, body.theta_rad, body.theta_ref_final_rad, body.theta0_rad,
                                    voltage_v=body.voltage_v, t_step_s=body.t_step_s))
     except ValueError as exc:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, str(exc)) from None
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, str(exc)) from None
 
 
 def alignment_step(t_s: np.ndarray, ref: np.ndarray, min_step_rad: float = 1e-4) -> tuple[int, int] | None:

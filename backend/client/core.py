@@ -13,6 +13,15 @@ from pydantic import BaseModel, TypeAdapter
 
 from api_schema.automation import DeliveryPublic, WebhookCreate, WebhookPublic, WebhooksPublic
 from api_schema.jobs import FINAL_STATES, GridPoint, JobCreate, JobPublic, JobsPublic, PointPublic
+from api_schema.sim import SimAdjust
+from api_schema.workbench import (
+    AssetCreate,
+    AssetPublic,
+    AssetsPublic,
+    CompareResult,
+    EvaluateRequest,
+    MergeRequest,
+)
 
 
 class ApiError(Exception):
@@ -138,6 +147,42 @@ class Routes:
     def export_csv(self, job_id: int) -> str:
         return self._run(Call("GET", f"/api/v1/jobs/{job_id}/export", params={"format": "csv"}, model="text"))
 
+    def report_pdf(self, job_id: int, reference: str = "minimum-zone", evaluation: int | None = None) -> bytes:
+        """The signed-off report, rendered by the service (PDF bytes)."""
+        return self._run(Call("GET", f"/api/v1/jobs/{job_id}/report.pdf",
+                              params={"reference": reference, "evaluation": evaluation}, model="bytes"))
+
+    # ---- workbench: re-evaluation, assets, stations ---------------------------------------
+    def evaluate(self, job_id: int, request: EvaluateRequest | dict | None = None,
+                 idempotency_key: str | None = None) -> dict:
+        body = request if isinstance(request, EvaluateRequest) else EvaluateRequest.model_validate(request or {})
+        return self._run(Call("POST", f"/api/v1/jobs/{job_id}/evaluate", body=body,
+                              headers=_idem(idempotency_key)))
+
+    def evaluations(self, job_id: int) -> dict:
+        return self._run(Call("GET", f"/api/v1/jobs/{job_id}/evaluations"))
+
+    def create_asset(self, name: str, description: str = "", idempotency_key: str | None = None) -> AssetPublic:
+        return self._run(Call("POST", "/api/v1/assets", body=AssetCreate(name=name, description=description),
+                              headers=_idem(idempotency_key), model=AssetPublic))
+
+    def assets(self, limit: int = 100, offset: int = 0) -> AssetsPublic:
+        return self._run(Call("GET", "/api/v1/assets", params={"limit": limit, "offset": offset},
+                              model=AssetsPublic))
+
+    def asset(self, asset_id: int) -> AssetPublic:
+        return self._run(Call("GET", f"/api/v1/assets/{asset_id}", model=AssetPublic))
+
+    def compare(self, asset_id: int, from_job: int, to_job: int, align: str = "none",
+                ref_points: str | None = None, match_mm: float | None = None) -> CompareResult:
+        return self._run(Call("GET", f"/api/v1/assets/{asset_id}/compare", model=CompareResult,
+                              params={"from_job": from_job, "to_job": to_job, "align": align,
+                                      "ref_points": ref_points, "match_mm": match_mm}))
+
+    def merge_stations(self, request: MergeRequest | dict) -> dict:
+        body = request if isinstance(request, MergeRequest) else MergeRequest.model_validate(request)
+        return self._run(Call("POST", "/api/v1/stations/merge", body=body))
+
     # ---- diagnosis -----------------------------------------------------------------------
     def diagnose(self, request: dict) -> dict:
         """POST /diagnose with the body of docs/diagnosis.md (logs, model)."""
@@ -166,6 +211,11 @@ class Routes:
     # ---- simulator only (404 on real hardware) -------------------------------------------
     def sim_truth(self, job_id: int | None = None) -> dict:
         return self._run(Call("GET", "/api/v1/sim/truth", params={"job_id": job_id}))
+
+    def sim_adjust(self, adjust: SimAdjust | dict) -> dict:
+        """Raise (or lower) a disc of the simulated floor between two measurements."""
+        body = adjust if isinstance(adjust, SimAdjust) else SimAdjust.model_validate(adjust)
+        return self._run(Call("POST", "/api/v1/sim/adjust", body=body))
 
     def sim_step_response(self, step_rad: float = 0.4, duration_s: float = 4.0) -> dict:
         return self._run(Call("GET", "/api/v1/sim/step-response",

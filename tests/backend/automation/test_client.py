@@ -90,6 +90,29 @@ def test_service_sim_and_ui_routes(client):
         client.sim_step_response(step_rad="abc")
 
 
+def test_workbench_routes(client):
+    asset = client.create_asset("bed 1", idempotency_key="asset-bed-1")
+    assert client.create_asset("bed 1", idempotency_key="asset-bed-1").id == asset.id
+    assert any(a.id == asset.id for a in client.assets().data)
+    grid = JobCreate(kind="flatness_grid", unattended=True, asset_id=asset.id, tolerance_mm=0.5,
+                     transmitter_x_mm=-1500, transmitter_y_mm=-1500,
+                     grid=RectangularGrid(rows=2, columns=2, spacing_x_mm=1000, spacing_y_mm=1000, origin_x_mm=1000))
+    first = client.wait(client.create_job(grid).id, timeout_s=300, poll_s=0.05)
+    ev = client.evaluate(first.id, {"exclude": [3], "reference": "least-squares"})
+    assert ev["flatness_mm"] >= 0 and client.evaluations(first.id)
+    with pytest.raises(Invalid):
+        client.evaluate(first.id, {"exclude": [0, 1, 2, 3]})
+    assert client.report_pdf(first.id).startswith(b"%PDF")
+    client.sim_adjust({"x_mm": 1000, "y_mm": 0, "radius_mm": 300, "delta_mm": 0.2})
+    second = client.wait(client.create_job(grid).id, timeout_s=300, poll_s=0.05)
+    cmp = client.compare(asset.id, first.id, second.id, align="none")
+    assert len(cmp.points) == 4 and max(abs(p.difference_mm) for p in cmp.points) > 0.1
+    assert [j.id for j in client.asset(asset.id).jobs] == [first.id, second.id]
+    assert client.merge_stations({"jobs": [first.id, second.id]})
+    with pytest.raises(NotFoundError):
+        client.asset(10**9)
+
+
 def test_webhook_routes(client):
     hook = client.create_webhook("http://127.0.0.1:9/x", ["job.failed"], "secret-123")
     assert client.webhook(hook.id).url == "http://127.0.0.1:9/x"
