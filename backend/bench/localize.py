@@ -1,7 +1,7 @@
 """``laseralign bench localize``: localization, alignment and measurement in the simulated world.
 
 Each trial builds a world (reference rig, ``sim.world``) with one detector and runs the plan
-``backend.plans.localize.localize`` on it through ``world_runner.run_plan``; figures are the
+``backend.plans.localize.localize`` on it through ``world_executor.run_plan``; figures are the
 plan's own clock (simulated seconds, laser on to measured) and the simulator's truth.
 
 * ``--prior grid``: the detector stands within 50 mm (uniform in a disc) of its planned point at
@@ -32,7 +32,7 @@ from backend.localization.geometry import dwell_limited_speed_rad_s, search_lowe
 from backend.localization.pose import register_pose
 from backend.localization.steps import FAST_DETECTOR, THESIS_DETECTOR, DetectorSpec
 from backend.plans.localize import LocalizeConfig, Prior, localize
-from backend.plans.world_runner import run_plan
+from backend.plans.world_executor import run_plan
 from sim.optics import Detector, LaserParams, spot_on_psd
 from sim.world import Placement, World, make_world
 

@@ -24,13 +24,13 @@ def _parse_xy(text: str) -> tuple[float, float]:
 
 
 def _emulate(args) -> int:
-    from backend.devices.emulator import EmulatorCore
-    from backend.devices.factory import DEFAULT_DETECTOR_AT_MM, sim_world
-    from backend.devices.runner import EmulatorRunner
+    from backend.emulator.core import EmulatorCore
+    from backend.emulator.server import EmulatorServer
+    from backend.emulator.worlds import DEFAULT_DETECTOR_AT_MM, sim_world
 
     at = None if args.no_detector else (_parse_xy(args.detector_at) if args.detector_at else DEFAULT_DETECTOR_AT_MM)
     world = sim_world(args.seed, controller=args.controller, detector_at_mm=at)
-    runner = EmulatorRunner(EmulatorCore(world, lockstep=args.lockstep), realtime=not args.lockstep)
+    runner = EmulatorServer(EmulatorCore(world, lockstep=args.lockstep), realtime=not args.lockstep)
     mode = "lockstep" if args.lockstep else "real time"
     if args.tcp is not None:
         ports = runner.listen_tcp(args.host, args.tcp)

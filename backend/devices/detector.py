@@ -13,9 +13,9 @@ import math
 from dataclasses import replace
 
 from api_schema import protocol as p
-from backend.devices.codec import Frame
 from backend.devices.link import DeviceLink, DeviceTimeout
 from backend.devices.records import BeamEvent, DetectorStatus, PSDReading
+from backend.wire.codec import Frame
 
 
 class DetectorDriver(DeviceLink):

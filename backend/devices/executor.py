@@ -1,9 +1,9 @@
 """Execute plan messages (backend.plans.messages) over the device drivers.
 
-The second executor next to ``backend.plans.world_runner``: same messages, same answers, but
+The plan executor next to ``backend.plans.world_executor``: same messages, same answers, but
 through the wire protocol, so the same plan runs on the in-process simulator, on the emulator
 over ptys/TCP, or on the real devices. Time passes through the ``clock`` (RealTimeClock, or
-LockstepClock for the simulator: then the results equal world_runner's).
+LockstepClock for the simulator: then the results equal world_executor's).
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ class DeviceExecutor:
             await self.clock.sleep(max(min(self.chunk_s, remaining), MIN_STEP_S), wake=self._arrived)
 
     async def execute(self, msg):
-        """Carry out one plan message; returns the plan's answer (as world_runner.execute)."""
+        """Carry out one plan message; returns the plan's answer (as world_executor.execute)."""
         tx = self.tx
         if isinstance(msg, m.MoveTo):
             await tx.move_to(msg.theta_rad)

@@ -22,8 +22,8 @@ from collections import Counter, deque
 from collections.abc import Callable
 
 from api_schema import protocol as p
-from backend.devices.codec import Frame, FrameDecoder, FrameFault, SequenceCounter, encode_frame
 from backend.devices.transport import Transport, TransportClosed
+from backend.wire.codec import Frame, FrameDecoder, FrameFault, SequenceCounter, encode_frame
 
 DEFAULT_TIMEOUT_S = 2.0
 CLOCK_SYNC_ROUNDS = 4  # get_status round trips after hello; the tightest sets the clock offset

@@ -1,7 +1,7 @@
 """What the drivers hand their users: received data as plain records, times in host-clock seconds.
 
 Field names match the simulator's records (sim.firmware.TelemetrySample/Notice, sim.optics.BeamEvent/
-PSDReading), so plans read the answers of ``world_runner`` and ``DeviceExecutor`` alike. A real
+PSDReading), so plans read the answers of ``world_executor`` and ``DeviceExecutor`` alike. A real
 detector does not know when the beam truly crossed its edge: ``BeamEvent.t_true_s`` is None here.
 ``t_arrival_s`` is the device's send time converted to the host clock, ``t_received_s`` the host's
 receive time.

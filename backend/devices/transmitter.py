@@ -10,9 +10,9 @@ from __future__ import annotations
 from dataclasses import replace
 
 from api_schema import protocol as p
-from backend.devices.codec import Frame
 from backend.devices.link import DeviceLink
 from backend.devices.records import Notice, TelemetrySample, TransmitterStatus
+from backend.wire.codec import Frame
 
 
 class TransmitterDriver(DeviceLink):

@@ -2,7 +2,7 @@
 drivers (backend/devices), the safe state, status, the live telemetry stream; and, on the
 simulator, the world behind the emulator (truth) and the simulated operator's hands.
 
-The choice sim / serial is made once, in ``backend.devices.factory.open_devices``; here the
+The choice sim / serial is made once, in ``backend.factory.open_devices``; here the
 device setting is only completed: with ``sim_realtime`` off the simulator runs in lockstep (as
 fast as possible) and the world gets the service's surface, pose and detector.
 """
@@ -14,7 +14,7 @@ from dataclasses import asdict
 
 import numpy as np
 
-from backend.devices.factory import open_devices, parse_device_setting
+from backend.factory import open_devices, parse_device_setting
 from backend.plans import messages as m
 from backend.settings import Settings
 from sim.optics import Detector, LaserParams

@@ -1,6 +1,6 @@
 """Localization plans (issue 4; thesis ch. 5, §6.2, ch. 7 RQ2): find the detector, centre the
 beam on its PSD, estimate the distance, measure. Plans over the transmitter interface, so they
-run on the simulator (``world_runner.run_plan``) and on the real drivers alike.
+run on the simulator (``world_executor.run_plan``) and on the real drivers alike.
 
 ``localize`` is ours:
 

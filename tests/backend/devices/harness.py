@@ -1,5 +1,5 @@
 """Both simulated device paths, ready to drive: in-process transports, and the emulator on two ptys
-(served by EmulatorRunner on a thread, reached through pyserial). Lockstep, so runs are
+(served by EmulatorServer on a thread, reached through pyserial). Lockstep, so runs are
 deterministic and as fast as the simulation."""
 
 from __future__ import annotations
@@ -9,9 +9,9 @@ import math
 import os
 from dataclasses import dataclass
 
-from backend.devices.emulator import EmulatorCore
-from backend.devices.factory import Devices, open_devices
-from backend.devices.runner import EmulatorRunner
+from backend.emulator.core import EmulatorCore
+from backend.emulator.server import EmulatorServer
+from backend.factory import Devices, open_devices
 from sim.firmware import TransmitterTwin
 from sim.optics import Detector
 from sim.plant import Plant
@@ -55,7 +55,7 @@ async def harness(kind: str, world: World | None = None, timeout_s: float = 5.0)
         async with devices:
             yield Harness(devices, world, devices.emulator.inject)
         return
-    runner = EmulatorRunner(EmulatorCore(world, lockstep=True), realtime=False)
+    runner = EmulatorServer(EmulatorCore(world, lockstep=True), realtime=False)
     paths = runner.open_ptys()
     runner.start()
     try:

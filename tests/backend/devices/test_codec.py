@@ -5,7 +5,7 @@ import binascii
 import pytest
 
 from api_schema import protocol as p
-from backend.devices.codec import Frame, FrameDecoder, FrameFault, crc16_ccitt_false, encode_frame, parse_line
+from backend.wire.codec import Frame, FrameDecoder, FrameFault, crc16_ccitt_false, encode_frame, parse_line
 
 GOLDEN_MOVE_TO = b'$LA,1,host,7,1234567,move_to,{"theta_rad":0.25}*F7DA\r\n'
 

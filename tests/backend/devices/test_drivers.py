@@ -5,11 +5,11 @@ import asyncio
 import pytest
 
 from api_schema import protocol as p
-from backend.devices.codec import crc16_ccitt_false, encode_frame
 from backend.devices.detector import DetectorDriver
 from backend.devices.link import DeviceRefused, DeviceTimeout
 from backend.devices.transmitter import TransmitterDriver
 from backend.plans import messages as m
+from backend.wire.codec import crc16_ccitt_false, encode_frame
 from tests.backend.devices.harness import DETECTOR_BEARING_RAD, TRANSPORTS, harness, make_world, silent_link
 
 pytestmark = pytest.mark.parametrize("kind", TRANSPORTS)

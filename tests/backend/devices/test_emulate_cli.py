@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from backend.devices.factory import open_devices
+from backend.factory import open_devices
 
 ROOT = Path(__file__).resolve().parents[3]
 STARTUP_LIMIT_S = 60.0  # a guard against a hung child, not a timing assertion

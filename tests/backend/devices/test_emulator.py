@@ -3,8 +3,8 @@
 import pytest
 
 from api_schema import protocol as p
-from backend.devices.codec import Frame, FrameDecoder, crc16_ccitt_false, encode_frame
-from backend.devices.emulator import EmulatorCore
+from backend.emulator.core import EmulatorCore
+from backend.wire.codec import Frame, FrameDecoder, crc16_ccitt_false, encode_frame
 from tests.backend.devices.harness import make_world
 
 

@@ -1,5 +1,5 @@
 """The same plan gives the same answers through DeviceExecutor over the pty emulator (lockstep)
-as through world_runner directly on the world."""
+as through world_executor directly on the world."""
 
 import asyncio
 import math
@@ -8,7 +8,7 @@ import pytest
 
 from backend.devices.executor import run_plan as run_on_devices
 from backend.plans import messages as m
-from backend.plans.world_runner import run_plan as run_on_world
+from backend.plans.world_executor import run_plan as run_on_world
 from tests.backend.devices.harness import DETECTOR_BEARING_RAD, harness, make_world
 
 

@@ -5,11 +5,11 @@ import asyncio
 import pytest
 
 from backend.devices.clock import LockstepClock, RealTimeClock
-from backend.devices.emulator import EmulatorCore
-from backend.devices.factory import DeviceSetting, open_devices, parse_device_setting
 from backend.devices.link import DeviceDisconnected, DeviceRefused
-from backend.devices.runner import EmulatorRunner
 from backend.devices.transport import InProcessTransport, SerialTransport, TransportClosed
+from backend.emulator.core import EmulatorCore
+from backend.emulator.server import EmulatorServer
+from backend.factory import DeviceSetting, open_devices, parse_device_setting
 from backend.plans import messages as m
 from tests.backend.devices.harness import make_world
 
@@ -71,7 +71,7 @@ def test_a_missing_device_fails_connect_with_a_device_error():
 
 
 def test_the_emulator_over_tcp_in_lockstep():
-    runner = EmulatorRunner(EmulatorCore(make_world(), lockstep=True), realtime=False)
+    runner = EmulatorServer(EmulatorCore(make_world(), lockstep=True), realtime=False)
     ports = runner.listen_tcp("127.0.0.1", 0)
     runner.start()
 

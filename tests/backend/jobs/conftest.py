@@ -7,7 +7,7 @@ import asyncio
 import pytest
 
 from backend.jobs.devices import SimulatedOperator
-from backend.plans.world_runner import execute
+from backend.plans.world_executor import execute
 from backend.storage.db import make_engine, make_sessionmaker
 from backend.storage.repo import Repo
 from sim.firmware import TransmitterTwin

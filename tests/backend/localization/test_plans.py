@@ -9,7 +9,7 @@ import pytest
 from backend.bench.localize import build_world
 from backend.localization.geometry import half_angle_rad, window_half_width_rad
 from backend.plans.localize import Prior, localize, thesis_strategy
-from backend.plans.world_runner import run_plan
+from backend.plans.world_executor import run_plan
 from sim.optics import LaserParams, spot_on_psd
 from sim.world import Placement
 

@@ -11,8 +11,8 @@ from __future__ import annotations
 import asyncio
 import contextlib
 
-from backend.devices.emulator import EmulatorCore
 from backend.devices.transport import InProcessTransport
+from backend.emulator.core import EmulatorCore
 
 PERIOD_S = 0.002
 

@@ -13,20 +13,19 @@ Everything else in the service sees only ``Devices``: two drivers and a clock.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from urllib.parse import urlsplit
 
 from backend.devices.clock import Clock, LockstepClock, RealTimeClock
 from backend.devices.detector import DetectorDriver
-from backend.devices.emulator import EmulatorCore
 from backend.devices.executor import DeviceExecutor
-from backend.devices.inprocess import InProcessEmulator
 from backend.devices.transmitter import TransmitterDriver
 from backend.devices.transport import SerialTransport
+from backend.emulator.core import EmulatorCore
+from backend.emulator.worlds import sim_world
+from backend.factory.inprocess import InProcessEmulator
 
 LOCKSTEP_SUFFIX = "#lockstep"
-DEFAULT_DETECTOR_AT_MM = (10000.0 * math.cos(0.05), 10000.0 * math.sin(0.05))  # 10 m, bearing 0.05 rad
 
 
 @dataclass(frozen=True)
@@ -53,16 +52,6 @@ def parse_device_setting(setting: str) -> DeviceSetting:
         return DeviceSetting("serial", lockstep, (parts[0], f"socket://{u.hostname}:{u.port + 1}"))
     raise ValueError(f"device setting {setting!r}: expected 'sim', 'URL_TX,URL_DET' or 'socket://host:PORT' "
                      f"(optionally with {LOCKSTEP_SUFFIX}); two links are needed, one per device")
-
-
-def sim_world(seed: int = 0, controller: str = "best", detector_at_mm=DEFAULT_DETECTOR_AT_MM):
-    """The default simulated world: the reference rig, and the operator has placed the detector."""
-    from sim.world import Placement, make_world
-
-    world = make_world(seed, controller=controller)
-    if detector_at_mm is not None:
-        world.place_detector(Placement(*detector_at_mm))
-    return world
 
 
 @dataclass

@@ -1,4 +1,4 @@
-"""Measure the links' latency on a running setup: ``python -m backend.devices.latency_probe --device SETTING``.
+"""Measure the links' latency on a running setup: ``python -m backend.factory.latency_probe --device SETTING``.
 
 Connects both drivers, turns telemetry and the laser on, parks the beam on the detector, sweeps
 back and forth across it for ``--seconds``, and prints the drivers' latency statistics as JSON
@@ -15,7 +15,7 @@ import asyncio
 import json
 import math
 
-from backend.devices.factory import DEFAULT_DETECTOR_AT_MM, open_devices
+from backend.factory import DEFAULT_DETECTOR_AT_MM, open_devices
 from backend.plans import messages as m
 
 KEYS = ("rtt:get_status", "rtt:sweep", "link:telemetry_batch", "link:notice", "link:beam", "link:psd",
@@ -48,7 +48,7 @@ async def probe(setting: str, seconds: float, bearing_rad: float) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--device", default="sim", help="device setting (see backend.devices.factory)")
+    parser.add_argument("--device", default="sim", help="device setting (see backend.factory)")
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--bearing-rad", type=float, default=math.atan2(DEFAULT_DETECTOR_AT_MM[1],
                                                                         DEFAULT_DETECTOR_AT_MM[0]))

@@ -3,7 +3,7 @@
 import pytest
 
 from backend.plans import messages as m
-from backend.plans.world_runner import run_plan
+from backend.plans.world_executor import run_plan
 from sim.firmware import TransmitterTwin
 from sim.plant import Plant
 from sim.rig import reference_rig

@@ -3,7 +3,7 @@ on one shared simulated world (sim.world). Bytes in, bytes out, time passed in: 
 
 ``feed(link, data)`` takes the host's bytes for the ``"tx"`` or ``"det"`` link and returns the
 devices' answers per link; ``advance(dt_s)`` moves the world on and returns what the devices send
-meanwhile. Runners move the bytes (backend/devices/runner.py: ptys, TCP; the factory: in-process)
+meanwhile. Runners move the bytes (backend/emulator/server.py: ptys, TCP; the factory: in-process)
 and decide how time advances:
 
 * lockstep: the world advances only on the host's ``sim_advance`` command, so a run is
@@ -21,7 +21,7 @@ decision/sample times.
 from __future__ import annotations
 
 from api_schema import protocol as p
-from backend.devices.codec import Frame, FrameDecoder, FrameFault, SequenceCounter, encode_frame
+from backend.wire.codec import Frame, FrameDecoder, FrameFault, SequenceCounter, encode_frame
 from sim.firmware import FirmwareError
 from sim.world import Placement, World
 

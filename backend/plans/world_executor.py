@@ -1,7 +1,10 @@
-"""Run a plan directly on the simulated world, as fast as possible (tests, benchmarks, Monte Carlo).
+"""Execute a plan directly on the simulated world, as fast as possible (tests, benchmarks, Monte Carlo).
 
-Time advances only inside Wait/WaitFor, in 2 ms periods, so a plan's wall-clock cost is the
-simulation's. The service's job runner executes the same messages over the device drivers.
+One of the two plan executors (same messages, same answers): this one on the world itself,
+``backend.devices.executor.DeviceExecutor`` over the device drivers and the wire protocol. The
+job runner (``backend.jobs.runner.JobRunner``) runs jobs and hands their device messages to an
+executor. Time advances only inside Wait/WaitFor, in 2 ms periods, so a plan's wall-clock cost is
+the simulation's.
 """
 
 from __future__ import annotations

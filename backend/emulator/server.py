@@ -19,7 +19,7 @@ import threading
 import time
 import tty
 
-from backend.devices.emulator import LINKS, EmulatorCore
+from backend.emulator.core import LINKS, EmulatorCore
 
 PERIOD_S = 0.002
 MAX_BACKLOG_BYTES = 1 << 20  # output held for a link nobody reads; beyond this it is dropped
@@ -111,7 +111,7 @@ class _TcpEnd:
         self.listener.close()
 
 
-class EmulatorRunner:
+class EmulatorServer:
     def __init__(self, core: EmulatorCore, realtime: bool):
         self.core, self.realtime = core, realtime
         self.ends: dict = {}
