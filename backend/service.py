@@ -3,6 +3,8 @@ lifespan and closed in reverse order (STYLE.md pattern 7)."""
 
 from __future__ import annotations
 
+import asyncio
+import logging
 from collections.abc import Callable
 
 from backend.api.stream import Broadcaster
@@ -12,6 +14,9 @@ from backend.storage.automation import IdempotencyStore, WebhookStore
 from backend.storage.db import make_engine, make_sessionmaker
 from backend.storage.repo import Repo
 from backend.webhooks.dispatcher import WebhookDispatcher
+
+log = logging.getLogger(__name__)
+CLOSE_TIMEOUT_S = 1.0  # per device link, when the service stops
 
 
 class Service:
@@ -40,13 +45,22 @@ class Service:
         await self.runner.start()
 
     async def stop(self) -> None:
+        """Running plans clean up to the safe state and their jobs stay resumable (JobRunner.stop),
+        then the links close; every step is bounded, so a stop takes seconds in every mode."""
         if self.runner is not None:
             await self.runner.stop()
         await self.webhooks.stop()
-        for dev in reversed(list(self.devices.values())):
+        for name, dev in reversed(list(self.devices.items())):
             close = getattr(dev, "close", None)
-            if close is not None:
-                await close()
+            if close is None:
+                continue
+            task = asyncio.ensure_future(close())
+            await asyncio.wait({task}, timeout=CLOSE_TIMEOUT_S)
+            if not task.done():
+                task.cancel()
+                log.warning("device %s did not close within %.1f s", name, CLOSE_TIMEOUT_S)
+            elif task.exception() is not None:
+                log.warning("device %s: close failed: %r", name, task.exception())
         self.engine.dispose()
 
     async def connect(self, device: str, name: str = "default") -> None:

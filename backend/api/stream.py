@@ -1,14 +1,35 @@
 """Live documents to WebSocket clients: job events, telemetry. Each client has its own bounded
-queue; a slow client loses its oldest documents and is told how many (never silently)."""
+queue; a slow client loses its oldest documents and is told how many (never silently).
+
+A document is encoded to JSON once, however many clients read it. A client's handler ends as soon
+as its connection closes (or the server shuts down), also while no document is flowing, so a
+shutdown never waits for an idle stream.
+"""
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
+import logging
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
+log = logging.getLogger(__name__)
 router = APIRouter(prefix="/api/v1", tags=["stream"])
+
+
+class Doc(dict):
+    """A published document; its JSON text is made once and shared by every client."""
+
+    __slots__ = ("_text",)
+
+    def text(self) -> str:
+        try:
+            return self._text
+        except AttributeError:
+            self._text = json.dumps(self, separators=(",", ":"))
+            return self._text
 
 
 class Broadcaster:
@@ -17,6 +38,9 @@ class Broadcaster:
         self._clients: set[asyncio.Queue] = set()
 
     def publish(self, doc: dict) -> None:
+        if not self._clients:
+            return
+        doc = Doc(doc)
         for q in list(self._clients):
             if q.full():
                 with contextlib.suppress(asyncio.QueueEmpty):
@@ -37,21 +61,35 @@ class Broadcaster:
         return len(self._clients)
 
 
+async def _send_all(ws: WebSocket, q: asyncio.Queue) -> None:
+    while True:
+        doc = await q.get()
+        dropped = getattr(q, "dropped", 0)
+        if dropped:
+            q.dropped = 0
+            await ws.send_text(json.dumps({"type": "dropped", "count": dropped}))
+        await ws.send_text(doc.text() if isinstance(doc, Doc) else json.dumps(doc))
+
+
+async def _until_closed(ws: WebSocket) -> None:
+    while (await ws.receive())["type"] != "websocket.disconnect":
+        pass  # the stream is one-way: anything a client sends is ignored
+
+
 @router.websocket("/stream")
 async def stream(ws: WebSocket) -> None:
     """Every live document (``{"type": "job" | "telemetry" | ...}``) as JSON text frames."""
     await ws.accept()
     broadcaster: Broadcaster = ws.app.state.service.broadcaster
     q = broadcaster.subscribe()
+    tasks = [asyncio.create_task(_send_all(ws, q)), asyncio.create_task(_until_closed(ws))]
     try:
-        while True:
-            doc = await q.get()
-            dropped = getattr(q, "dropped", 0)
-            if dropped:
-                q.dropped = 0
-                await ws.send_json({"type": "dropped", "count": dropped})
-            await ws.send_json(doc)
-    except WebSocketDisconnect:
-        pass
+        await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
     finally:
         broadcaster.unsubscribe(q)
+        for t in tasks:
+            t.cancel()
+        await asyncio.wait(tasks)
+        for t in tasks:  # a send to a closed connection fails: that is how a stream ends
+            if not t.cancelled() and t.exception() is not None and not isinstance(t.exception(), WebSocketDisconnect):
+                log.debug("stream client ended: %r", t.exception())

@@ -6,6 +6,17 @@ import subprocess
 import sys
 
 
+def _log_to_stderr() -> None:
+    """The service's own messages (job shutdown and clean-up) beside uvicorn's, in its format."""
+    import logging
+
+    handler = logging.StreamHandler()
+    handler.setFormatter(logging.Formatter("%(levelname)-9s %(name)s: %(message)s"))
+    logger = logging.getLogger("backend")
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+
+
 def _serve(args) -> int:
     import uvicorn
 
@@ -15,13 +26,14 @@ def _serve(args) -> int:
     overrides = {k: v for k, v in {"host": args.host, "port": args.port, "device": args.device,
                                    "db_url": args.db}.items() if v is not None}
     settings = Settings(**overrides)
+    _log_to_stderr()
     print(f"laseralign API: http://{settings.host}:{settings.port}/api/v1/health", flush=True)
     print(f"OpenAPI docs:   http://{settings.host}:{settings.port}/docs", flush=True)
     print(f"Console:        http://{settings.host}:{settings.port}/", flush=True)
     view = None if args.no_viser else _start_viser(settings)
     try:
         uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="info",
-                    timeout_graceful_shutdown=3)
+                    timeout_graceful_shutdown=1)
     finally:
         if view is not None:
             view.terminate()

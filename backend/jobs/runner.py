@@ -5,12 +5,20 @@ cancelled. One job per device at a time, in submission order. Cancel works in ev
 device's safe state (motor stopped, laser off) is reached whatever happens. Jobs that were
 active when the service stopped (even by kill -9) are taken up again at start: the plan skips
 the points already stored, so no reading is lost or duplicated.
+
+Stopping the service (``stop``: SIGTERM, Ctrl-C, a container stop) does what bluesky's RunEngine
+does on a stop request: the device message being carried out is interrupted, ``ServiceStopping``
+(a ``Cancelled``) is thrown into every running plan and whatever its clean-up still yields (the
+laser off in a ``finally``) is executed; then the device's safe state. ``generator.close()`` cannot
+do that: it forbids the plan to yield. The job is left ``queued`` (``paused`` if it was paused), so
+the next start resumes it at its point. Every step is bounded in time, in every clock mode.
 """
 
 from __future__ import annotations
 
 import asyncio
 import logging
+import time
 from collections.abc import Callable, Generator
 from dataclasses import dataclass, field
 
@@ -21,6 +29,14 @@ from backend.storage.repo import Repo
 log = logging.getLogger(__name__)
 
 PlanFactory = Callable[[JobPublic, list[PointPublic]], Generator]
+JOB_MESSAGES = (m.AskOperator, m.RecordPoint, m.Emit, m.Checkpoint, m.UpdateResult)
+STOP_TIMEOUT_S = 2.5  # the whole of JobRunner.stop: plans' clean-up, safe state, workers ended
+CLEANUP_TIMEOUT_S = 1.5  # a plan's clean-up messages when the service stops
+SAFE_STATE_TIMEOUT_S = 1.0
+
+
+class ServiceStopping(m.Cancelled):
+    """Thrown into a running plan when the service stops: its clean-up runs, the job stays resumable."""
 
 
 class JobError(ValueError):
@@ -46,6 +62,7 @@ class JobRunner:
         self._kick: dict[str, asyncio.Event] = {device: asyncio.Event() for device in executors}
         self._workers: list[asyncio.Task] = []
         self._running: dict[str, int] = {}  # device -> job being run
+        self._stopping = asyncio.Event()
 
     # ---- lifecycle ----------------------------------------------------------------------------
     async def start(self) -> None:
@@ -53,15 +70,45 @@ class JobRunner:
             self._kick[device].set()  # pick up jobs left active by a previous process
             self._workers.append(asyncio.create_task(self._worker(device), name=f"jobs-{device}"))
 
-    async def stop(self) -> None:
-        for t in self._workers:
+    async def stop(self, timeout_s: float = STOP_TIMEOUT_S) -> None:
+        """Stop every running plan through its own clean-up to the safe state and leave its job
+        resumable (see the module docstring); bounded by ``timeout_s``."""
+        self._stopping.set()
+        for c in self._controls.values():
+            c.wake.set()
+        for kick in self._kick.values():
+            kick.set()
+        workers, self._workers = self._workers, []
+        if not workers:
+            return
+        _done, pending = await asyncio.wait(workers, timeout=timeout_s)
+        for t in pending:  # last resort: a worker stuck beyond every bound
+            log.error("job worker %s did not stop within %.1f s: cancelled", t.get_name(), timeout_s)
             t.cancel()
-        for t in self._workers:
-            try:
-                await t
-            except asyncio.CancelledError:
-                pass
-        self._workers.clear()
+        if pending:
+            await asyncio.wait(pending, timeout=1.0)
+
+    async def _until_stopped(self, aw):
+        """Await ``aw`` unless the service starts stopping first: then it is interrupted (every
+        device request is bounded, so this ends) and ServiceStopping raised."""
+        if self._stopping.is_set():
+            if asyncio.iscoroutine(aw):
+                aw.close()
+            raise ServiceStopping()
+        task = asyncio.ensure_future(aw)
+        stopping = asyncio.ensure_future(self._stopping.wait())
+        try:
+            await asyncio.wait({task, stopping}, return_when=asyncio.FIRST_COMPLETED)
+        except asyncio.CancelledError:
+            task.cancel()
+            raise
+        finally:
+            stopping.cancel()
+        if task.done():
+            return task.result()
+        task.cancel()
+        await asyncio.wait({task})  # a request that ignores cancellation still ends by its timeout
+        raise ServiceStopping()
 
     # ---- requests -------------------------------------------------------------------------------
     def submit(self, spec: JobCreate) -> int:
@@ -124,10 +171,10 @@ class JobRunner:
 
     # ---- the worker -----------------------------------------------------------------------------
     async def _worker(self, device: str) -> None:
-        while True:
+        while not self._stopping.is_set():
             await self._kick[device].wait()
             self._kick[device].clear()
-            while True:
+            while not self._stopping.is_set():
                 nxt = next((j for j in self.repo.active_jobs() if j.device == device and j.state != "paused"), None)
                 if nxt is None:
                     break
@@ -152,9 +199,11 @@ class JobRunner:
             raise m.Cancelled()
         if c.pause:
             self._set(job_id, state="paused")
-            while c.pause and not c.cancel:
+            while c.pause and not c.cancel and not self._stopping.is_set():
                 c.wake.clear()
                 await c.wake.wait()
+            if self._stopping.is_set():
+                raise ServiceStopping()
             if c.cancel:
                 raise m.Cancelled()
             self._set(job_id, state="running")
@@ -165,26 +214,55 @@ class JobRunner:
         simulated = hasattr(executor, "operator_place")
         if not (spec.unattended and simulated):
             c.confirmed = False
-            while not c.confirmed and not c.cancel:
+            while not c.confirmed and not c.cancel and not self._stopping.is_set():
                 c.wake.clear()
                 await c.wake.wait()
+        if self._stopping.is_set():
+            raise ServiceStopping()
         if c.cancel:
             raise m.Cancelled()
         if simulated:  # the simulated operator's hands put the detector where the prompt asked
-            await executor.operator_place(msg.x_mm, msg.y_mm, spec.operator, msg.point_index)
+            await self._until_stopped(executor.operator_place(msg.x_mm, msg.y_mm, spec.operator, msg.point_index))
         self._set(job_id, state="running", prompt=None)
 
-    async def _unwind(self, plan, executor, max_messages: int = 100) -> None:
-        """Throw Cancelled into the plan and carry out the device messages its clean-up yields
-        (for example the laser off in a ``finally``), without asking or recording anything."""
-        job_messages = (m.AskOperator, m.RecordPoint, m.Emit, m.Checkpoint, m.UpdateResult)
+    async def _unwind(self, plan, executor, exc: m.Cancelled | None = None, max_messages: int = 100,
+                      timeout_s: float = CLEANUP_TIMEOUT_S) -> None:
+        """Throw ``exc`` (Cancelled) into the plan and carry out the device messages its clean-up
+        yields (for example the laser off in a ``finally``), without asking or recording anything;
+        bounded in messages and time. A plan that has already ended is left as it is."""
+        if plan.gi_frame is None:  # the plan has ended: nothing to clean up
+            return
+        t_end = time.monotonic() + timeout_s
         try:
-            msg = plan.throw(m.Cancelled())
+            msg = plan.throw(exc or m.Cancelled())
             for _ in range(max_messages):
-                answer = None if isinstance(msg, job_messages) else await executor.execute(msg)
+                answer = None
+                if not isinstance(msg, JOB_MESSAGES):
+                    task = asyncio.ensure_future(executor.execute(msg))
+                    await asyncio.wait({task}, timeout=max(0.0, t_end - time.monotonic()))
+                    if not task.done():
+                        task.cancel()
+                        log.warning("plan clean-up: %r did not finish in time", msg)
+                        return
+                    answer = task.result()
                 msg = plan.send(answer)
+            log.warning("plan clean-up: still yielding after %d messages", max_messages)
         except (m.Cancelled, StopIteration):
             pass
+        except Exception:  # a clean-up that fails (a dead link) must not stop the rest
+            log.exception("plan clean-up failed")
+
+    async def _safe_state(self, job_id: int, executor) -> None:
+        try:
+            await asyncio.wait_for(executor.safe_state(), SAFE_STATE_TIMEOUT_S)
+        except Exception:  # the link may be gone; the device's own watchdog is the last guard
+            log.exception("job %s: the safe state could not be confirmed", job_id)
+            return
+        status = getattr(executor, "status", None)
+        if self._stopping.is_set() and status is not None:  # what the device acknowledged last
+            st = status()
+            log.info("job %s: safe state: laser %s, motor %s (%s)", job_id, "on" if st.get("laser_on") else "off",
+                     "moving" if st.get("mode") == "velocity" else "stopped", st.get("mode"))
 
     async def _run(self, job: JobPublic) -> None:
         c = self._control(job.id)
@@ -218,7 +296,12 @@ class JobRunner:
                     elif isinstance(msg, m.Emit):
                         self.publish({"job_id": job.id, **msg.document})
                     else:
-                        answer = await executor.execute(msg)
+                        answer = await self._until_stopped(executor.execute(msg))
+                except ServiceStopping as stop:
+                    await self._unwind(plan, executor, stop)
+                    self._set(job.id, state="paused" if c.pause else "queued", prompt=None)
+                    log.info("job %s: service stopping; plan cleaned up, job left resumable", job.id)
+                    return
                 except m.Cancelled:
                     await self._unwind(plan, executor)
                     self._set(job.id, state="cancelled", prompt=None)
@@ -227,9 +310,10 @@ class JobRunner:
             log.exception("job %s failed", job.id)
             self._set(job.id, state="failed", prompt=None, error=f"{type(exc).__name__}: {exc}")
         finally:
+            await self._unwind(plan, executor)  # a failed job's plan cleans up too (no-op when ended)
             try:
                 plan.close()
-            except RuntimeError:  # a plan that still yields while being closed
+            except RuntimeError:  # a plan that still yields after its clean-up's bound
                 log.warning("job %s: plan did not close cleanly", job.id)
-            await executor.safe_state()
+            await self._safe_state(job.id, executor)
             self._controls.pop(job.id, None)
