@@ -38,8 +38,12 @@ compose-deps:
 db-deps:
 	ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1 || (apt-get update && apt-get install -y postgresql)
 
+## trace-deps: Debian's strace, for the durability test (each point commit fsynced)
+trace-deps:
+	command -v strace >/dev/null || (apt-get update && apt-get install -y strace)
+
 ## test: lint, then the whole test suite
-test: lint browser-deps compose-deps db-deps
+test: lint browser-deps compose-deps db-deps trace-deps
 	$(BIN)/python -m pytest
 
 ## openapi: export the service's OpenAPI document into api_schema/
