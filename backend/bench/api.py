@@ -1,12 +1,15 @@
 """``laseralign bench api``: service latency under load, telemetry fan-out, end-to-end accuracy.
 
-1. A real uvicorn server on 127.0.0.1 (free port, temporary SQLite file, simulated transmitter
-   in real time). Open-loop load of mixed GETs at ``rate_hz`` for ``seconds``, first with the
-   service idle (the baseline, same run), then while an unattended sim grid job runs; p50/p99
-   of each and their ratio.
-2. During the loaded phase ``ws_clients`` WebSocket clients read ``/api/v1/stream``; every
-   telemetry sample (500 Hz) must reach every client: the sample times must be contiguous
-   2 ms steps and the counts equal across clients.
+1. A real ``laseralign serve`` process on 127.0.0.1 (free port, temporary SQLite file, simulated
+   transmitter in real time). Open-loop load of mixed GETs at ``rate_hz`` for ``seconds`` from
+   this process, first with the service idle (the baseline, same run), then while an unattended
+   sim grid job runs; p50/p99 of each and their ratios (the machine may be shared: compare the
+   ratios, the load average is reported at start and end).
+2. During the loaded phase ``ws_clients`` WebSocket clients (in a process of their own) read
+   ``/api/v1/stream``; every telemetry sample (500 Hz) must reach every client: the samples'
+   device times (``t_device_s``) must be contiguous 2 ms steps and the counts equal across
+   clients. The host times (``t_s``) step when the link re-estimates the device clock's offset:
+   those steps are counted apart (``ws_host_time_steps_per_client``); they are not lost samples.
 3. End to end in sim, as fast as possible: a 5 x 5 grid on a 10 m x 10 m floor with +-1 mm
    features, unattended; minimum-zone flatness against the truth, at the planned points and at
    the points where the simulated operator really put the detector.
@@ -17,7 +20,12 @@ from __future__ import annotations
 
 import asyncio
 import json
+import multiprocessing
+import os
+import signal
 import socket
+import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -37,28 +45,40 @@ def _free_port() -> int:
 
 
 class _Server:
-    def __init__(self, settings):
-        import uvicorn
+    """``laseralign serve`` as its own process, as in the field: the benchmark's clients (this
+    process and the WebSocket process) do not share its interpreter."""
 
-        from backend.app import create_app
+    def __init__(self, port: int, db_url: str):
+        self.port, self.db_url = port, db_url
+        self.proc: subprocess.Popen | None = None
 
-        self.app = create_app(settings)
-        self.server = uvicorn.Server(uvicorn.Config(self.app, host="127.0.0.1", port=settings.port,
-                                                    log_level="warning", ws="websockets"))
-        self.thread = threading.Thread(target=self.server.run, daemon=True)
+    def token(self) -> str:
+        return subprocess.run([sys.executable, "-m", "backend.cli", "token", "create", "--db", self.db_url],
+                              capture_output=True, text=True, check=True).stdout.strip()
 
     def __enter__(self):
-        self.thread.start()
+        env = {**os.environ, "LASERALIGN_SIM_REALTIME": "true"}
+        self.proc = subprocess.Popen([sys.executable, "-m", "backend.cli", "serve", "--port", str(self.port),
+                                      "--db", self.db_url, "--no-viser"], env=env, stdout=subprocess.DEVNULL,
+                                     stderr=subprocess.DEVNULL)
         t0 = time.monotonic()
-        while not self.server.started:
-            if time.monotonic() - t0 > 60:
-                raise RuntimeError("the service did not start within 60 s")
-            time.sleep(0.05)
-        return self
+        while True:
+            try:
+                httpx.get(f"http://127.0.0.1:{self.port}/api/v1/health", timeout=1.0)
+                return self
+            except httpx.HTTPError:
+                if self.proc.poll() is not None or time.monotonic() - t0 > 60:
+                    self.__exit__()
+                    raise RuntimeError("the service did not start within 60 s") from None
+                time.sleep(0.05)
 
     def __exit__(self, *exc):
-        self.server.should_exit = True
-        self.thread.join(30)
+        self.proc.send_signal(signal.SIGTERM)
+        try:
+            self.proc.wait(30)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
 
 
 def _load(base: str, paths: list[str], rate_hz: float, seconds: float) -> np.ndarray:
@@ -82,7 +102,8 @@ def _load(base: str, paths: list[str], rate_hz: float, seconds: float) -> np.nda
 def _ws_reader(url: str, stop: threading.Event, out: dict, ready: threading.Barrier) -> None:
     from websockets.sync.client import connect
 
-    times: list[float] = []
+    device_times: list[float] = []
+    host_times: list[float] = []
     dropped = 0
     with connect(url, open_timeout=10, max_size=None) as ws:
         ready.wait(10)
@@ -93,10 +114,40 @@ def _ws_reader(url: str, stop: threading.Event, out: dict, ready: threading.Barr
                 continue
             doc = json.loads(msg)
             if doc.get("type") == "telemetry":
-                times += doc["t_s"]
+                device_times += doc["t_device_s"]
+                host_times += doc["t_s"]
             elif doc.get("type") == "dropped":
                 dropped += doc["count"]
-    out["times"], out["dropped"] = times, dropped
+    out["device_times"], out["host_times"], out["dropped"] = device_times, host_times, dropped
+
+
+def _ws_clients(url: str, n: int, ready, stop, results) -> None:
+    """``n`` WebSocket clients in their own process (threads); each one's samples go to ``results``."""
+    stop_t, outs = threading.Event(), [{} for _ in range(n)]
+    barrier = threading.Barrier(n + 1)
+    threads = [threading.Thread(target=_ws_reader, args=(url, stop_t, o, barrier), daemon=True) for o in outs]
+    for t in threads:
+        t.start()
+    barrier.wait(30)
+    ready.set()
+    stop.wait(600)
+    stop_t.set()
+    for t in threads:
+        t.join(10)
+    results.put(outs)
+
+
+def _losses(out: dict, period_s: float = 0.002) -> tuple[int, int, int]:
+    """(samples missing in the device's sample clock, gaps, steps of the host time base)."""
+    dev = np.asarray(out.get("device_times", []))
+    host = np.asarray(out.get("host_times", []))
+    if dev.size < 2:
+        return 0, 0, 0
+    d = np.diff(dev)
+    missing = np.rint(d / period_s).astype(int) - 1
+    gaps = int(np.sum(np.abs(d - period_s) > 1e-6))
+    steps = int(np.sum(np.abs(np.diff(host) - period_s) > 1e-6))
+    return int(np.sum(np.abs(missing))), gaps, steps
 
 
 def _percentiles_ms(lat: np.ndarray) -> dict:
@@ -168,50 +219,54 @@ def run(seconds: float = 10.0, rate_hz: float = 100.0, ws_clients: int = 5, e2e:
 def _load_phase(seconds: float, rate_hz: float, ws_clients: int, progress) -> dict:
     from backend.settings import Settings
 
-    out: dict = {}
+    out: dict = {"loadavg_1min_at_start": os.getloadavg()[0], "cpu_count": os.cpu_count()}
+    defaults = Settings()
     with tempfile.TemporaryDirectory() as d:
-        settings = Settings(port=_free_port(), db_url=f"sqlite:///{Path(d) / 'bench.sqlite'}", sim_realtime=True)
-        base = f"http://127.0.0.1:{settings.port}"
-        with _Server(settings) as srv:
-            service = srv.app.state.service
-            token = service.repo.create_token("bench")
+        port = _free_port()
+        base = f"http://127.0.0.1:{port}"
+        with _Server(port, f"sqlite:///{Path(d) / 'bench.sqlite'}") as srv:
+            token = srv.token()
             paths = ["/api/v1/health", "/api/v1/jobs", "/api/v1/devices"]
             progress(f"baseline: {rate_hz:g} GET/s for {seconds:g} s, service idle ...")
             idle = _load(base, paths, rate_hz, seconds)
-            stop, readers, threads = threading.Event(), [{} for _ in range(ws_clients)], []
-            ready = threading.Barrier(ws_clients + 1)
-            for r in readers:
-                t = threading.Thread(target=_ws_reader, args=(base.replace("http", "ws") + "/api/v1/stream", stop, r,
-                                                              ready), daemon=True)
-                t.start()
-                threads.append(t)
-            ready.wait(30)
+            ctx = multiprocessing.get_context("spawn")
+            ready, stop, results = ctx.Event(), ctx.Event(), ctx.Queue()
+            clients = ctx.Process(target=_ws_clients, args=(base.replace("http", "ws") + "/api/v1/stream", ws_clients,
+                                                            ready, stop, results), daemon=True)
+            clients.start()
+            if not ready.wait(60):
+                raise RuntimeError("the WebSocket clients did not connect within 60 s")
             spec = {"kind": "flatness_grid", "unattended": True, "grid": JOB_GRID,
-                    "transmitter_x_mm": settings.sim_tx_x_mm, "transmitter_y_mm": settings.sim_tx_y_mm}
-            job = httpx.post(base + "/api/v1/jobs", json=spec, headers={"Authorization": f"Bearer {token}"}).json()
+                    "transmitter_x_mm": defaults.sim_tx_x_mm, "transmitter_y_mm": defaults.sim_tx_y_mm}
+            auth = {"Authorization": f"Bearer {token}"}
+            job = httpx.post(base + "/api/v1/jobs", json=spec, headers=auth).json()
             jp = [f"/api/v1/jobs/{job['id']}", f"/api/v1/jobs/{job['id']}/points"]
             progress(f"loaded: {rate_hz:g} GET/s for {seconds:g} s while job {job['id']} runs, "
-                     f"{ws_clients} WebSocket clients ...")
+                     f"{ws_clients} WebSocket clients (own process) ...")
             loaded = _load(base, paths + jp, rate_hz, seconds)
             state = httpx.get(base + f"/api/v1/jobs/{job['id']}").json()["state"]
-            httpx.post(base + f"/api/v1/jobs/{job['id']}/cancel", headers={"Authorization": f"Bearer {token}"})
+            httpx.post(base + f"/api/v1/jobs/{job['id']}/cancel", headers=auth)
             time.sleep(0.5)
             stop.set()
-            for t in threads:
-                t.join(10)
-        counts = [len(r.get("times", [])) for r in readers]
-        gaps = []
-        for r in readers:
-            t = np.asarray(r.get("times", []))
-            gaps.append(int(np.sum(np.abs(np.diff(t) - 0.002) > 1e-6)) if t.size > 1 else 0)
+            readers = results.get(timeout=60)
+            clients.join(10)
+        counts = [len(r.get("device_times", [])) for r in readers]
+        losses = [_losses(r) for r in readers]
+        idle_p, loaded_p = _percentiles_ms(idle), _percentiles_ms(loaded)
         out.update({
             "rate_hz": rate_hz, "seconds": seconds,
-            "idle_" + "p50_ms": _percentiles_ms(idle)["p50_ms"], "baseline_p99_ms": _percentiles_ms(idle)["p99_ms"],
-            "p50_ms": _percentiles_ms(loaded)["p50_ms"], "p99_ms": _percentiles_ms(loaded)["p99_ms"],
+            "idle_p50_ms": idle_p["p50_ms"], "baseline_p99_ms": idle_p["p99_ms"],
+            "p50_ms": loaded_p["p50_ms"], "p99_ms": loaded_p["p99_ms"],
+            "p50_ratio": loaded_p["p50_ms"] / idle_p["p50_ms"], "p99_ratio": loaded_p["p99_ms"] / idle_p["p99_ms"],
+            "p99_target_ms": 25.0,
             "job_state_during_load": state,
             "ws_clients": ws_clients, "ws_samples_per_client": counts,
-            "ws_gaps_per_client": gaps, "ws_dropped_per_client": [r.get("dropped", 0) for r in readers],
-            "ws_samples_lost": int(max(counts) - min(counts) + sum(gaps)) if counts else None,
+            "ws_gaps_per_client": [g for _, g, _ in losses],
+            "ws_missing_samples_per_client": [m for m, _, _ in losses],
+            "ws_host_time_steps_per_client": [s for _, _, s in losses],
+            "ws_dropped_per_client": [r.get("dropped", 0) for r in readers],
+            "ws_samples_lost": int(max(counts) - min(counts) + sum(m for m, _, _ in losses)) if counts else None,
+            "loadavg_1min_at_end": os.getloadavg()[0],
         })
-        out["ratio"] = out["p99_ms"] / out["baseline_p99_ms"]
+        out["ratio"] = out["p99_ratio"]
     return out

@@ -14,12 +14,13 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class TelemetrySample:
-    t_s: float
+    t_s: float  # host clock (the link's current clock-offset estimate: it may step when re-estimated)
     theta_rad: float
     theta_ref_rad: float
     voltage_v: float
     current_a: float
     mode: str
+    t_device_s: float | None = None  # the device's own sample clock: exactly one period apart, no steps
 
 
 @dataclass(frozen=True)

@@ -95,9 +95,10 @@ class TransmitterDriver(DeviceLink):
                          "telemetry_on", "moving"):
                 setattr(st, name, getattr(msg, name))
         elif isinstance(msg, p.TelemetryBatch):
-            t0 = self.to_host_s(msg.t0_us)
+            t0, t0_device_s = self.to_host_s(msg.t0_us), msg.t0_us / 1e6
             self._telemetry += [
-                TelemetrySample(t0 + k * msg.period_us / 1e6, th, ref, v, i, msg.mode)
+                TelemetrySample(t0 + k * msg.period_us / 1e6, th, ref, v, i, msg.mode,
+                                t0_device_s + k * msg.period_us / 1e6)
                 for k, (th, ref, v, i) in enumerate(zip(msg.theta_rad, msg.theta_ref_rad, msg.voltage_v,
                                                         msg.current_a, strict=True))]
             if msg.theta_rad:

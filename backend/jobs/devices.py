@@ -75,7 +75,8 @@ class DeviceNode:
         answer = await self.executor.execute(msg)
         if isinstance(answer, m.Arrivals) and answer.telemetry:
             tel = answer.telemetry
-            self.publish({"type": "telemetry", "t_s": [s.t_s for s in tel], "theta_rad": [s.theta_rad for s in tel],
+            self.publish({"type": "telemetry", "t_s": [s.t_s for s in tel],
+                          "t_device_s": [s.t_device_s for s in tel], "theta_rad": [s.theta_rad for s in tel],
                           "theta_ref_rad": [s.theta_ref_rad for s in tel], "voltage_v": [s.voltage_v for s in tel],
                           "current_a": [s.current_a for s in tel]})
         if isinstance(answer, m.Arrivals) and answer.readings:
