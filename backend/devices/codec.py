@@ -9,6 +9,7 @@ Nothing here does I/O; the decoder keeps only its buffer and the last sequence n
 
 from __future__ import annotations
 
+import binascii
 import json
 from dataclasses import dataclass
 
@@ -23,7 +24,15 @@ _TAG = "LA"
 
 
 def crc16_ccitt_false(data: bytes) -> int:
-    """CRC-16/CCITT-FALSE: poly 0x1021, init 0xFFFF, no reflection, no final xor ("123456789" -> 0x29B1)."""
+    """CRC-16/CCITT-FALSE: poly 0x1021, init 0xFFFF, no reflection, no final xor ("123456789" -> 0x29B1).
+
+    ``binascii.crc_hqx`` is exactly this CRC (XMODEM's, with the init value given), in C: the
+    bit-by-bit Python loop cost about 0.8 ms per telemetry frame on the event loop."""
+    return binascii.crc_hqx(data, 0xFFFF)
+
+
+def crc16_ccitt_false_bitwise(data: bytes) -> int:
+    """The same CRC bit by bit, as the firmware computes it (the reference for the tests)."""
     crc = 0xFFFF
     for byte in data:
         crc ^= byte << 8

@@ -1,11 +1,20 @@
 """The frame codec, byte for byte: golden frames, round trips, and every fault named."""
 
 import binascii
+import random
 
 import pytest
 
 from api_schema import protocol as p
-from backend.devices.codec import Frame, FrameDecoder, FrameFault, crc16_ccitt_false, encode_frame, parse_line
+from backend.devices.codec import (
+    Frame,
+    FrameDecoder,
+    FrameFault,
+    crc16_ccitt_false,
+    crc16_ccitt_false_bitwise,
+    encode_frame,
+    parse_line,
+)
 
 GOLDEN_MOVE_TO = b'$LA,1,host,7,1234567,move_to,{"theta_rad":0.25}*F7DA\r\n'
 
@@ -23,6 +32,13 @@ def kinds(items):
 def test_crc_is_ccitt_false():
     assert crc16_ccitt_false(b"123456789") == 0x29B1
     assert crc16_ccitt_false(b"LA,1,tx,0,0,ack,{}") == binascii.crc_hqx(b"LA,1,tx,0,0,ack,{}", 0xFFFF)
+
+
+def test_the_fast_crc_equals_the_firmwares_bitwise_crc():
+    rng = random.Random(7)
+    for n in (0, 1, 2, 17, 255, 2048):
+        data = bytes(rng.randrange(256) for _ in range(n))
+        assert crc16_ccitt_false(data) == crc16_ccitt_false_bitwise(data)
 
 
 def test_move_to_encodes_to_the_golden_bytes():
