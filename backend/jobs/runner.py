@@ -63,6 +63,7 @@ class JobRunner:
         self._workers: list[asyncio.Task] = []
         self._running: dict[str, int] = {}  # device -> job being run
         self._stopping = asyncio.Event()
+        self._stop_signal: asyncio.Future | None = None
 
     # ---- lifecycle ----------------------------------------------------------------------------
     async def start(self) -> None:
@@ -74,6 +75,8 @@ class JobRunner:
         """Stop every running plan through its own clean-up to the safe state and leave its job
         resumable (see the module docstring); bounded by ``timeout_s``."""
         self._stopping.set()
+        if self._stop_signal is not None and not self._stop_signal.done():
+            self._stop_signal.set_result(None)
         for c in self._controls.values():
             c.wake.set()
         for kick in self._kick.values():
@@ -95,15 +98,14 @@ class JobRunner:
             if asyncio.iscoroutine(aw):
                 aw.close()
             raise ServiceStopping()
+        if self._stop_signal is None:  # one future for every message: set by stop()
+            self._stop_signal = asyncio.get_running_loop().create_future()
         task = asyncio.ensure_future(aw)
-        stopping = asyncio.ensure_future(self._stopping.wait())
         try:
-            await asyncio.wait({task, stopping}, return_when=asyncio.FIRST_COMPLETED)
+            await asyncio.wait({task, self._stop_signal}, return_when=asyncio.FIRST_COMPLETED)
         except asyncio.CancelledError:
             task.cancel()
             raise
-        finally:
-            stopping.cancel()
         if task.done():
             return task.result()
         task.cancel()
