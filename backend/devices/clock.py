@@ -51,6 +51,17 @@ class LockstepClock:
     def now(self) -> float:
         return self._t_s
 
+    async def sync(self) -> None:
+        """Take the emulator's present world time as the host's and let both links measure their
+        clock offsets afresh: an emulator that ran before this host session (a restarted service)
+        is not at t = 0, and offsets measured before the host clock jumped to its time would put
+        every later reading seconds into the past."""
+        if self._tx is None:
+            raise RuntimeError("LockstepClock: attach(transmitter, detector) before syncing")
+        self._t_s = await self._tx.sim_advance(0.0)
+        for link in (self._tx, self._det):
+            await link.resync_clock()
+
     async def sleep(self, dt_s: float, wake: asyncio.Event | None = None) -> None:
         if dt_s <= 0:
             return

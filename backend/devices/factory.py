@@ -79,6 +79,8 @@ class Devices:
         try:
             await self.transmitter.connect()
             await self.detector.connect()
+            if isinstance(self.clock, LockstepClock):  # the emulator may have run before this session
+                await self.clock.sync()
         except Exception:
             await self.close()
             raise

@@ -112,6 +112,12 @@ class DeviceLink:
             raise
         return frame.msg
 
+    async def resync_clock(self) -> None:
+        """Measure the device clock's offset afresh (after the host clock was set, see LockstepClock)."""
+        self._offset_samples.clear()
+        for _ in range(CLOCK_SYNC_ROUNDS):
+            await self.request(p.GetStatus())
+
     @property
     def clock_synced(self) -> bool:
         """True once a round trip has given the device clock's offset (device times are host times)."""

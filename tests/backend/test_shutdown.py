@@ -128,7 +128,9 @@ def resume_and_check(db: str, device: str | None, job_id: int, env: dict | None 
     """Restart on the same database: the job finishes; what was measured before the stop is kept as
     it was, every other point is recorded exactly once, and each point's readings are all there.
     (In real time on a loaded machine a point may fail to be found: that is the plan's business,
-    so ``all_measured`` is asked only of the deterministic lockstep runs.)"""
+    so ``all_measured`` is asked only of the deterministic lockstep runs. Over the lockstep
+    emulator this caught the host clock starting at 0 against an emulator that had run before:
+    the first point after the restart lost its readings; LockstepClock.sync fixes it.)"""
     _, before, _ = stored(db, job_id)
     kept = {p.index: (p.height_mm, p.sequence) for p in before if p.state == "measured"}
     proc, base = start_service(db, device, env)
@@ -169,7 +171,7 @@ def test_sigterm_mid_job_over_tcp_leaves_laser_off_motor_stopped_and_the_job_res
         assert not settled.laser_on and not settled.moving
         left, points, _ = stored(db, job["id"])
         assert left.state == "queued" and left.points_done >= 1
-        resume_and_check(db, device, job["id"], all_measured=False)
+        resume_and_check(db, device, job["id"], all_measured=lockstep)
     finally:
         emulator.terminate()
         emulator.wait(10)

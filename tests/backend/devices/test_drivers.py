@@ -160,7 +160,8 @@ def test_latency_statistics_are_kept_per_message_type(kind):
         return h.tx.latency.summaries(), h.det.latency.summaries()
 
     tx, det = run(kind, body)
-    assert tx["rtt:move_to"]["count"] == 1 and tx["rtt:sim_advance"]["count"] == 1
+    assert tx["rtt:move_to"]["count"] == 1
+    assert tx["rtt:sim_advance"]["count"] == 2  # the clock sync at connect (LockstepClock.sync), the wait
     assert det["psd_age"]["count"] > 0 and det["event_age:entry"]["count"] == 1
     assert set(det["event_age:entry"]) == {"count", "mean_s", "min_s", "p50_s", "p95_s", "max_s"}
 
