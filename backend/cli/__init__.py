@@ -7,8 +7,8 @@ import argparse
 import importlib
 import sys
 
-# ``diagnose`` registers both diagnose and diagnose-benchmark
-COMMANDS = ["bench", "serve", "token", "openapi", "flatness", "shims", "diagnose", "emulate"]
+# ``diagnose`` registers both diagnose and diagnose-benchmark; ``stations`` registers merge-stations
+COMMANDS = ["bench", "serve", "token", "openapi", "flatness", "shims", "stations", "diagnose", "emulate"]
 
 
 def build_parser() -> argparse.ArgumentParser:

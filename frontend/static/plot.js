@@ -1,5 +1,6 @@
 // Canvas drawings of the console: the grid preview, the PSD target, the deviation heat map with
-// its colour scale, and line plots of traces. Plain canvas, no library (works offline).
+// its colour scale, the flatness trend. Plain canvas, no library (works offline). Trace charts:
+// traceplot.js (uPlot).
 
 function setup(canvas) {
   const dpr = window.devicePixelRatio || 1;
@@ -199,51 +200,4 @@ export function drawTrend(canvas, items, fmt, tolerance_mm = null) {
     ctx.fillStyle = it.passed === false ? "#cf222e" : it.passed ? "#1a7f37" : "#0b5cad";
     ctx.beginPath(); ctx.arc(X(i), Y(it.value_mm), 6, 0, 2 * Math.PI); ctx.fill();
   });
-}
-
-// line plot of several series [{x[], y[], label, colour}] with an axis label; range [t0, t1]
-// draws a shaded band (the captured range)
-export function drawLines(canvas, series, { ylabel = "", range = null, marker = null } = {}) {
-  const { ctx, w, h } = setup(canvas);
-  const L = 64, R = 10, T = 12, B = 26;
-  const xs = series.flatMap((s) => s.x), ys = series.flatMap((s) => s.y.filter((v) => v != null && isFinite(v)));
-  if (!xs.length || !ys.length) { ctx.fillText("no data", w / 2 - 20, h / 2); return; }
-  let x0 = Math.min(...xs), x1 = Math.max(...xs), y0 = Math.min(...ys), y1 = Math.max(...ys);
-  if (x1 === x0) x1 = x0 + 1;
-  if (y1 === y0) { y0 -= 1; y1 += 1; }
-  const pad = (y1 - y0) * 0.08; y0 -= pad; y1 += pad;
-  const X = (x) => L + ((x - x0) / (x1 - x0)) * (w - L - R);
-  const Y = (y) => T + (1 - (y - y0) / (y1 - y0)) * (h - T - B);
-  if (range) {
-    ctx.fillStyle = "rgba(31,111,235,0.10)";
-    ctx.fillRect(X(range[0]), T, X(range[1]) - X(range[0]), h - T - B);
-  }
-  ctx.strokeStyle = "#d0d7de"; ctx.fillStyle = "#555";
-  for (let i = 0; i <= 4; i++) {
-    const yv = y0 + ((y1 - y0) * i) / 4;
-    ctx.beginPath(); ctx.moveTo(L, Y(yv)); ctx.lineTo(w - R, Y(yv)); ctx.stroke();
-    ctx.fillText(Math.abs(yv) >= 100 || yv === 0 ? yv.toFixed(0) : yv.toPrecision(3), 4, Y(yv) + 4);
-    const xv = x0 + ((x1 - x0) * i) / 4;
-    ctx.fillText(`${xv.toFixed(2)} s`, Math.min(X(xv) - 12, w - 50), h - 8);
-  }
-  if (marker != null) {
-    ctx.strokeStyle = "#bf8700"; ctx.setLineDash([4, 3]);
-    ctx.beginPath(); ctx.moveTo(X(marker), T); ctx.lineTo(X(marker), h - B); ctx.stroke(); ctx.setLineDash([]);
-  }
-  series.forEach((s, k) => {
-    ctx.strokeStyle = s.colour; ctx.lineWidth = 1.6;
-    ctx.beginPath();
-    let pen = false;
-    for (let i = 0; i < s.x.length; i++) {
-      const v = s.y[i];
-      if (v == null || !isFinite(v)) { pen = false; continue; }
-      if (pen) ctx.lineTo(X(s.x[i]), Y(v)); else ctx.moveTo(X(s.x[i]), Y(v));
-      pen = true;
-    }
-    ctx.stroke(); ctx.lineWidth = 1;
-    ctx.fillStyle = s.colour;
-    ctx.fillText(s.label, L + 8 + k * 110, T + 14);
-  });
-  ctx.fillStyle = "#555";
-  ctx.save(); ctx.translate(12, h / 2 + 30); ctx.rotate(-Math.PI / 2); ctx.fillText(ylabel, 0, 0); ctx.restore();
 }

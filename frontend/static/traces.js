@@ -3,7 +3,7 @@
 // reference rig, capture, show the metrics, export the captured range).
 import { api, download, store } from "./api.js";
 import { fill, h } from "./dom.js";
-import { drawLines } from "./plot.js";
+import { linePlot, setBand } from "./traceplot.js";
 
 const $ = (sel) => document.querySelector(sel);
 let ctx = null;
@@ -50,14 +50,15 @@ async function showPoint() {
   const a = await api("GET", `/api/v1/ui/jobs/${jobId}/alignment?point=${k}`);
   const t = a.telemetry.t_s;
   const mark = a.step ? a.step.t_step_s : null;
-  drawLines($("#trace-theta"), [
-    { x: t, y: mrad(a.telemetry.theta_rad), label: "θ (mrad)", colour: "#0b5cad" },
-    { x: t, y: mrad(a.telemetry.theta_ref_rad), label: "θ_ref (mrad)", colour: "#bf8700" }], { ylabel: "mrad", marker: mark });
-  drawLines($("#trace-drive"), [
-    { x: t, y: a.telemetry.voltage_v, label: "voltage (V)", colour: "#8250df" },
-    { x: t, y: a.telemetry.current_a, label: "current (A)", colour: "#1a7f37" }], { ylabel: "V, A", marker: mark });
-  drawLines($("#trace-psd"), a.psd ? [{ x: a.psd.t_arrival_s, y: a.psd.h_mm, label: "PSD h (mm)", colour: "#cf222e" }]
-    : [], { ylabel: "mm", marker: mark });
+  linePlot($("#trace-theta"), t, [
+    { y: mrad(a.telemetry.theta_rad), label: "θ (mrad)", colour: "#0b5cad" },
+    { y: mrad(a.telemetry.theta_ref_rad), label: "θ_ref (mrad)", colour: "#bf8700" }],
+  { ylabel: "mrad", marker: mark, group: "point" });
+  linePlot($("#trace-drive"), t, [
+    { y: a.telemetry.voltage_v, label: "voltage (V)", colour: "#8250df" },
+    { y: a.telemetry.current_a, label: "current (A)", colour: "#1a7f37" }], { ylabel: "V, A", marker: mark, group: "point" });
+  linePlot($("#trace-psd"), a.psd ? a.psd.t_arrival_s : [],
+    a.psd ? [{ y: a.psd.h_mm, label: "PSD h (mm)", colour: "#cf222e" }] : [], { ylabel: "mm", marker: mark, group: "point" });
   fill($("#trace-metrics"), metricsNodes(a.metrics));
 }
 
@@ -67,6 +68,15 @@ async function runCapture() {
   capture = await api("GET", `/api/v1/sim/step-response?step_rad=${step}&duration_s=${dur}`);
   $("#cap-from").value = 0;
   $("#cap-to").value = capture.t_s[capture.t_s.length - 1].toFixed(3);
+  // zooming the chart (drag across it) picks the range; double-click goes back to the whole capture
+  linePlot($("#cap-theta"), capture.t_s, [
+    { y: mrad(capture.theta_rad), label: "θ (mrad)", colour: "#0b5cad" },
+    { y: capture.t_s.map(() => capture.step_rad * 1000), label: "θ_ref (mrad)", colour: "#bf8700" }],
+  { ylabel: "mrad", band: [0, capture.t_s[capture.t_s.length - 1]], onZoom: (t0, t1) => {
+    $("#cap-from").value = t0.toFixed(3);
+    $("#cap-to").value = t1.toFixed(3);
+    setBand($("#cap-theta"), [t0, t1]);
+  } });
   await rangeMetrics();
 }
 
@@ -79,10 +89,7 @@ function rangeIdx() {
 async function rangeMetrics() {
   if (!capture) { ctx.toast("Capture a step first", true); return; }
   const { t0, t1, idx } = rangeIdx();
-  drawLines($("#cap-theta"), [
-    { x: capture.t_s, y: mrad(capture.theta_rad), label: "θ (mrad)", colour: "#0b5cad" },
-    { x: capture.t_s, y: capture.t_s.map(() => capture.step_rad * 1000), label: "θ_ref (mrad)", colour: "#bf8700" }],
-  { ylabel: "mrad", range: [t0, t1] });
+  setBand($("#cap-theta"), [t0, t1]);
   const pick = (a) => idx.map((i) => a[i]);
   const m = await api("POST", "/api/v1/ui/step-metrics", { t_s: pick(capture.t_s), theta_rad: pick(capture.theta_rad),
     theta_ref_final_rad: capture.step_rad, theta0_rad: 0, voltage_v: pick(capture.voltage_v), t_step_s: 0 });
