@@ -13,6 +13,7 @@ from playwright.sync_api import Page, expect
 
 from tests.frontend.test_console import TIMEOUT_MS, setup_console, shot
 
+
 def record_csp_violations(page: Page) -> None:
     page.add_init_script("window.__csp = []; document.addEventListener('securitypolicyviolation', "
                          "(e) => window.__csp.push(e.violatedDirective + ' ' + e.blockedURI));")
