@@ -6,6 +6,7 @@ from __future__ import annotations
 from alembic import context
 from sqlalchemy import create_engine
 
+from backend.storage import automation  # noqa: F401  (its tables are part of the metadata)
 from backend.storage.models import Base
 
 config = context.config

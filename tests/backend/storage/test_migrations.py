@@ -103,3 +103,17 @@ def test_upgraded_old_database_matches_the_models(old_db):
         diff = compare_metadata(MigrationContext.configure(conn, opts={"compare_type": False}), Base.metadata)
     assert diff == []
     eng.dispose()
+
+
+def test_a_database_that_already_has_the_automation_tables_upgrades(old_db):
+    """main's create_all between the merges of issue 15 and of the migrations made those tables already."""
+    from backend.storage.automation import DeliveryRow, IdempotencyRow, WebhookRow
+
+    eng = create_engine(f"sqlite:///{old_db}")
+    Base.metadata.create_all(eng, tables=[IdempotencyRow.__table__, WebhookRow.__table__, DeliveryRow.__table__])
+    eng.dispose()
+    eng = make_engine(f"sqlite:///{old_db}")
+    assert current_revision(eng) == head_revision()
+    with eng.connect() as conn:
+        assert compare_metadata(MigrationContext.configure(conn, opts={"compare_type": False}), Base.metadata) == []
+    eng.dispose()
