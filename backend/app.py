@@ -9,6 +9,8 @@ from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 
 from backend.api import assets, devices, diagnosis, evaluate, health, jobs, reports, sim, stream, ui, webhooks
+from backend.api import auth as auth_routes
+from backend.api.auth import AuthMiddleware, AuthState
 from backend.api.headers import SecurityHeaders
 from backend.jobs.devices import open_node, service_devices
 from backend.jobs.runner import JobError
@@ -19,8 +21,10 @@ from backend.storage.automation import IdempotencyConflict
 from backend.storage.repo import NotFound
 
 
-def create_app(settings: Settings | None = None, devices_factory=None, plan_factory=None) -> FastAPI:
+def create_app(settings: Settings | None = None, devices_factory=None, plan_factory=None,
+               auth: AuthState | None = None) -> FastAPI:
     settings = settings or Settings()
+    auth = auth or AuthState(settings)  # `serve` passes its own: it printed the login link
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
@@ -35,7 +39,9 @@ def create_app(settings: Settings | None = None, devices_factory=None, plan_fact
     app = FastAPI(title="laseralign", version="0.1.0", lifespan=lifespan,
                   description="Automated laser alignment and flatness measurement")
     app.state.settings = settings
-    app.add_middleware(SecurityHeaders)
+    app.state.auth = auth
+    app.add_middleware(AuthMiddleware, auth=auth)  # who is asking; beyond loopback, reads too
+    app.add_middleware(SecurityHeaders)  # outermost: the headers are on the auth middleware's answers too
 
     @app.exception_handler(NotFound)
     async def _not_found(request: Request, exc: NotFound):
@@ -50,7 +56,7 @@ def create_app(settings: Settings | None = None, devices_factory=None, plan_fact
         return JSONResponse({"detail": str(exc)}, status_code=409)
 
     for r in (health.router, devices.router, jobs.router, sim.router, stream.router, diagnosis.router, ui.router,
-              webhooks.router):
+              webhooks.router, auth_routes.router):
         app.include_router(r)
     # the flatness workbench (issue 14)
     for r in (evaluate.router, evaluate.merge_router, assets.router, reports.router):

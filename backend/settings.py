@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ipaddress
 from pathlib import Path
 
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -25,3 +26,28 @@ class Settings(BaseSettings):
     sim_tx_heading_rad: float = 0.0
     webhook_retry_delays_s: list[float] = [1.0, 5.0, 30.0, 120.0, 600.0]  # backoff between delivery attempts
     webhook_timeout_s: float = 5.0
+    # the tablet on the network (issue 14 item 5): beyond loopback = `host` is not a loopback address
+    tls_cert: str | None = None  # PEM certificate (`laseralign cert create`); HTTPS when set with tls_key
+    tls_key: str | None = None
+    insecure_lan: bool = False  # allow plain HTTP beyond loopback (a network one trusts)
+    session_ttl_s: float = 12 * 3600.0  # a browser session opened by the login link
+
+    @property
+    def beyond_loopback(self) -> bool:
+        """Whether the service is bound beyond loopback (decided by the ``host`` setting, never by
+        who connects): then every read needs authentication and plain HTTP needs ``insecure_lan``."""
+        return not is_loopback(self.host)
+
+    @property
+    def tls(self) -> bool:
+        return bool(self.tls_cert and self.tls_key)
+
+
+def is_loopback(host: str) -> bool:
+    """127.0.0.0/8, ::1 and ``localhost`` are loopback; 0.0.0.0, :: and every other address are not."""
+    if host.lower() == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False  # a host name: it resolves to something on the network

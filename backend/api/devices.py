@@ -5,7 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter, HTTPException, status
 from pydantic import BaseModel, ConfigDict, Field
 
-from backend.api.deps import Auth, Service
+from backend.api.deps import Admin, Service
 from backend.devices.link import DeviceError
 from backend.jobs.runner import JobError
 
@@ -25,7 +25,7 @@ def devices(service: Service) -> dict:
 
 
 @router.post("/connect")
-async def connect(body: DeviceConnect, service: Service, _: Auth) -> dict:
+async def connect(body: DeviceConnect, service: Service, _: Admin) -> dict:
     """Open the new link, then close the old one (a bad URL leaves the old device connected)."""
     try:
         await service.connect(body.device, body.name)

@@ -8,7 +8,7 @@ import importlib
 import sys
 
 # ``diagnose`` registers both diagnose and diagnose-benchmark
-COMMANDS = ["bench", "serve", "token", "openapi", "flatness", "shims", "diagnose", "emulate"]
+COMMANDS = ["bench", "serve", "token", "cert", "openapi", "flatness", "shims", "diagnose", "emulate"]
 
 
 def build_parser() -> argparse.ArgumentParser:

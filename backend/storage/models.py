@@ -77,6 +77,9 @@ class TokenRow(Base):
     name: Mapped[str] = mapped_column(String(64))
     token_sha256: Mapped[str] = mapped_column(String(64), unique=True)
     created_at: Mapped[str] = mapped_column(String(40))
+    # viewer | operator | admin (issue 14 item 5). Additive and nullable: a token made before roles
+    # existed has NULL here and counts as operator (what it could do then: run jobs).
+    role: Mapped[str | None] = mapped_column(String(16), nullable=True, default="operator")
 
 
 class EvaluationRow(Base):

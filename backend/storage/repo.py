@@ -15,6 +15,8 @@ from api_schema.jobs import ACTIVE_STATES, JobCreate, JobPublic, PointPublic, Pr
 from backend.jobs.grids import grid_points
 from backend.storage.models import AssetRow, DocumentRow, JobRow, PointRow, ReadingRow, TokenRow
 
+TOKEN_ROLES = ("viewer", "operator", "admin")  # each can do what the ones before it can
+
 
 class NotFound(LookupError):
     pass
@@ -160,11 +162,23 @@ class Repo:
                     for r in s.scalars(q.order_by(DocumentRow.id)).all()]
 
     # ---- tokens -------------------------------------------------------------------------------
-    def create_token(self, name: str) -> str:
+    def create_token(self, name: str, role: str = "operator") -> str:
+        if role not in TOKEN_ROLES:
+            raise ValueError(f"unknown role {role!r}: one of {', '.join(TOKEN_ROLES)}")
         token = secrets.token_urlsafe(32)
         with self.sessions.begin() as s:
-            s.add(TokenRow(name=name, token_sha256=hashlib.sha256(token.encode()).hexdigest(), created_at=_now()))
+            s.add(TokenRow(name=name, token_sha256=hashlib.sha256(token.encode()).hexdigest(), created_at=_now(),
+                           role=role))
         return token
+
+    def token_role(self, token: str) -> str | None:
+        """The role of a bearer token (a token from before roles counts as operator), None if unknown."""
+        digest = hashlib.sha256(token.encode()).hexdigest()
+        with self.sessions() as s:
+            row = s.execute(select(TokenRow.id, TokenRow.role).where(TokenRow.token_sha256 == digest)).first()
+        if row is None:
+            return None
+        return row.role or "operator"
 
     def token_valid(self, token: str) -> bool:
         digest = hashlib.sha256(token.encode()).hexdigest()

@@ -17,7 +17,7 @@ def settings(tmp_path):
 @pytest.fixture
 def client(settings):
     with TestClient(create_app(settings)) as c:
-        token = c.app.state.service.repo.create_token("test")
+        token = c.app.state.service.repo.create_token("test", "admin")
         c.headers["Authorization"] = f"Bearer {token}"
         yield c
 

@@ -18,7 +18,7 @@ from sim.plant import Plant
 def client(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # reports go to ./var/reports
     with TestClient(create_app(Settings(db_url=f"sqlite:///{tmp_path / 'd.sqlite'}", sim_realtime=False))) as c:
-        c.headers["Authorization"] = f"Bearer {c.app.state.service.repo.create_token('t')}"
+        c.headers["Authorization"] = f"Bearer {c.app.state.service.repo.create_token('t', 'admin')}"
         yield c
 
 

@@ -38,7 +38,7 @@ def live(tmp_path_factory):
         if server.started:
             break
         time.sleep(0.05)
-    token = app.state.service.repo.create_token("schemathesis")
+    token = app.state.service.repo.create_token("schemathesis", "admin")
     yield f"http://127.0.0.1:{port}", token
     server.should_exit = True
     thread.join(30)

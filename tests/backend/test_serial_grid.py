@@ -23,7 +23,7 @@ def test_grid_job_over_the_pty_emulator(tmp_path):
         device = f"{links['transmitter']},{links['detector']}#lockstep"
         settings = Settings(device=device, db_url=f"sqlite:///{tmp_path / 'serial.sqlite'}", sim_realtime=False)
         with TestClient(create_app(settings)) as c:
-            token = c.app.state.service.repo.create_token("t")
+            token = c.app.state.service.repo.create_token("t", "admin")
             status = c.get("/api/v1/devices").json()["devices"]["default"]
             assert status["transmitter"]["connected"] and status["device"] == device
             spec = {"kind": "flatness_grid", "unattended": True, "transmitter_x_mm": 0.0, "transmitter_y_mm": 0.0,

@@ -25,7 +25,7 @@ def served(tmp_path_factory):
     db = tmp_path_factory.mktemp("client") / "client.sqlite"
     settings = Settings(db_url=f"sqlite:///{db}", sim_realtime=False, webhook_retry_delays_s=[0.05])
     with ServerThread(create_app(settings), free_port()) as srv:
-        srv.token = srv.app.state.service.repo.create_token("client-tests")
+        srv.token = srv.app.state.service.repo.create_token("client-tests", "admin")
         yield srv
         with Client(srv.url, token=srv.token) as c:  # leave nothing running into the shutdown
             for j in c.jobs(limit=500).data:

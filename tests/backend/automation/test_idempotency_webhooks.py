@@ -23,9 +23,9 @@ def client(tmp_path):
     settings = Settings(db_url=f"sqlite:///{tmp_path / 'svc.sqlite'}", sim_realtime=False,
                         webhook_retry_delays_s=[0.05, 0.05, 0.05])
     with TestClient(create_app(settings)) as c:
-        c.headers["Authorization"] = f"Bearer {c.app.state.service.repo.create_token('test')}"
+        c.headers["Authorization"] = f"Bearer {c.app.state.service.repo.create_token('test', 'admin')}"
         yield c
-        c.headers["Authorization"] = f"Bearer {c.app.state.service.repo.create_token('teardown')}"
+        c.headers["Authorization"] = f"Bearer {c.app.state.service.repo.create_token('teardown', 'admin')}"
         for job in c.get("/api/v1/jobs").json()["data"]:  # leave no job running into the shutdown
             if job["state"] in ACTIVE_STATES:
                 c.post(f"/api/v1/jobs/{job['id']}/cancel")
