@@ -4,6 +4,7 @@ already brings): the 3D view reads documents and submits commands through it, no
 from __future__ import annotations
 
 import json
+import ssl
 import threading
 import urllib.error
 import urllib.request
@@ -14,11 +15,17 @@ class ApiError(RuntimeError):
     pass
 
 
+def tls_context(ca_file: str | None) -> ssl.SSLContext | None:
+    """Verification against the service's own (self-signed) certificate when one is given."""
+    return ssl.create_default_context(cafile=ca_file) if ca_file else None
+
+
 class ApiClient:
-    def __init__(self, base_url: str, token: str | None = None, timeout_s: float = 5.0):
+    def __init__(self, base_url: str, token: str | None = None, timeout_s: float = 5.0, ca_file: str | None = None):
         self.base_url = base_url.rstrip("/")
         self.token = token
         self.timeout_s = timeout_s
+        self.ssl = tls_context(ca_file)
 
     def _request(self, method: str, path: str, body: dict | None = None):
         headers = {"Accept": "application/json"}
@@ -26,11 +33,11 @@ class ApiClient:
         if body is not None:
             data = json.dumps(body).encode()
             headers["Content-Type"] = "application/json"
-        if method != "GET" and self.token:
+        if self.token:  # beyond loopback reads need it too
             headers["Authorization"] = f"Bearer {self.token}"
         req = urllib.request.Request(self.base_url + path, data=data, headers=headers, method=method)
         try:
-            with urllib.request.urlopen(req, timeout=self.timeout_s) as r:
+            with urllib.request.urlopen(req, timeout=self.timeout_s, context=self.ssl) as r:
                 return json.loads(r.read() or b"null")
         except urllib.error.HTTPError as exc:
             try:
@@ -54,7 +61,10 @@ class TelemetryStream:
 
     KEYS = ("t_s", "theta_rad", "theta_ref_rad", "voltage_v", "current_a")
 
-    def __init__(self, base_url: str, seconds: float = 4.0, rate_hz: int = 500):
+    def __init__(self, base_url: str, seconds: float = 4.0, rate_hz: int = 500, token: str | None = None,
+                 ca_file: str | None = None):
+        self.headers = {"Authorization": f"Bearer {token}"} if token else {}
+        self.ssl = tls_context(ca_file)
         self.url = base_url.rstrip("/").replace("http://", "ws://").replace("https://", "wss://") + "/api/v1/stream"
         n = int(seconds * rate_hz)
         self.buffers = {k: deque(maxlen=n) for k in self.KEYS}
@@ -81,7 +91,8 @@ class TelemetryStream:
 
         while not self._stop.is_set():
             try:
-                with connect(self.url, open_timeout=3, close_timeout=1) as ws:
+                with connect(self.url, open_timeout=3, close_timeout=1, additional_headers=self.headers,
+                             **({"ssl": self.ssl} if self.ssl and self.url.startswith("wss") else {})) as ws:
                     while not self._stop.is_set():
                         try:
                             msg = ws.recv(timeout=0.5)

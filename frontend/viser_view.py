@@ -7,7 +7,10 @@ It is a client of the public API only (frontend/client.py): a poller thread read
 updates the scene inside ``server.atomic()``; GUI callbacks only submit commands over HTTP and
 return (STYLE.md pattern 8). Bound to 127.0.0.1 unless told otherwise.
 
-    python -m frontend.viser_view --api http://127.0.0.1:8000 --port 8080 [--token TOKEN]
+    LASERALIGN_TOKEN=... python -m frontend.viser_view --api http://127.0.0.1:8000 --port 8080
+
+The token (``LASERALIGN_TOKEN``, or the in-memory one `laseralign serve` hands over) is never shown
+in the page: viser's GUI is visible to every browser that opens the view.
 """
 
 from __future__ import annotations
@@ -28,12 +31,12 @@ SWEEP_TRAIL_S = 1.0
 
 class ViserView:
     def __init__(self, api_url: str, host: str = "127.0.0.1", port: int = 8080, token: str | None = None,
-                 poll_s: float = 0.25):
-        self.api = ApiClient(api_url, token)
+                 poll_s: float = 0.25, ca_file: str | None = None):
+        self.api = ApiClient(api_url, token, ca_file=ca_file)
         self.api_url = api_url
         self.host, self.port, self.poll_s = host, port, poll_s
         self.server: viser.ViserServer | None = None
-        self.stream = TelemetryStream(api_url)
+        self.stream = TelemetryStream(api_url, token=token, ca_file=ca_file)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="viser-poll", daemon=True)
         self._job_sig = None
@@ -75,11 +78,9 @@ class ViserView:
         gui = s.gui
         self.status_md = gui.add_markdown("**laseralign** · connecting…")
         with gui.add_folder("Job controls"):
-            self.token_in = gui.add_text("Token", initial_value=self.api.token or "")
             self.btn_confirm = gui.add_button("Confirm placement", color="blue")
             row = gui.add_button_group("Job", options=("Pause", "Resume", "Cancel"))
             self.cmd_md = gui.add_markdown("")
-        self.token_in.on_update(lambda _e: setattr(self.api, "token", self.token_in.value.strip() or None))
         self.btn_confirm.on_click(lambda _e: self._command("confirm"))
         row.on_click(lambda e: self._command(e.target.value.lower()))
         with gui.add_folder("Deviation colour scale"):
@@ -241,9 +242,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--api", default="http://127.0.0.1:8000", help="base URL of the laseralign API")
     p.add_argument("--host", default="127.0.0.1", help="bind address (default loopback)")
     p.add_argument("--port", type=int, default=8080)
-    p.add_argument("--token", default=os.environ.get("LASERALIGN_TOKEN"), help="bearer token for job commands")
+    p.add_argument("--ca-file", default=os.environ.get("LASERALIGN_CA_FILE"),
+                   help="the service's TLS certificate, to verify an https --api")
     args = p.parse_args(argv)
-    view = ViserView(args.api, args.host, args.port, args.token).start()
+    # the bearer token comes from the environment only: a command line is visible to every user (ps)
+    view = ViserView(args.api, args.host, args.port, os.environ.get("LASERALIGN_TOKEN"), ca_file=args.ca_file).start()
     print(f"laseralign 3D view: {view.url}", flush=True)
     try:
         while True:

@@ -1,10 +1,16 @@
 // HTTP and stream access to the laseralign API, the schema documents from /openapi.json,
-// the operator's token and units. No shape is copied by hand: limits, defaults and enums
+// units. The console authenticates with its browser session (the login link's HttpOnly cookie);
+// every write echoes the laseralign_csrf cookie in X-CSRF-Token. No token is kept in the page. No shape is copied by hand: limits, defaults and enums
 // come from the api_schema models that /openapi.json exports.
 
+localStorage.removeItem("laseralign.token"); // a token pasted by an older console: not kept in clear
+
+export function cookie(name) {
+  const m = document.cookie.split("; ").find((c) => c.startsWith(`${name}=`));
+  return m ? decodeURIComponent(m.slice(name.length + 1)) : "";
+}
+
 export const store = {
-  get token() { return localStorage.getItem("laseralign.token") || ""; },
-  set token(v) { localStorage.setItem("laseralign.token", v.trim()); },
   get units() { return localStorage.getItem("laseralign.units") || ""; },
   set units(v) { localStorage.setItem("laseralign.units", v); },
   get jobId() { const v = localStorage.getItem("laseralign.job"); return v ? Number(v) : null; },
@@ -27,15 +33,14 @@ function formatDetail(detail) {
 
 export async function api(method, path, body) {
   const headers = {};
-  if (method !== "GET") {
-    headers["Authorization"] = `Bearer ${store.token}`;
-  }
+  if (method !== "GET") headers["X-CSRF-Token"] = cookie("laseralign_csrf");
   if (body !== undefined) headers["Content-Type"] = "application/json";
-  const r = await fetch(path, { method, headers, body: body === undefined ? undefined : JSON.stringify(body) });
+  const r = await fetch(path, { method, headers, credentials: "same-origin",
+    body: body === undefined ? undefined : JSON.stringify(body) });
   if (!r.ok) {
     let detail = r.statusText;
     try { detail = (await r.json()).detail; } catch (_) { /* not JSON */ }
-    if (r.status === 401) detail = `${detail}. Enter a token in Settings (laseralign token create).`;
+    if (r.status === 401) detail = `${detail}. Sign in with the login link that laseralign serve printed.`;
     throw new ApiError(r.status, detail);
   }
   const type = r.headers.get("content-type") || "";

@@ -5,6 +5,7 @@ import { fill, h } from "./dom.js";
 import { drawPoints, drawTarget } from "./plot.js";
 import { initResults, showResults } from "./results.js";
 import { initTraces, showTraces } from "./traces.js";
+import { initSessionUi, loadSession, wake } from "./session.js";
 
 const $ = (sel) => document.querySelector(sel);
 const $$ = (sel) => [...document.querySelectorAll(sel)];
@@ -356,6 +357,7 @@ async function poll() {
     state.devices = (await api("GET", "/api/v1/devices")).devices;
     renderLive();
     if (document.body.dataset.screen === "run" && state.job) await refreshRun();
+    await wake.update(state.job);
   } catch (_) { /* the service is restarting; keep trying */ }
 }
 
@@ -394,7 +396,7 @@ async function showReports() {
 }
 
 function showSettings() {
-  $("#settings-token").value = store.token;
+  loadSession().then((sess) => initSessionUi(sess, toast)).catch(() => {});
   $("#about").textContent = `Service ${state.config.version} · device ${state.config.device} · 3D view ${state.config.viser_url}`;
 }
 
@@ -406,6 +408,12 @@ function setUnits(u) {
 
 // ---- start ---------------------------------------------------------------------------------
 async function main() {
+  state.session = await loadSession();
+  initSessionUi(state.session, toast);
+  if (!state.session.role && state.session.beyond_loopback) {  // nothing can be read before signing in
+    $$(".screen").forEach((s) => { s.hidden = s.id !== "screen-setup"; });
+    return;
+  }
   await schema.load();
   state.config = await api("GET", "/api/v1/ui/config");
   $("#viser-link").href = state.config.viser_url;
@@ -433,22 +441,20 @@ async function main() {
   };
   $("#to-results").onclick = () => go("results");
   $$("#settings-units button").forEach((b) => { b.onclick = () => setUnits(b.dataset.units); });
-  $("#settings-save").onclick = () => { store.token = $("#settings-token").value; toast("Token saved"); };
   initResults({ go, toast, state });
   initTraces({ toast, state });
   initAssets({ toast, state });
-  // first run: choose the units once and enter the token
+  // first run: choose the units once
   $$("#setup-units button").forEach((b) => { b.onclick = () => setUnits(b.dataset.units); });
   $("#setup-save").onclick = () => {
     if (!store.units) { toast("Choose the units first", true); return; }
-    store.token = $("#setup-token").value;
     go("device");
   };
   applyUnits();
   openStream(onDoc);
   setInterval(poll, 700);
   poll();
-  if (!store.units || !store.token) {
+  if (!store.units || !state.session.role) {
     $$(".screen").forEach((s) => { s.hidden = s.id !== "screen-setup"; });
   } else {
     go(store.jobId ? "run" : "device");

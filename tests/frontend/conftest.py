@@ -76,7 +76,8 @@ def server(tmp_path_factory):
     db = tmp_path_factory.mktemp("ui") / "ui.sqlite"
     settings = Settings(db_url=f"sqlite:///{db}", sim_realtime=False, viser_port=free_port())
     with ServerThread(create_app(settings), free_port()) as srv:
-        srv.token = srv.app.state.service.repo.create_token("browser-tests", "admin")
+        srv.token = srv.app.state.service.repo.create_token("browser-tests", "admin")  # for httpx and viser
+        srv.login_url = lambda: f"{srv.url}/?login={srv.app.state.auth.new_login_link()}"  # one use each
         yield srv
 
 

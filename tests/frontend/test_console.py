@@ -18,10 +18,12 @@ def shot(page: Page, artifacts, name: str) -> None:
 
 
 def setup_console(page: Page, server, unit: str) -> None:
-    page.goto(server.url)
+    page.goto(server.login_url())  # the one-time login link opens the session (no token in the page)
     expect(page.locator("#screen-setup")).to_be_visible()
+    expect(page.locator("#setup-session")).to_contain_text("Signed in as admin")
+    assert "login=" not in page.url  # the link is not left in the address bar or history
+    assert server.token not in page.content()
     page.click(f"#setup-units [data-units={unit}]")
-    page.fill("#setup-token", server.token)
     page.click("#setup-save")
     expect(page.locator("#device-list")).to_contain_text("Simulator")
 

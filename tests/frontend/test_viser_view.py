@@ -62,6 +62,9 @@ def test_view_buttons_submit_commands_to_the_api(browser_page: Page, view, serve
     job_id = post_job(server)  # an operator job: it waits for the placement to be confirmed
     page.goto(view.url)
     expect(page.get_by_text("waiting_for_operator · point 0 of 4")).to_be_visible()
+    # the view commands with its token but never shows it (no token field, not in the page)
+    expect(page.get_by_text("Job controls")).to_be_visible()
+    assert page.get_by_label("Token").count() == 0 and server.token not in page.content()
     page.get_by_role("button", name="Confirm placement").click()
     expect(page.get_by_text("point 1 of 4")).to_be_visible()
     page.get_by_role("button", name="Cancel").click()
