@@ -8,7 +8,20 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 
-from backend.api import assets, devices, diagnosis, evaluate, health, jobs, reports, sim, stream, ui, webhooks
+from backend.api import (
+    assets,
+    devices,
+    diagnosis,
+    evaluate,
+    health,
+    jobs,
+    reports,
+    sim,
+    stream,
+    ui,
+    viser_proxy,
+    webhooks,
+)
 from backend.api import auth as auth_routes
 from backend.api.auth import AuthMiddleware, AuthState
 from backend.api.headers import SecurityHeaders
@@ -56,7 +69,7 @@ def create_app(settings: Settings | None = None, devices_factory=None, plan_fact
         return JSONResponse({"detail": str(exc)}, status_code=409)
 
     for r in (health.router, devices.router, jobs.router, sim.router, stream.router, diagnosis.router, ui.router,
-              webhooks.router, auth_routes.router):
+              webhooks.router, auth_routes.router, viser_proxy.router):
         app.include_router(r)
     # the flatness workbench (issue 14)
     for r in (evaluate.router, evaluate.merge_router, assets.router, reports.router):

@@ -48,15 +48,14 @@ def asset(path: str) -> FileResponse:
 class UiConfig(BaseModel):
     device: str
     simulated: bool = Field(description="the default device is the simulator (sim truth and sim operator exist)")
-    viser_url: str = Field(description="the 3D/trace view started beside the API by `laseralign serve`")
+    viser_url: str = Field(description="the 3D/trace view `laseralign serve` starts, proxied on this origin")
     version: str = "0.1.0"
 
 
 @router.get("/api/v1/ui/config", response_model=UiConfig)
 def ui_config(request: Request, service: Service) -> UiConfig:
     s = request.app.state.settings
-    host = "127.0.0.1" if s.host in ("0.0.0.0", "::") else s.host
-    return UiConfig(device=s.device, simulated=service.world() is not None, viser_url=f"http://{host}:{s.viser_port}")
+    return UiConfig(device=s.device, simulated=service.world() is not None, viser_url="/viser/")
 
 
 # ---- grid preview -----------------------------------------------------------------------------

@@ -28,7 +28,7 @@ async function guarded(fn) {
 // ---- screens ------------------------------------------------------------------------------
 const SHOW = { device: showDevice, new: showNew, run: refreshRun, results: () => showResults(state.job && state.job.id),
   traces: () => showTraces(state.job && state.job.id), reports: showReports, settings: showSettings,
-  assets: () => showAssets() };
+  assets: () => showAssets(), view: showView };
 
 export function go(name) {
   $$(".screen").forEach((s) => { s.hidden = s.id !== `screen-${name}`; });
@@ -397,7 +397,12 @@ async function showReports() {
 
 function showSettings() {
   loadSession().then((sess) => initSessionUi(sess, toast)).catch(() => {});
-  $("#about").textContent = `Service ${state.config.version} · device ${state.config.device} · 3D view ${state.config.viser_url}`;
+  $("#about").textContent = `Service ${state.config.version} · device ${state.config.device} · 3D view on this origin at ${state.config.viser_url}`;
+}
+
+function showView() {
+  const f = $("#viser-frame"); // loaded on first visit only (the view's page is large)
+  if (f.src === "about:blank" || !f.src.includes(state.config.viser_url)) f.src = state.config.viser_url;
 }
 
 function setUnits(u) {
@@ -416,7 +421,6 @@ async function main() {
   }
   await schema.load();
   state.config = await api("GET", "/api/v1/ui/config");
-  $("#viser-link").href = state.config.viser_url;
   applySchema();
   $$("#nav button").forEach((b) => { b.onclick = () => go(b.dataset.screen); });
   $$("#templates button").forEach((b) => { b.onclick = () => selectTemplate(b.dataset.template); });

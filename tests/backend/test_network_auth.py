@@ -165,6 +165,9 @@ def test_roles_enforced(served):
         assert httpx.get(f"{b}/api/v1/webhooks", verify=ctx, headers=h[role]).status_code == 403
         assert httpx.post(f"{b}/api/v1/webhooks", json=hook, verify=ctx, headers=h[role]).status_code == 403
     assert httpx.get(f"{b}/api/v1/webhooks", verify=ctx, headers=h["admin"]).status_code == 200
+    # the proxied 3D view acts with an operator token: a viewer may not reach it (here it is not started: 503)
+    assert httpx.get(f"{b}/viser/", verify=ctx, headers=h["viewer"]).status_code == 403
+    assert httpx.get(f"{b}/viser/", verify=ctx, headers=h["operator"]).status_code == 503
     # a viewer reads
     assert httpx.get(f"{b}/api/v1/jobs/{job_id}", verify=ctx, headers=h["viewer"]).status_code == 200
 

@@ -9,12 +9,12 @@ from playwright.sync_api import Page, expect
 
 from frontend import scene
 from frontend.viser_view import ViserView
-from tests.frontend.conftest import free_port
 
 
 @pytest.fixture
 def view(server):
-    v = ViserView(server.url, port=free_port(), token=server.token, poll_s=0.2).start()
+    # on the port the service proxies under /viser/ (as `laseralign serve` starts it)
+    v = ViserView(server.url, port=server.app.state.settings.viser_port, token=server.token, poll_s=0.2).start()
     try:
         yield v
     finally:
@@ -71,6 +71,24 @@ def test_view_buttons_submit_commands_to_the_api(browser_page: Page, view, serve
     expect(page.get_by_text("cancelled")).to_be_visible()
     page.screenshot(path=str(artifacts / "viser-3-cancelled.png"))
     assert httpx.get(f"{server.url}/api/v1/jobs/{job_id}").json()["state"] == "cancelled"
+
+
+@pytest.mark.parametrize("browser_page", ["portrait"], indirect=True)
+def test_view_is_embedded_in_the_console_on_its_origin(browser_page: Page, view, server, artifacts):
+    page = browser_page
+    page.goto(server.login_url())
+    page.click("#setup-units [data-units=mm]")
+    page.click("#setup-save")
+    page.click("nav [data-screen=view]")
+    frame = page.frame_locator("#viser-frame")
+    expect(frame.get_by_text("Job controls")).to_be_visible()  # the scene's WebSocket came through /viser/
+    job_id = post_job(server, unattended=True)
+    expect(frame.get_by_text(f"Job {job_id}")).to_be_visible()
+    src = page.locator("#viser-frame").get_attribute("src")
+    assert src == "/viser/" and page.frames[1].url.startswith(server.url + "/viser/")
+    page.wait_for_timeout(1000)
+    page.screenshot(path=str(artifacts / "800x1280-3d-view-embedded.png"))
+    assert page.js_errors == []
 
 
 def test_surface_mesh_interpolates_between_points_and_colours_by_deviation():
