@@ -1,7 +1,9 @@
 """Register a webhook, run a measure job, and receive its signed ``job.completed`` event on a small
 HTTP server of our own (verifying the HMAC-SHA256 signature), then delete the webhook.
 
-    python examples/webhook_receiver.py --base-url http://127.0.0.1:8000 --token $TOKEN [--listen-port 0]
+    python examples/webhook_receiver.py --base-url http://127.0.0.1:8000 --token $ADMIN_TOKEN [--listen-port 0]
+
+(webhooks are admin-only: `laseralign token create --role admin`)
 
 The receiver listens on 127.0.0.1: the service must be able to reach it (same machine here).
 """
