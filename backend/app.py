@@ -18,6 +18,7 @@ from backend.api import (
     reports,
     sim,
     stream,
+    tokens,
     ui,
     viser_proxy,
     webhooks,
@@ -69,7 +70,8 @@ def create_app(settings: Settings | None = None, devices_factory=None, plan_fact
         return JSONResponse({"detail": str(exc)}, status_code=409)
 
     for r in (health.router, devices.router, jobs.router, sim.router, stream.router, diagnosis.router, ui.router,
-              webhooks.router, auth_routes.router, viser_proxy.router):
+              webhooks.router, auth_routes.router, tokens.router,
+              viser_proxy.router):
         app.include_router(r)
     # the flatness workbench (issue 14)
     for r in (evaluate.router, evaluate.merge_router, assets.router, reports.router):

@@ -171,6 +171,21 @@ class Repo:
                            role=role))
         return token
 
+    def token_id(self, token: str) -> int | None:
+        digest = hashlib.sha256(token.encode()).hexdigest()
+        with self.sessions() as s:
+            return s.scalar(select(TokenRow.id).where(TokenRow.token_sha256 == digest))
+
+    def tokens(self) -> list[dict]:
+        """Every token's id, name, role and creation time (never the hash)."""
+        with self.sessions() as s:
+            return [{"id": r.id, "name": r.name, "role": r.role or "operator", "created_at": r.created_at}
+                    for r in s.scalars(select(TokenRow).order_by(TokenRow.id)).all()]
+
+    def revoke_token(self, token_id: int) -> bool:
+        with self.sessions.begin() as s:
+            return s.execute(delete(TokenRow).where(TokenRow.id == token_id)).rowcount > 0
+
     def token_role(self, token: str) -> str | None:
         """The role of a bearer token (a token from before roles counts as operator), None if unknown."""
         digest = hashlib.sha256(token.encode()).hexdigest()

@@ -165,6 +165,18 @@ def test_roles_enforced(served):
         assert httpx.get(f"{b}/api/v1/webhooks", verify=ctx, headers=h[role]).status_code == 403
         assert httpx.post(f"{b}/api/v1/webhooks", json=hook, verify=ctx, headers=h[role]).status_code == 403
     assert httpx.get(f"{b}/api/v1/webhooks", verify=ctx, headers=h["admin"]).status_code == 200
+    # tokens over the API are the admin's too: create (shown once), list (no secret), revoke
+    assert httpx.post(f"{b}/api/v1/tokens", json={"name": "x"}, verify=ctx, headers=h["operator"]).status_code == 403
+    r = httpx.post(f"{b}/api/v1/tokens", json={"name": "tablet-2", "role": "viewer"}, verify=ctx, headers=h["admin"])
+    assert r.status_code == 201 and r.json()["role"] == "viewer"
+    made = r.json()
+    listed = httpx.get(f"{b}/api/v1/tokens", verify=ctx, headers=h["admin"]).json()
+    assert any(t["id"] == made["id"] and t["role"] == "viewer" for t in listed)
+    assert all("token" not in t for t in listed)
+    made_h = {"Authorization": f"Bearer {made['token']}"}
+    assert httpx.get(f"{b}/api/v1/jobs", verify=ctx, headers=made_h).status_code == 200
+    assert httpx.delete(f"{b}/api/v1/tokens/{made['id']}", verify=ctx, headers=h["admin"]).status_code == 204
+    assert httpx.get(f"{b}/api/v1/jobs", verify=ctx, headers=made_h).status_code == 401  # revoked
     # the proxied 3D view acts with an operator token: a viewer may not reach it (here it is not started: 503)
     assert httpx.get(f"{b}/viser/", verify=ctx, headers=h["viewer"]).status_code == 403
     assert httpx.get(f"{b}/viser/", verify=ctx, headers=h["operator"]).status_code == 503

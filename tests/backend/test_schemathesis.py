@@ -38,8 +38,8 @@ def live(tmp_path_factory):
         if server.started:
             break
         time.sleep(0.05)
-    token = app.state.service.repo.create_token("schemathesis", "admin")
-    yield f"http://127.0.0.1:{port}", token
+    state = {"token": app.state.service.repo.create_token("schemathesis", "admin"), "repo": app.state.service.repo}
+    yield f"http://127.0.0.1:{port}", state
     server.should_exit = True
     thread.join(30)
 
@@ -47,6 +47,8 @@ def live(tmp_path_factory):
 @schema.parametrize()
 @settings(max_examples=12, deadline=None, suppress_health_check=list(HealthCheck))
 def test_no_server_error(case, live):
-    base_url, token = live
-    response = case.call(base_url=base_url, headers={"Authorization": f"Bearer {token}"}, timeout=30)
+    base_url, state = live
+    response = case.call(base_url=base_url, headers={"Authorization": f"Bearer {state['token']}"}, timeout=30)
     assert response.status_code < 500, f"{case.method} {case.formatted_path}: {response.status_code} {response.text}"
+    if state["repo"].token_role(state["token"]) is None:  # DELETE /tokens/{id} revoked our own: make another
+        state["token"] = state["repo"].create_token("schemathesis", "admin")
