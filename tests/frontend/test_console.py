@@ -132,6 +132,8 @@ def test_operator_pauses_resumes_and_cancels_a_job(browser_page: Page, server, a
     new_rect_job(page, 2, 3, "2000", "1")
     page.click("#start-job")
     expect(page.locator("#prompt")).to_be_visible()
+    expect(page.locator("body")).to_have_attribute("data-awake", "on")  # a Screen Wake Lock is held
+    expect(page.locator("#wake-note")).to_be_hidden()
     page.click("#pause")  # taken at the next checkpoint: right after the placement is confirmed
     page.click("#confirm")
     expect(page.locator("#job-state")).to_have_text("Paused")
@@ -146,6 +148,23 @@ def test_operator_pauses_resumes_and_cancels_a_job(browser_page: Page, server, a
     expect(page.locator("#job-state")).to_have_text("Cancelled")
     expect(page.locator("#run-message")).to_contain_text("laser is off")
     expect(page.locator("#pause")).to_be_disabled()
+    expect(page.locator("body")).to_have_attribute("data-awake", "off")  # released once the job ended
+    assert page.js_errors == []
+
+
+def test_wake_lock_fallback_note_where_unsupported(browser_page: Page, server):
+    page = browser_page
+    page.set_default_timeout(TIMEOUT_MS)
+    page.add_init_script("delete Navigator.prototype.wakeLock;")  # a browser without the Wake Lock API
+    setup_console(page, server, "mm")
+    new_rect_job(page, 1, 2, "2000", "1")
+    page.click("#start-job")
+    expect(page.locator("#prompt")).to_be_visible()
+    expect(page.locator("#wake-note")).to_contain_text("cannot keep the screen on")
+    page.click("#cancel")
+    page.click("#cancel")
+    expect(page.locator("#job-state")).to_have_text("Cancelled")
+    expect(page.locator("#wake-note")).to_be_hidden()
     assert page.js_errors == []
 
 
