@@ -20,6 +20,9 @@ CONSOLE_CSP = "; ".join([
 ])
 COMMON = [(b"x-content-type-options", b"nosniff"), (b"referrer-policy", b"no-referrer")]
 CONSOLE = [(b"content-security-policy", CONSOLE_CSP.encode()), (b"x-frame-options", b"DENY")]
+# the 3D view proxied under /viser/ (issue 14 item 5) is framed by the console only; its page is viser's
+# own build (inline script), so it gets no script policy, but no other site may frame its buttons
+VISER = [(b"content-security-policy", b"frame-ancestors 'self'"), (b"x-frame-options", b"SAMEORIGIN")]
 
 
 def is_console(path: str) -> bool:
@@ -34,7 +37,8 @@ class SecurityHeaders:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
-        extra = COMMON + (CONSOLE if is_console(scope.get("path", "")) else [])
+        path = scope.get("path", "")
+        extra = COMMON + (CONSOLE if is_console(path) else VISER if path.startswith("/viser") else [])
 
         async def send_with_headers(message):
             if message["type"] == "http.response.start":

@@ -41,9 +41,8 @@ def open_console(page: Page, server, job_id: int) -> None:
     page.add_init_script("window.__csp = []; document.addEventListener('securitypolicyviolation', "
                          "(e) => window.__csp.push(e.violatedDirective + ' ' + e.blockedURI));"
                          f"localStorage.setItem('laseralign.units', 'mm');"
-                         f"localStorage.setItem('laseralign.token', '{server.token}');"
                          f"localStorage.setItem('laseralign.job', '{job_id}');")
-    page.goto(server.url)
+    page.goto(server.login_url())  # the one-time login link opens the session
     expect(page.locator("#screen-run")).to_be_visible()  # the console has started (it opens the stored job)
 
 

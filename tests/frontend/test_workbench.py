@@ -59,9 +59,8 @@ def asset_history(server):
 def open_console(page: Page, server, job_id: int) -> None:
     page.set_default_timeout(TIMEOUT_MS)
     page.add_init_script(f"localStorage.setItem('laseralign.units', 'mm');"
-                         f"localStorage.setItem('laseralign.token', '{server.token}');"
                          f"localStorage.setItem('laseralign.job', '{job_id}');")
-    page.goto(server.url)
+    page.goto(server.login_url())  # the one-time login link opens the session
     expect(page.locator("#screen-run")).to_be_visible()
 
 
