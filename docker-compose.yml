@@ -14,7 +14,9 @@ services:
     image: laseralign:latest
     depends_on:
       - emulator
-    command: ["laseralign", "serve", "--host", "0.0.0.0", "--port", "8000", "--no-viser",
+    # 0.0.0.0 inside the container, published on the host's loopback only: plain HTTP is allowed
+    # explicitly (--insecure-lan); reads still need the login link (`docker compose logs api`) or a token
+    command: ["laseralign", "serve", "--host", "0.0.0.0", "--port", "8000", "--no-viser", "--insecure-lan",
               "--device", "socket://emulator:7000"]
     ports:
       - "127.0.0.1:8000:8000"
