@@ -5,6 +5,7 @@ import { fill, h } from "./dom.js";
 import { drawPoints, drawTarget } from "./plot.js";
 import { initResults, showResults } from "./results.js";
 import { initTraces, showTraces } from "./traces.js";
+import { initSessionUi, loadSession, wake } from "./session.js";
 
 const $ = (sel) => document.querySelector(sel);
 const $$ = (sel) => [...document.querySelectorAll(sel)];
@@ -27,7 +28,7 @@ async function guarded(fn) {
 // ---- screens ------------------------------------------------------------------------------
 const SHOW = { device: showDevice, new: showNew, run: refreshRun, results: () => showResults(state.job && state.job.id),
   traces: () => showTraces(state.job && state.job.id), reports: showReports, settings: showSettings,
-  assets: () => showAssets() };
+  assets: () => showAssets(), view: showView };
 
 export function go(name) {
   $$(".screen").forEach((s) => { s.hidden = s.id !== `screen-${name}`; });
@@ -356,6 +357,7 @@ async function poll() {
     state.devices = (await api("GET", "/api/v1/devices")).devices;
     renderLive();
     if (document.body.dataset.screen === "run" && state.job) await refreshRun();
+    await wake.update(state.job);
   } catch (_) { /* the service is restarting; keep trying */ }
 }
 
@@ -394,8 +396,13 @@ async function showReports() {
 }
 
 function showSettings() {
-  $("#settings-token").value = store.token;
-  $("#about").textContent = `Service ${state.config.version} · device ${state.config.device} · 3D view ${state.config.viser_url}`;
+  loadSession().then((sess) => initSessionUi(sess, toast)).catch(() => {});
+  $("#about").textContent = `Service ${state.config.version} · device ${state.config.device} · 3D view on this origin at ${state.config.viser_url}`;
+}
+
+function showView() {
+  const f = $("#viser-frame"); // loaded on first visit only (the view's page is large)
+  if (f.src === "about:blank" || !f.src.includes(state.config.viser_url)) f.src = state.config.viser_url;
 }
 
 function setUnits(u) {
@@ -406,9 +413,14 @@ function setUnits(u) {
 
 // ---- start ---------------------------------------------------------------------------------
 async function main() {
+  state.session = await loadSession();
+  initSessionUi(state.session, toast);
+  if (!state.session.role && state.session.beyond_loopback) {  // nothing can be read before signing in
+    $$(".screen").forEach((s) => { s.hidden = s.id !== "screen-setup"; });
+    return;
+  }
   await schema.load();
   state.config = await api("GET", "/api/v1/ui/config");
-  $("#viser-link").href = state.config.viser_url;
   applySchema();
   $$("#nav button").forEach((b) => { b.onclick = () => go(b.dataset.screen); });
   $$("#templates button").forEach((b) => { b.onclick = () => selectTemplate(b.dataset.template); });
@@ -433,22 +445,20 @@ async function main() {
   };
   $("#to-results").onclick = () => go("results");
   $$("#settings-units button").forEach((b) => { b.onclick = () => setUnits(b.dataset.units); });
-  $("#settings-save").onclick = () => { store.token = $("#settings-token").value; toast("Token saved"); };
   initResults({ go, toast, state });
   initTraces({ toast, state });
   initAssets({ toast, state });
-  // first run: choose the units once and enter the token
+  // first run: choose the units once
   $$("#setup-units button").forEach((b) => { b.onclick = () => setUnits(b.dataset.units); });
   $("#setup-save").onclick = () => {
     if (!store.units) { toast("Choose the units first", true); return; }
-    store.token = $("#setup-token").value;
     go("device");
   };
   applyUnits();
   openStream(onDoc);
   setInterval(poll, 700);
   poll();
-  if (!store.units || !store.token) {
+  if (!store.units || !state.session.role) {
     $$(".screen").forEach((s) => { s.hidden = s.id !== "screen-setup"; });
   } else {
     go(store.jobId ? "run" : "device");

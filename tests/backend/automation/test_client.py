@@ -4,6 +4,7 @@ sync and async, errors as typed exceptions; every example in examples/ runs and 
 import asyncio
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -25,7 +26,7 @@ def served(tmp_path_factory):
     db = tmp_path_factory.mktemp("client") / "client.sqlite"
     settings = Settings(db_url=f"sqlite:///{db}", sim_realtime=False, webhook_retry_delays_s=[0.05])
     with ServerThread(create_app(settings), free_port()) as srv:
-        srv.token = srv.app.state.service.repo.create_token("client-tests")
+        srv.token = srv.app.state.service.repo.create_token("client-tests", "admin")
         yield srv
         with Client(srv.url, token=srv.token) as c:  # leave nothing running into the shutdown
             for j in c.jobs(limit=500).data:
@@ -142,15 +143,17 @@ def test_async_client(served):
             done = await c.wait(job.id, timeout_s=300, poll_s=0.05)
             return done, await c.points(job.id)
 
-    done, pts = asyncio.run(run())
+    # in a thread of its own: a browser test earlier in the session may leave this thread's loop running
+    with ThreadPoolExecutor(1) as pool:
+        done, pts = pool.submit(asyncio.run, run()).result()
     assert done.state == "completed" and pts[0].height_mm is not None
 
 
 @pytest.mark.parametrize("example", sorted(p.name for p in (ROOT / "examples").glob("*.py")
                                            if not p.name.startswith("_")))
-def test_example_runs(served, example):
+def test_example_runs(served, example, tmp_path):
     r = subprocess.run([sys.executable, str(ROOT / "examples" / example), "--base-url", served.url,
-                        "--token", served.token], capture_output=True, text=True, timeout=600, cwd=ROOT)
+                        "--token", served.token], capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert r.returncode == 0, f"{example} exited {r.returncode}\n{r.stdout}\n{r.stderr}"
     assert r.stdout.strip()
     if example == "run_grid.py":
