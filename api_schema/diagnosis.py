@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, model_validator
 
 TRANSMITTER_LOG_COLUMNS: tuple[str, ...] = ("t_s", "voltage_v", "current_a", "theta_rad")
 TRANSMITTER_OPTIONAL_COLUMNS: tuple[str, ...] = ("theta_ref_rad", "psd_x_m", "psd_y_m")
@@ -57,6 +57,12 @@ class DcMotorGearModel(BaseModel):
     gear_ratio: float = Field(gt=0)
     supply_voltage_v: float = Field(gt=0)
     head_inertia_fraction: float | None = Field(default=None, gt=0, lt=1)
+    speed_column: str | None = Field(default=None, description=(
+        "a head speed column (rad/s) to use instead of theta_rad: the angle is its integral per run "
+        "(from 0), so the encoder grid cannot be read"))
+    drive_tolerance: float = Field(default=0.15, ge=0, le=0.5, description=(
+        "relative uncertainty of resistance, torque constant (= back-EMF constant), inertia and viscous "
+        "damping: the diagnosis refits them within it before any effect (0: take them as exact)"))
 
 
 class LinearAxisModel(BaseModel):
@@ -71,7 +77,9 @@ class LinearAxisModel(BaseModel):
     model_config = _STRICT
     kind: Literal["linear_axis"]
     input_column: str
-    position_column: str
+    position_column: str | None = None
+    speed_column: str | None = Field(default=None, description="a speed column to use when there is no "
+                                     "position: the position is its integral per run")
     input_scale: float = 1.0
     mass_kg: float | None = None
     viscous_friction_n_s_per_m: float | None = None
@@ -79,6 +87,12 @@ class LinearAxisModel(BaseModel):
     position_filter_hz: float = Field(default=100.0, gt=0)
     decimation: int = Field(default=10, ge=1)
     drop_start_samples: int = Field(default=49, ge=0)
+
+    @model_validator(mode="after")
+    def _one_motion_signal(self):
+        if self.position_column is None and self.speed_column is None:
+            raise ValueError("position_column or speed_column is required")
+        return self
 
 
 ModelFile = Annotated[DcMotorGearModel | LinearAxisModel, Field(discriminator="kind")]
@@ -89,13 +103,18 @@ class HeldOutSplit(BaseModel):
     """Which samples were used to fit and which to score. Index ranges are half-open [start, stop)
     into the (possibly decimated) sample sequence the metric is computed on."""
 
-    kind: Literal["alternating_blocks", "validation_log"]
+    kind: Literal["alternating_blocks", "nested_blocks", "validation_log"]
     block_s: float | None = None
     fit_ranges: list[tuple[int, int]]
-    score_ranges: list[tuple[int, int]]
+    score_ranges: list[tuple[int, int]] = Field(description="where the model is chosen (nested: choice blocks)")
+    test_ranges: list[tuple[int, int]] = Field(default_factory=list, description="nested split: blocks no choice "
+                                               "saw, where the *_test errors are reported")
     score_source: Literal["log", "validation_log"]
     n_fit: int
     n_score: int
+    n_test: int = 0
+    runs: list[tuple[int, int]] = Field(default_factory=list, description="run boundaries [start, stop) of the "
+                                        "fit log in samples; no filter, warm-up or block crosses them")
 
 
 class RegimeGap(BaseModel):
@@ -130,6 +149,8 @@ class EffectResult(BaseModel):
     error_before: float
     error_after: float
     shrink: float = Field(description="1 - error_after / error_before on held-out data")
+    error_after_test: float | None = Field(default=None, description="nested split: error on the test blocks")
+    shrink_test: float | None = Field(default=None, description="nested split: shrink on the test blocks")
     per_signal: dict[str, tuple[float, float]] = Field(default_factory=dict, description="(before, after)")
     per_regime: dict[str, tuple[float, float]] = Field(default_factory=dict, description="(before, after)")
     note: str = ""
@@ -143,6 +164,8 @@ class PairResult(BaseModel):
     shrink: float
     significance: float = Field(default=0.0, description="paired t over held-out segments against the "
                                                           "best single effect")
+    error_after_test: float | None = None
+    shrink_test: float | None = None
 
 
 class Advice(BaseModel):
@@ -162,6 +185,16 @@ class DiagnosisReport(BaseModel):
     found: list[str] = Field(description="the diagnosis: the effect or effects that explain the gap")
     explained: bool
     unexplained: str = ""
+    shrink_test: float | None = Field(default=None, description="held-out shrink of the found model on the test "
+                                      "blocks (nested split) or the validation log")
+    significance: float = Field(default=0.0, description="paired t over held-out segments of the found model "
+                                "against the (refitted) nominal model")
+    quantization: dict[str, float | str] = Field(default_factory=dict, description="reading grid of the position "
+                                                 "signal: step, counts per turn, evidence")
+    drive_refit: dict[str, float] = Field(default_factory=dict, description="the drive's own parameters "
+                                          "refitted within the model file's tolerance (dc_motor_gear)")
+    drive_uncertainty: dict[str, float] = Field(default_factory=dict, description="1-sigma of drive_refit")
+    not_identified: list[str] = Field(default_factory=list, description="what this log cannot identify and why")
     warnings: list[str] = Field(default_factory=list)
     advice: list[Advice] = Field(default_factory=list)
     reference: dict[str, float] = Field(default_factory=dict, description="checks against published numbers")
@@ -170,23 +203,69 @@ class DiagnosisReport(BaseModel):
 
 class BenchmarkCase(BaseModel):
     index: int
+    seed: int
     true_effects: list[str]
     true_params: dict[str, dict[str, float | str]]
     found: list[str]
-    top1: str
-    correct: bool
-    shrink: float
+    top1: str = Field(description="the first found effect, 'nothing' when nothing was found")
+    correct: bool = Field(description="single: top1 is the withheld effect; pair: both are found")
+    spurious: list[str] = Field(default_factory=list, description="found effects that were not withheld")
+    shrink: float = Field(description="held-out shrink of the found model on the test blocks")
     excitation: str
     current_noise_a: float
 
 
-class BenchmarkReport(BaseModel):
+class Rate(BaseModel):
+    """k successes in n cases, with the Wilson score 95 % interval."""
+
+    k: int
+    n: int
+    rate: float
+    lo: float
+    hi: float
+
+
+class BenchmarkSeed(BaseModel):
+    seed: int | None = Field(description="None: all seeds pooled")
     cases: int
-    seed: int
+    single_top1: Rate
+    pair_both_found: Rate
+    single_no_spurious: Rate
+    median_test_shrink: float
+
+
+class BenchmarkReport(BaseModel):
+    cases: int = Field(description="cases per seed")
+    seeds: list[int]
+    generator: str
+    split: str
     single_cases: int
     pair_cases: int
     single_top1_accuracy: float
     pair_both_found_rate: float
-    median_shrink: float
+    single_no_spurious_rate: float
+    median_shrink: float = Field(description="median held-out shrink on test blocks, all cases")
+    per_seed: list[BenchmarkSeed]
+    pooled: BenchmarkSeed
     confusion: dict[str, dict[str, int]] = Field(description="true effect -> top-1 effect -> count (singles)")
     results: list[BenchmarkCase]
+
+
+class BatchItem(BaseModel):
+    name: str = Field(description="the log file, or the folder of a run set")
+    runs: list[str]
+    found: list[str] = Field(default_factory=list)
+    explained: bool | None = None
+    error_before: float | None = None
+    error_after: float | None = None
+    shrink_test: float | None = None
+    warnings: int = 0
+    error: str | None = Field(default=None, description="why this log could not be diagnosed")
+    report: DiagnosisReport | None = None
+
+
+class BatchReport(BaseModel):
+    directory: str
+    model: str
+    items: list[BatchItem]
+    summary: dict[str, int] = Field(description="logs, diagnosed, failed, explained, and per found effect")

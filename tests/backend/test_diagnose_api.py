@@ -57,3 +57,13 @@ def test_diagnose_endpoint_names_a_missing_column(client):
     r = client.post("/api/v1/diagnose", json={"log_csv": bad, "model": model_doc()})
     assert r.status_code == 422
     assert "current_a" in r.text
+
+
+def test_diagnose_endpoint_takes_several_runs(client):
+    text = log_csv()
+    lines = text.splitlines()
+    head, rows = lines[0], lines[1:]
+    runs = [head + "\n" + "\n".join(rows[:2000]) + "\n", head + "\n" + "\n".join(rows[2000:]) + "\n"]
+    r = client.post("/api/v1/diagnose", json={"log_csv": runs, "model": model_doc(), "report_name": "t2"})
+    assert r.status_code == 200, r.text
+    assert r.json()["split"]["runs"] == [[0, 2000], [2000, 4000]]

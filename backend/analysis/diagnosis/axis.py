@@ -30,8 +30,9 @@ from api_schema.diagnosis import EffectResult, GapReport, HeldOutSplit, LinearAx
 from sim.effects import CATALOG
 
 from . import gap as G
+from .quant import quantization_evidence
 from .ranking import alike_warnings, rank, verdict
-from .split import alternating_blocks, indices
+from .split import NESTED_PATTERN, indices, run_blocks
 
 METRIC = "relative_force_error_percent"
 
@@ -50,34 +51,59 @@ def play(q: np.ndarray, width: float) -> np.ndarray:
 
 
 class AxisData:
-    """Full-rate filtered position and input of one log, and the decimated IDIM columns."""
+    """Full-rate filtered position and input of one log, and the decimated IDIM columns.
 
-    def __init__(self, log, model: LinearAxisModel):
+    Every filter, derivative, drop of the first samples and decimation is applied to each run
+    on its own (``log.run_ranges``), then the runs are joined: nothing crosses a run boundary.
+    ``runs``: the run ranges in the decimated row index."""
+
+    def __init__(self, log, model: LinearAxisModel, filter_hz: float | None = None):
         self.model = model
         self.dt_s = log.dt_s
+        self.filter_hz = model.position_filter_hz if filter_hz is None else filter_hz
         fs = 1.0 / self.dt_s
-        if model.position_filter_hz >= 0.5 * fs:
-            raise ValueError(f"position_filter_hz {model.position_filter_hz} is above the Nyquist rate {0.5 * fs}")
-        b, a = butter(4, model.position_filter_hz / (0.5 * fs))
+        if self.filter_hz >= 0.5 * fs:
+            raise ValueError(f"position_filter_hz {self.filter_hz} is above the Nyquist rate {0.5 * fs}")
+        self.b, self.a = butter(4, self.filter_hz / (0.5 * fs))
+        self.full_runs = log.run_ranges
         self.q_raw = log[model.position_column]
-        self.q_f = filtfilt(b, a, self.q_raw)
+        self.q_f = np.concatenate([self._filt(self.q_raw[a:b]) for a, b in self.full_runs])
         self.y_full = model.input_scale * log[model.input_column]
         self.t_full = log["t_s"]
+        sizes = [len(self._dec_one(np.zeros(b - a))) for a, b in self.full_runs]
+        if min(sizes) < 10:
+            raise ValueError(f"{log.source}: a run is too short for drop_start_samples "
+                             f"{model.drop_start_samples} and decimation {model.decimation}")
+        edges = np.concatenate([[0], np.cumsum(sizes)])
+        self.runs = [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
 
-    def _dec(self, x: np.ndarray) -> np.ndarray:
+    def _filt(self, x: np.ndarray) -> np.ndarray:
+        pad = min(3 * max(len(self.a), len(self.b)), len(x) - 1)
+        return filtfilt(self.b, self.a, x, padlen=pad)
+
+    def _dec_one(self, x: np.ndarray) -> np.ndarray:
         x = x[self.model.drop_start_samples:]
         d = self.model.decimation
         return decimate(x, d, axis=0, zero_phase=True) if d > 1 else x
 
+    def _dec(self, x: np.ndarray) -> np.ndarray:
+        return np.concatenate([self._dec_one(x[a:b]) for a, b in self.full_runs], axis=0)
+
+    def per_run(self, fn, q: np.ndarray) -> np.ndarray:
+        return np.concatenate([fn(q[a:b]) for a, b in self.full_runs])
+
     def columns(self, q: np.ndarray | None = None, shift: int = 0) -> dict[str, np.ndarray]:
         q = self.q_f if q is None else q
-        qd = np.gradient(q, self.dt_s)
-        qdd = np.gradient(qd, self.dt_s)
-        pos = q
-        if shift:
-            qd, qdd, pos = (np.concatenate([x[shift:], np.repeat(x[-1], shift)]) for x in (qd, qdd, pos))
-        m = np.column_stack([qdd, qd, np.sign(qd), np.ones_like(qd), pos])
-        d = self._dec(m)
+        mats = []
+        for a, b in self.full_runs:
+            qr = q[a:b]
+            qd = np.gradient(qr, self.dt_s)
+            qdd = np.gradient(qd, self.dt_s)
+            pos = qr
+            if shift:
+                qd, qdd, pos = (np.concatenate([x[shift:], np.repeat(x[-1], shift)]) for x in (qd, qdd, pos))
+            mats.append(self._dec_one(np.column_stack([qdd, qd, np.sign(qd), np.ones_like(qd), pos])))
+        d = np.concatenate(mats, axis=0)
         return {"qdd": d[:, 0], "qd": d[:, 1], "sign": d[:, 2], "one": d[:, 3], "q": d[:, 4]}
 
     @property
@@ -88,8 +114,10 @@ class AxisData:
 
     @property
     def t_s(self) -> np.ndarray:
-        return self._dec(self.t_full) if self.model.decimation == 1 else \
-            self.t_full[self.model.drop_start_samples::self.model.decimation][:len(self.y)]
+        if self.model.decimation == 1:
+            return self._dec(self.t_full)
+        return np.concatenate([self.t_full[a:b][self.model.drop_start_samples::self.model.decimation]
+                               [:rb - ra] for (a, b), (ra, rb) in zip(self.full_runs, self.runs, strict=True)])
 
 
 BASE = (("qdd", "mass_kg"), ("qd", "viscous_friction_n_s_per_m"), ("one", "offset_n"))
@@ -150,7 +178,7 @@ def _candidates(fit: AxisData, nominal_pred: np.ndarray, model) -> dict[str, Axi
                                           lambda c, g, d: {}, target_fn=lambda y, g: np.clip(y, -g, g)),
         "input_delay": AxisCandidate("input_delay", list(range(0, 11)), lambda c, g, d: {}, shift=lambda g: g),
         "backlash": AxisCandidate("backlash", list(np.geomspace(1e-6, 1e-2, 13) * max(np.ptp(fit.q_f), 1e-12)),
-                                  lambda c, g, d: {}, q_fn=lambda q, g: play(q, g)),
+                                  lambda c, g, d: {}, q_fn=lambda d, g: d.per_run(lambda x: play(x, g), d.q_f)),
         "encoder_quantization": AxisCandidate("encoder_quantization", [None], lambda c, g, d: {}),
         "cogging_torque": AxisCandidate(
             "cogging_torque", list(np.geomspace(1e-3, 0.3, 40) * max(np.ptp(fit.q_f), 1e-12)),
@@ -159,7 +187,7 @@ def _candidates(fit: AxisData, nominal_pred: np.ndarray, model) -> dict[str, Axi
 
 
 def _predict(cand: AxisCandidate, g, data: AxisData, model, theta, names, extra_base=None) -> np.ndarray:
-    q = cand.q_fn(data.q_f, g) if cand.q_fn else None
+    q = cand.q_fn(data, g) if cand.q_fn else None
     cols = data.columns(q, cand.shift_fn(g))
     extra = dict(extra_base(cols, data) if extra_base else {})
     extra.update(cand.extra_fn(cols, g, data))
@@ -170,7 +198,7 @@ def _predict(cand: AxisCandidate, g, data: AxisData, model, theta, names, extra_
 def _fit(cand, data: AxisData, rows, model, extra_base=None):
     best = None
     for g in cand.grid:
-        q = cand.q_fn(data.q_f, g) if cand.q_fn else None
+        q = cand.q_fn(data, g) if cand.q_fn else None
         cols = data.columns(q, cand.shift_fn(g))
         extra = dict(extra_base(cols, data) if extra_base else {})
         extra.update(cand.extra_fn(cols, g, data))
@@ -220,21 +248,34 @@ def _block_t(y, pa, pb, rows, block: int = 50) -> float:
     return float(np.mean(d) / sd * np.sqrt(n)) if sd > 0 else 0.0
 
 
-def diagnose_axis(log, model: LinearAxisModel, validate=None, *, block_s: float = 2.0,
+def _test(y, pred, p0, rows) -> dict:
+    if not len(rows):
+        return {}
+    e1, e0 = rel_err(y, pred, rows), rel_err(y, p0, rows)
+    return {"error_after_test": e1, "shrink_test": 1 - e1 / e0}
+
+
+def diagnose_axis(log, model: LinearAxisModel, validate=None, *, block_s: float = 2.0, nested: bool = True,
                   progress: Callable[[str], None] = lambda s: None) -> tuple[dict, dict]:
     fit_d = AxisData(log, model)
     score_d = AxisData(validate, model) if validate is not None else fit_d
     n_fit = len(fit_d.y)
+    test_ranges: list[tuple[int, int]] = []
     if validate is not None:
-        fit_ranges, score_ranges = [(0, n_fit)], [(0, len(score_d.y))]
+        fit_ranges, score_ranges = fit_d.runs, score_d.runs
         split = dict(kind="validation_log", block_s=None, score_source="validation_log")
     else:
-        block = max(int(round(block_s / (fit_d.dt_s * model.decimation))), 20)
-        fit_ranges, score_ranges = alternating_blocks(n_fit, block)
-        split = dict(kind="alternating_blocks", block_s=block * fit_d.dt_s * model.decimation, score_source="log")
-    fit_rows, score_rows = indices(fit_ranges), indices(score_ranges)
-    split_model = HeldOutSplit(fit_ranges=fit_ranges, score_ranges=score_ranges, n_fit=len(fit_rows),
-                               n_score=len(score_rows), **split)
+        n_lab = len(NESTED_PATTERN) if nested else 2
+        block = max(min(int(round(block_s / (fit_d.dt_s * model.decimation))), n_fit // n_lab), 20)
+        blocks = run_blocks(fit_d.runs, block, NESTED_PATTERN if nested else ("fit", "score"))
+        fit_ranges, score_ranges = blocks["fit"], blocks["choice" if nested else "score"]
+        test_ranges = blocks.get("test", [])
+        split = dict(kind="nested_blocks" if nested else "alternating_blocks",
+                     block_s=block * fit_d.dt_s * model.decimation, score_source="log")
+    fit_rows, score_rows, test_rows = indices(fit_ranges), indices(score_ranges), indices(test_ranges)
+    split_model = HeldOutSplit(fit_ranges=fit_ranges, score_ranges=score_ranges, test_ranges=test_ranges,
+                               n_fit=len(fit_rows), n_score=len(score_rows), n_test=len(test_rows),
+                               runs=fit_d.runs, **split)
     nominal = AxisCandidate("nominal", [None], lambda c, g, d: {})
     _, _, th0, _, names0 = _fit(nominal, fit_d, fit_rows, model)
     for d in {id(fit_d): fit_d, id(score_d): score_d}.values():
@@ -259,6 +300,7 @@ def diagnose_axis(log, model: LinearAxisModel, validate=None, *, block_s: float 
         e1 = rel_err(y, pred, score_rows)
         r1 = 100 * (y - pred) / scale
         deltas[name] = (r0 - r1)[score_rows]
+        tf = _test(y, pred, p0, test_rows)
         params, unc = _params(cand, g, theta, std, names, fit_d)
         note = ""
         if cand.free_extra and getattr(model, cand.free_extra) is None:
@@ -269,7 +311,7 @@ def diagnose_axis(log, model: LinearAxisModel, validate=None, *, block_s: float 
                                     shrink=1 - e1 / e0, per_signal={"force": (e0, e1)},
                                     per_regime={k: (reg0[k], v) for k, v in
                                                 G.regime_errors(r1[score_rows], score_rows, masks).items()
-                                                if k in reg0}, note=note))
+                                                if k in reg0}, note=note, **tf))
     ranked = rank(results)
     first = ranked[0].name
     pairs, pair_pred = [], {}
@@ -291,12 +333,16 @@ def diagnose_axis(log, model: LinearAxisModel, validate=None, *, block_s: float 
             pars = _params(cand, g, theta, std, names, fit_d)[0]
             pairs.append(PairResult(names=(first, name), params={first: ranked[0].params, name: pars},
                                     error_before=e0, error_after=e1, shrink=1 - e1 / e0,
-                                    significance=_block_t(y, preds[first], pred, score_rows)))
+                                    significance=_block_t(y, preds[first], pred, score_rows),
+                                    **_test(y, pred, p0, test_rows)))
     pairs.sort(key=lambda p: p.error_after)
     pairs = pairs[:3]
-    found, explained, shrink = verdict(ranked, pairs)
+    t_first = _block_t(y, p0, preds[first], score_rows)
+    found, explained, shrink = verdict(ranked, pairs, significance=t_first)
     warnings, advice = alike_warnings(deltas, ranked)
-    fin = pair_pred[tuple(found)] if len(found) == 2 else preds[found[0]]
+    warnings = list(log.warnings) + (list(validate.warnings) if validate is not None else []) + warnings
+    fin = pair_pred[tuple(found)] if len(found) == 2 else (preds[found[0]] if found else p0)
+    shrink_test = _test(y, fin, p0, test_rows).get("shrink_test", shrink)
     r_fin = 100 * (y - fin) / scale
     signal = G.signal_gap(r0[score_rows], score_rows, len(y), score_d.dt_s * model.decimation, masks, y,
                           short_error=e0)
@@ -308,7 +354,8 @@ def diagnose_axis(log, model: LinearAxisModel, validate=None, *, block_s: float 
         rr = G.regime_errors(r_fin[score_rows], score_rows, masks)
         ef = rel_err(y, fin, score_rows)
         hot = [f"{k} ({v / ef:.2f}x)" for k, v in sorted(rr.items(), key=lambda kv: -kv[1]) if v > 1.2 * ef]
-        unexplained = (f"no catalog effect explains the gap (best held-out shrink {shrink:.2f}); the remaining "
+        what = "nothing in the catalog explains it" if not found else f"{' + '.join(found)} explains only part of it"
+        unexplained = (f"{what} (best held-out shrink {ranked[0].shrink:.2f}, t = {t_first:.1f}); the remaining "
                        f"error lies in: {', '.join(hot) if hot else 'all regimes alike (noise-like)'}")
     coul = next(e for e in results if e.name == "coulomb_friction")
     coul_fit = float(100 * fits["coulomb_friction"][3] / np.linalg.norm(fit_d.y[fit_rows]))
@@ -320,7 +367,8 @@ def diagnose_axis(log, model: LinearAxisModel, validate=None, *, block_s: float 
         model_kind="linear_axis", split=split_model,
         gap=GapReport(signals={"force": signal}, worst_regimes=worst, summary=summary), effects=ranked,
         pairs=pairs, found=found, explained=explained, unexplained=unexplained, warnings=warnings,
-        advice=advice, reference=reference)
+        advice=advice, reference=reference, shrink_test=shrink_test, significance=t_first,
+        quantization=quantization_evidence(fit_d.q_raw, log.run_ranges, unit="position unit"))
     plot_data = dict(kind="linear_axis", t_s=score_d.t_s[score_rows], speed=cols["qd"][score_rows], idx=score_rows,
                      before={"force": r0[score_rows]}, after={"force": r_fin[score_rows]}, found=found,
                      scales={"force": scale / 100}, measured={"force": y[score_rows]})

@@ -19,10 +19,21 @@ from api_schema.diagnosis import MODEL_FILE_ADAPTER, DcMotorGearModel, LinearAxi
 
 @dataclass(frozen=True)
 class Log:
-    """A measured log: named float columns of equal length, ``t_s`` strictly increasing."""
+    """A measured log: named float columns of equal length, made of one or more runs.
+
+    ``runs``: half-open sample ranges [start, stop) of the runs, in order and covering the log
+    (None: one run). Inside a run ``t_s`` is strictly increasing and uniformly sampled; nothing
+    that filters, differentiates, warms up or splits into blocks may cross a run boundary.
+    ``warnings``: what was found while reading (e.g. a glued log split into runs)."""
 
     columns: dict[str, np.ndarray]
     source: str = "log"
+    runs: tuple[tuple[int, int], ...] | None = None
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def run_ranges(self) -> list[tuple[int, int]]:
+        return list(self.runs) if self.runs else [(0, len(self))]
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.columns[name]
@@ -32,7 +43,9 @@ class Log:
 
     @property
     def dt_s(self) -> float:
-        return float(np.median(np.diff(self.columns["t_s"])))
+        t = self.columns["t_s"]
+        d = np.concatenate([np.diff(t[a:b]) for a, b in self.run_ranges if b - a > 1])
+        return float(np.median(d))
 
 
 def _columns_from_json(doc, source: str) -> dict[str, list]:
@@ -80,29 +93,91 @@ def read_log(path: str | Path) -> Log:
     return Log(columns=out, source=str(path))
 
 
-def check_log(log: Log, required: tuple[str, ...]) -> Log:
-    """Clear errors for missing columns, NaNs and non-monotonic time; returns the log with only
-    finite required columns checked (optional columns may hold gaps)."""
+MIN_RUN_SAMPLES = 50
+JUMP_FACTOR = 25.0  # a position step this many times the 99th percentile of |steps| is a jump
+
+
+def find_runs(t: np.ndarray, pos: np.ndarray | None, source: str,
+              start: int = 0) -> tuple[list[tuple[int, int]], list[str]]:
+    """Run boundaries inside one file: time going backwards (a restart), a gap in time (a step
+    over 1.5 sampling periods), or a jump of the position (a restart at another angle: a step
+    JUMP_FACTOR times the 99th percentile of the steps). A repeated time stamp is an error with
+    the row named (row numbers count data rows from 1, as a spreadsheet after the header)."""
+    dt = np.diff(t)
+    dup = np.flatnonzero(dt == 0)
+    if dup.size:
+        k = int(dup[0])
+        raise ValueError(f"{source}: time t_s is not strictly increasing at row {k + 1} "
+                         f"({t[k]} -> {t[k + 1]})")
+    pos_dt = dt[dt > 0]
+    med = float(np.median(pos_dt)) if pos_dt.size else 0.0
+    cuts: dict[int, str] = {}
+    for k in np.flatnonzero(dt < 0):
+        cuts[int(k) + 1] = f"time goes back from {t[k]:g} to {t[k + 1]:g} s"
+    for k in np.flatnonzero(dt > 1.5 * med):
+        cuts.setdefault(int(k) + 1, f"time jumps from {t[k]:g} to {t[k + 1]:g} s")
+    if pos is not None and len(pos) > 10:
+        d = np.abs(np.diff(pos))
+        ref = float(np.percentile(d, 99))
+        if ref > 0:
+            for k in np.flatnonzero(d > JUMP_FACTOR * ref):
+                cuts.setdefault(int(k) + 1, f"position jumps from {pos[k]:.6g} to {pos[k + 1]:.6g}")
+    edges = [0, *sorted(cuts), len(t)]
+    runs = [(start + a, start + b) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+    warnings = [f"{source}: {why} at row {k}; the log is split into runs there" for k, why in sorted(cuts.items())]
+    for a, b in runs:
+        if b - a < MIN_RUN_SAMPLES:
+            raise ValueError(f"{source}: run at rows {a - start}..{b - start - 1} has only {b - a} samples "
+                             f"(at least {MIN_RUN_SAMPLES} are needed); check the log around row {a - start}")
+        d = np.diff(t[a - start:b - start])
+        if med > 0 and np.min(d) < 0.5 * med:
+            k = int(np.argmin(d)) + a - start
+            raise ValueError(f"{source}: sampling is not uniform at row {k + 1} (dt {np.min(d):.3g} s, "
+                             f"typical {med:.3g} s)")
+    return runs, warnings
+
+
+def check_log(log: Log, required: tuple[str, ...], position_column: str | None = None) -> Log:
+    """Clear errors for missing columns and NaNs; time restarts, gaps and position jumps inside
+    one file split it into runs (with a warning), a repeated time stamp is refused with its row."""
     missing = [c for c in required if c not in log.columns]
     if missing:
         raise ValueError(f"{log.source}: missing column(s) {', '.join(missing)}; "
                          f"present: {', '.join(log.columns) or 'none'}")
     n = len(log.columns[required[0]])
-    if n < 50:
-        raise ValueError(f"{log.source}: only {n} samples; at least 50 are needed")
+    if n < MIN_RUN_SAMPLES:
+        raise ValueError(f"{log.source}: only {n} samples; at least {MIN_RUN_SAMPLES} are needed")
     for c in required:
         bad = np.flatnonzero(~np.isfinite(log.columns[c]))
         if bad.size:
             raise ValueError(f"{log.source}: column {c} has {bad.size} NaN/inf value(s), first at row {bad[0]}")
-    dt = np.diff(log.columns["t_s"])
-    if np.any(dt <= 0):
-        k = int(np.flatnonzero(dt <= 0)[0])
-        raise ValueError(f"{log.source}: time t_s is not strictly increasing at row {k + 1} "
-                         f"({log.columns['t_s'][k]} -> {log.columns['t_s'][k + 1]})")
-    med = np.median(dt)
-    if np.max(dt) > 1.5 * med or np.min(dt) < 0.5 * med:
-        raise ValueError(f"{log.source}: sampling is not uniform (dt from {dt.min():.3g} to {dt.max():.3g} s)")
-    return log
+    pos = log.columns.get(position_column) if position_column else None
+    runs, warns = [], list(log.warnings)
+    for a, b in log.run_ranges:
+        r, w = find_runs(log.columns["t_s"][a:b], None if pos is None else pos[a:b], log.source, start=a)
+        runs += r
+        warns += w
+    return Log(columns=log.columns, source=log.source, runs=tuple(runs) if len(runs) > 1 else None,
+               warnings=tuple(warns))
+
+
+def concat_logs(logs: list[Log]) -> Log:
+    """Several runs (files) as one log with run boundaries; the columns they all have are kept."""
+    if len(logs) == 1:
+        return logs[0]
+    common = [c for c in logs[0].columns if all(c in lg.columns for lg in logs)]
+    dts = [lg.dt_s for lg in logs]
+    for lg, dt in zip(logs, dts, strict=True):
+        if abs(dt - dts[0]) > 0.01 * dts[0]:
+            raise ValueError(f"{lg.source} is sampled at {dt:g} s, {logs[0].source} at {dts[0]:g} s: "
+                             "the runs of one diagnosis must share the sampling period")
+    runs, off = [], 0
+    for lg in logs:
+        runs += [(a + off, b + off) for a, b in lg.run_ranges]
+        off += len(lg)
+    cols = {c: np.concatenate([lg.columns[c] for lg in logs]) for c in common}
+    return Log(columns=cols, source=" + ".join(lg.source for lg in logs), runs=tuple(runs),
+               warnings=tuple(w for lg in logs for w in lg.warnings))
 
 
 def log_from_arrays(columns: dict[str, np.ndarray], source: str = "log") -> Log:

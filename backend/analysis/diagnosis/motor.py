@@ -69,25 +69,42 @@ def speed_window(theta: np.ndarray) -> int:
     return 5 if r < 0.02 else (9 if r < 0.1 else 15)
 
 
-def causal_speed(theta: np.ndarray, dt_s: float, window: int | None = None) -> np.ndarray:
-    """d theta/dt at sample k from a quadratic fit through samples k-window+1 .. k (past only).
-    Three equal readings in a row mean standstill (a stop by dry friction is abrupt and a
-    polynomial through the past would still see the motion before it)."""
+def per_run(fn, x: np.ndarray, runs: list[tuple[int, int]] | None) -> np.ndarray:
+    """``fn`` applied to each run of ``x`` separately (no filter crosses a run boundary)."""
+    if not runs or len(runs) == 1:
+        return fn(x)
+    out = np.empty_like(x)
+    for a, b in runs:
+        out[a:b] = fn(x[a:b])
+    return out
+
+
+def causal_speed(theta: np.ndarray, dt_s: float, window: int | None = None,
+                 runs: list[tuple[int, int]] | None = None) -> np.ndarray:
+    """d theta/dt at sample k from a quadratic fit through samples k-window+1 .. k (past only,
+    same run only: zero over the first window - 1 samples of each run). Three equal readings in
+    a row mean standstill (a stop by dry friction is abrupt and a polynomial through the past
+    would still see the motion before it)."""
     window = speed_window(theta) if window is None else window
     c = savgol_coeffs(window, 2, deriv=1, delta=dt_s, pos=window - 1, use="dot")
-    w = np.zeros_like(theta)
-    w[window - 1:] = np.convolve(theta, c[::-1], mode="valid")
-    still = np.zeros(theta.shape, dtype=bool)
-    still[2:] = (theta[2:] == theta[1:-1]) & (theta[1:-1] == theta[:-2])
-    w[still] = 0.0
-    return w
+
+    def one(th):
+        w = np.zeros_like(th)
+        if len(th) >= window:
+            w[window - 1:] = np.convolve(th, c[::-1], mode="valid")
+        still = np.zeros(th.shape, dtype=bool)
+        still[2:] = (th[2:] == th[1:-1]) & (th[1:-1] == th[:-2])
+        w[still] = 0.0
+        return w
+
+    return per_run(one, theta, runs)
 
 
-def smooth_speed(theta: np.ndarray, dt_s: float) -> np.ndarray:
+def smooth_speed(theta: np.ndarray, dt_s: float, runs: list[tuple[int, int]] | None = None) -> np.ndarray:
     """Zero-phase derivative for classifying operating regimes (not used in any prediction)."""
     from scipy.signal import savgol_filter
 
-    return savgol_filter(theta, 15, 2, deriv=1, delta=dt_s, mode="interp")
+    return per_run(lambda th: savgol_filter(th, 15, 2, deriv=1, delta=dt_s, mode="interp"), theta, runs)
 
 
 @njit(cache=True)
@@ -99,8 +116,9 @@ def _shape_all(u, cfg):
 
 
 @njit(cache=True)
-def _predict_segments(cfg, mats, u, shaped, starts, horizon, warmup, x0s, angle0, angle_at_head, out):
-    """For each start k0: state x0s[s] at k0 - warmup, command history from ``shaped``; run the
+def _predict_segments(cfg, mats, u, shaped, starts, lo, horizon, warmup, x0s, angle0, angle_at_head, out):
+    """For each start k0: state x0s[s] at k0 - warmup, command history from ``shaped`` (back to
+    the start lo[s] of its run at most, zero before it); run the
     warm-up (the stable speed dynamics forget the crude initial speed), move the angle to
     angle0[s] (motor-shaft units) keeping speed, current and gear play; then simulate
     horizon + 1 samples: out[s, j] = sensors at sample k0 + j."""
@@ -115,7 +133,9 @@ def _predict_segments(cfg, mats, u, shaped, starts, horizon, warmup, x0s, angle0
         for j in range(K.N_STATE):
             x[j] = x0s[s, j]
         x[K.X_K] = kw
-        nb = min(kw, HIST_BACK)
+        nb = min(kw - lo[s], HIST_BACK)
+        for b in range(HIST_BACK + 1):
+            hist[(kw - b) % K.HIST_LEN] = 0.0
         for b in range(1, nb + 1):
             hist[(kw - b) % K.HIST_LEN] = shaped[kw - b]
         if warmup > 0:
@@ -138,11 +158,26 @@ class MotorData:
     current_a: np.ndarray
     theta_rad: np.ndarray
     dt_s: float
+    runs: list[tuple[int, int]] | None = None
+
+    has_current: bool = True
 
     @classmethod
     def from_log(cls, log) -> MotorData:
+        cur = log.columns.get("current_a")
+        ok = cur is not None and bool(np.all(np.isfinite(cur)))
         return cls(t_s=log["t_s"], voltage_v=np.ascontiguousarray(log["voltage_v"]),
-                   current_a=log["current_a"], theta_rad=log["theta_rad"], dt_s=log.dt_s)
+                   current_a=cur if ok else np.zeros(len(log)), theta_rad=log["theta_rad"], dt_s=log.dt_s,
+                   runs=log.run_ranges, has_current=ok)
+
+    @property
+    def run_ranges(self) -> list[tuple[int, int]]:
+        return self.runs or [(0, len(self))]
+
+    def run_start(self, k: np.ndarray) -> np.ndarray:
+        """First sample of the run holding each sample k."""
+        lo = np.array([a for a, _ in self.run_ranges], dtype=np.int64)
+        return lo[np.searchsorted(lo, k, side="right") - 1]
 
     def __len__(self) -> int:
         return len(self.t_s)
@@ -153,15 +188,20 @@ class MotorData:
         sub-quantum angle estimate for a quantized encoder (still past samples only)."""
         if not hasattr(self, "_th"):
             c = savgol_coeffs(SPEED_WINDOW, 2, deriv=0, pos=SPEED_WINDOW - 1, use="dot")
-            th = self.theta_rad.copy()
-            th[SPEED_WINDOW - 1:] = np.convolve(self.theta_rad, c[::-1], mode="valid")
-            self._th = th
+
+            def one(x):
+                th = x.copy()
+                if len(x) >= SPEED_WINDOW:
+                    th[SPEED_WINDOW - 1:] = np.convolve(x, c[::-1], mode="valid")
+                return th
+
+            self._th = per_run(one, self.theta_rad, self.runs)
         return self._th
 
     @property
     def speed_causal_rad_s(self) -> np.ndarray:
         if not hasattr(self, "_w"):
-            self._w = causal_speed(self.theta_rad, self.dt_s)
+            self._w = causal_speed(self.theta_rad, self.dt_s, runs=self.runs)
         return self._w
 
 
@@ -191,11 +231,11 @@ class Predictor:
         self.horizon = int(horizon)
         self.warmup = int(warmup)
         self.substeps = substeps
-        all_starts = segment_starts([(0, len(data))], self.horizon, self.warmup)
+        all_starts = segment_starts(data.run_ranges, self.horizon, self.warmup)
         idx = scored_indices(all_starts, self.horizon)
         motion = data.theta_rad[idx] - np.repeat(data.theta_rad[all_starts], self.horizon)
         self.scale_theta_rad = max(float(np.sqrt(np.mean(motion**2))), 1e-12)
-        self.scale_current_a = max(float(np.sqrt(np.mean(data.current_a**2))), 1e-12)
+        self.scale_current_a = max(float(np.sqrt(np.mean(data.current_a**2))), 1e-12) if data.has_current else 1.0
 
     def rig(self, effects=()) -> Rig:
         return Rig(drive=self.drive, effects=tuple(effects), substeps=self.substeps)
@@ -218,7 +258,11 @@ class Predictor:
         at_head = cfg[K.C_ENC_AT_HEAD] > 0
         w_m = d.speed_causal_rad_s[k] * n
         x0 = np.zeros((len(k), K.N_STATE))
-        x0[:, K.X_I] = d.current_a[k] - cfg[K.C_CUR_OFFSET]
+        if d.has_current:
+            x0[:, K.X_I] = d.current_a[k] - cfg[K.C_CUR_OFFSET]
+        else:  # quasi-static armature current (L/R is far shorter than a sample)
+            p = self.drive
+            x0[:, K.X_I] = (d.voltage_v[k] - p.back_emf_constant_v_s_per_rad * w_m) / p.resistance_ohm
         x0[:, K.X_WM] = w_m
         x0[:, K.X_WL] = w_m
         gap = 0.5 * cfg[K.C_BACKLASH]
@@ -250,7 +294,8 @@ class Predictor:
             sim_cfg = cfg.copy()
             sim_cfg[K.C_ENC_COUNTS] = 0.0
         out = np.zeros((len(starts), self.horizon + 1, 2))
-        _predict_segments(sim_cfg, mats, u, shaped, starts, self.horizon, self.warmup, x0, angle0,
+        lo = self.data.run_start(starts)
+        _predict_segments(sim_cfg, mats, u, shaped, starts, lo, self.horizon, self.warmup, x0, angle0,
                           bool(cfg[K.C_ENC_AT_HEAD] > 0), out)
         return out[:, 1:, 0].ravel() - 0.5 * q_head, out[:, 1:, 1].ravel()
 
@@ -258,16 +303,19 @@ class Predictor:
         """Normalised residuals (theta, current) at scored_indices(starts)."""
         idx = scored_indices(starts, self.horizon)
         th, cur = self.predict(effects, starts)
-        return ((th - self.data.theta_rad[idx]) / self.scale_theta_rad,
-                (cur - self.data.current_a[idx]) / self.scale_current_a)
+        ri = (cur - self.data.current_a[idx]) / self.scale_current_a if self.data.has_current else np.zeros_like(th)
+        return (th - self.data.theta_rad[idx]) / self.scale_theta_rad, ri
 
     def replay(self, effects=()) -> dict[str, np.ndarray]:
-        """Open-loop replay of the measured voltage from the log's first sample."""
+        """Open-loop replay of the measured voltage from the first sample of each run."""
         d = self.data
-        plant = Plant(self.rig(effects), seed=0, dt_s=d.dt_s)
-        plant.reset(float(d.theta_rad[0]))
-        plant.cfg[K.C_CUR_NOISE] = 0.0
-        return plant.run(d.voltage_v)
+        parts = []
+        for a, b in d.run_ranges:
+            plant = Plant(self.rig(effects), seed=0, dt_s=d.dt_s)
+            plant.reset(float(d.theta_rad[a]))
+            plant.cfg[K.C_CUR_NOISE] = 0.0
+            parts.append(plant.run(d.voltage_v[a:b]))
+        return {k: np.concatenate([p[k] for p in parts]) for k in ("theta_rad", "current_a")}
 
 
 def combined_error(r_theta: np.ndarray, r_current: np.ndarray) -> float:

@@ -12,15 +12,24 @@ from sim.effects import CATALOG
 
 from . import gap as G
 from .motor import MotorData, Predictor, combined_error, drive_from_model, scored_indices, segment_starts, smooth_speed
-from .motor_fit import EffectFitter
+from .motor_fit import DRIVE_KEYS, EffectFitter, refit_drive
+from .quant import quantization_evidence
 from .ranking import alike_warnings, rank, verdict
-from .split import alternating_blocks
+from .split import NESTED_PATTERN, run_blocks
 
 METRIC = "short_horizon_nrmse"
 METRIC_DESCRIPTION = (
     "sqrt((nrmse_theta^2 + nrmse_current^2)/2) of {h}-sample ({hs:g} s) predictions re-initialised from "
     "the log ({w}-sample warm-up on measured voltage); theta normalised by its RMS motion within a horizon, "
     "current by its RMS; on held-out data")
+
+
+def _require_motion(theta: np.ndarray, runs, source: str) -> None:
+    moved = max(float(np.ptp(theta[a:b])) for a, b in runs)
+    steps = np.abs(np.diff(theta))
+    if moved <= 0 or np.count_nonzero(steps) < 10:
+        raise ValueError(f"{source}: the position does not move (range {moved:.3g}): a log without motion "
+                         "identifies nothing; excite the drive (steps, ramps through zero speed)")
 
 
 def _errs(pred: Predictor, effects, starts) -> tuple[float, float, float, np.ndarray, np.ndarray]:
@@ -46,74 +55,164 @@ def _combined_regimes(rt, ri, idx, masks) -> dict[str, float]:
     return G.regime_errors(r, idx, masks)
 
 
+def _test_fields(pred, effects, starts, e0) -> dict:
+    if starts is None or not len(starts):
+        return {}
+    e1 = _errs(pred, effects, starts)[0]
+    return {"error_after_test": e1, "shrink_test": 1 - e1 / e0}
+
+
+N_REFINE = 4
+N_FREE_DRIVE = {"encoder_quantization": 0}
+
+
+def _use(pred, fit) -> None:
+    """Score with the drive refitted beside this fit's effects."""
+    if fit.drive is not None:
+        pred.drive = fit.drive
+
+
 def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int = 50, warmup: int = 25,
-                   block_s: float = 2.0, n_pairs: int = 4,
+                   block_s: float = 2.0, n_pairs: int = 4, nested: bool = True, speed_only: bool = False,
                    progress: Callable[[str], None] = lambda s: None) -> tuple[dict, dict]:
     drive = drive_from_model(model)
     data = MotorData.from_log(log)
+    _require_motion(data.theta_rad, data.run_ranges, log.source)
     fit_pred = Predictor(data, drive, horizon=horizon, warmup=warmup)
+    fit_pred.speed_only = speed_only
+    not_identified = []
+    keys = DRIVE_KEYS
+    if not data.has_current:
+        keys = tuple(k for k in DRIVE_KEYS if k != "resistance_ohm")
+        not_identified += ["current_sensor_offset: needs current_a (the log has no current)",
+                           "resistance_ohm apart from the torque constant: needs current_a (without it only "
+                           "K_T/R and the total damping K_T K_e/R + b act on the motion; R is kept as given)"]
+    if speed_only:
+        not_identified += ["encoder_quantization: the log has a speed column, no position readings to read an "
+                           "encoder grid from",
+                           "absolute angle: the angle is the speed's integral from 0, so a cogging phase and a "
+                           "backlash side are relative to the start of each run"]
+    test_ranges: list[tuple[int, int]] = []
     if validate is not None:
         vdata = MotorData.from_log(validate)
         score_pred = Predictor(vdata, drive, horizon=horizon, warmup=warmup)
-        fit_ranges, score_ranges = [(0, len(data))], [(0, len(vdata))]
+        fit_ranges, score_ranges = data.run_ranges, vdata.run_ranges
         split = dict(kind="validation_log", block_s=None, score_source="validation_log")
     else:
         score_pred = fit_pred
-        block = max(int(round(block_s / data.dt_s)), 2 * (horizon + warmup) + 30)
-        fit_ranges, score_ranges = alternating_blocks(len(data), block)
-        split = dict(kind="alternating_blocks", block_s=block * data.dt_s, score_source="log")
+        # blocks of block_s, shorter when the runs would not give every label one (nested: 4)
+        n_lab = len(NESTED_PATTERN) if nested else 2
+        block = max(min(int(round(block_s / data.dt_s)), len(data) // n_lab), 2 * (horizon + warmup) + 30)
+        blocks = run_blocks(data.run_ranges, block, NESTED_PATTERN if nested else ("fit", "score"))
+        fit_ranges, score_ranges = blocks["fit"], blocks["choice" if nested else "score"]
+        test_ranges = blocks.get("test", [])
+        split = dict(kind="nested_blocks" if nested else "alternating_blocks", block_s=block * data.dt_s,
+                     score_source="log")
     fit_starts = segment_starts(fit_ranges, horizon, warmup)
     score_starts = segment_starts(score_ranges, horizon, warmup)
-    if len(fit_starts) < 4 or len(score_starts) < 4:
+    test_starts = segment_starts(test_ranges, horizon, warmup) if test_ranges else None
+    if len(fit_starts) < 4 or len(score_starts) < 4 or (test_starts is not None and len(test_starts) < 2):
         raise ValueError("log too short for a held-out diagnosis: need several seconds of data")
-    split_model = HeldOutSplit(fit_ranges=fit_ranges, score_ranges=score_ranges,
-                               n_fit=len(fit_starts) * horizon, n_score=len(score_starts) * horizon, **split)
+    split_model = HeldOutSplit(fit_ranges=fit_ranges, score_ranges=score_ranges, test_ranges=test_ranges,
+                               n_fit=len(fit_starts) * horizon, n_score=len(score_starts) * horizon,
+                               n_test=0 if test_starts is None else len(test_starts) * horizon,
+                               runs=data.run_ranges, **split)
     sd = score_pred.data
     idx = scored_indices(score_starts, horizon)
-    speed = smooth_speed(sd.theta_rad, sd.dt_s)
+    speed = smooth_speed(sd.theta_rad, sd.dt_s, sd.runs)
     masks = G.regime_masks(speed, sd.voltage_v, np.gradient(speed, sd.dt_s), sd.dt_s)
 
     e0, e0t, e0i, r0t, r0i = _errs(score_pred, (), score_starts)
+    e0_test = _errs(score_pred, (), test_starts)[0] if test_starts is not None else None
     reg0 = _combined_regimes(r0t, r0i, idx, masks)
-    fitter = EffectFitter(fit_pred, fit_starts)
+    fitter = EffectFitter(fit_pred, fit_starts, tolerance=model.drive_tolerance, drive_keys=keys)
+    warnings_pre = list(log.warnings) + (list(validate.warnings) if validate is not None else [])
+    # The drive is only roughly known: refit its own parameters (within the model file's
+    # tolerance) before any effect, so that a wrong resistance is not taken for an effect.
+    progress("diagnose: refitting the drive's parameters")
+    scales, scale_sd, at_bound = refit_drive(fitter, model.drive_tolerance, keys=keys)
+    fitter.drive0 = fit_pred.drive
+    base_drive = fit_pred.drive
+    score_pred.drive = base_drive
+    drive_unc = {k: scale_sd[k] * getattr(drive, k) for k in scale_sd}
+    if at_bound:
+        warnings_pre.append(f"drive refit at the edge of its tolerance +-{model.drive_tolerance:g} for "
+                            f"{', '.join(at_bound)}: the model file's value is further off than it says")
+    eb, ebt, ebi, rbt, rbi = _errs(score_pred, (), score_starts)
     singles, fits, deltas, after_res = [], {}, {}, {}
     for k, name in enumerate(CATALOG):
         progress(f"diagnose: fitting {name} ({k + 1}/{len(CATALOG)})")
-        fit = fitter.fit_single(name)
-        fits[name] = fit
+        fits[name] = fitter.fit_single(name)
+    if fitter.drive_keys:
+        # the drive refitted beside each of the most promising effects (fit-set error)
+        for name in sorted(CATALOG, key=lambda n: fits[n].fit_error)[:N_REFINE]:
+            if fits[name].effects and N_FREE_DRIVE.get(name, 1):
+                progress(f"diagnose: refitting the drive beside {name}")
+                ref = fitter.refine((fits[name],))
+                if ref.fit_error <= fits[name].fit_error:
+                    fits[name] = ref
+    for name in CATALOG:
+        fit = fits[name]
+        _use(score_pred, fit)
         e1, e1t, e1i, r1t, r1i = _errs(score_pred, fit.effects, score_starts)
-        deltas[name] = np.concatenate([r0t - r1t, r0i - r1i])
+        deltas[name] = np.concatenate([rbt - r1t, rbi - r1i])
         after_res[name] = (r1t, r1i)
         singles.append(EffectResult(
             name=name, params={k2: v for k2, v in fit.params[name].items() if k2 != "name"},
             uncertainty=fit.uncertainty.get(name, {}), error_before=e0, error_after=e1, shrink=1 - e1 / e0,
             per_signal={"theta_rad": (e0t, e1t), "current_a": (e0i, e1i)},
             per_regime=_regime_pairs(reg0, _combined_regimes(r1t, r1i, idx, masks)),
-            note="" if fit.effects else "not identifiable from this log (no grid found)"))
+            note="" if fit.effects else "not identifiable from this log (no grid found)",
+            **_test_fields(score_pred, fit.effects, test_starts, e0_test)))
+        singles[-1].params.update({f"drive_{k}": v for k, v in
+                                   ((k2, getattr(fit.drive, k2)) for k2 in fit.drive_scales)})
+        score_pred.drive = base_drive
     ranked = rank(singles)
-    # Pairs by forward selection: the second effect is fitted on top of the best single (its
+    # Pairs by forward selection: the second effect is fitted on top of the best one (its
     # grids searched again), the three best seconds (fit-set error) are then refitted jointly.
     first = ranked[0].name
     seconds = []
+    fitter.drive0 = fits[first].drive or base_drive
     for name in CATALOG if n_pairs > 1 else ():
         if name != first and fits[first].effects:
             progress(f"diagnose: fitting {name} on top of {first}")
             seconds.append(fitter.fit_single(name, base=fits[first].effects))
+    fitter.drive0 = base_drive
     seconds = sorted((f for f in seconds if f.effects), key=lambda f: f.fit_error)[:n_pairs - 1]
-    pairs, pair_res = [], {}
+    pairs, pair_res, pair_fx, pair_drive = [], {}, {}, {}
     for sec in seconds:
         b = sec.names[0]
         progress(f"diagnose: joint fit of {first} + {b}")
         fit = fitter.fit_pair(fits[first], sec)
+        _use(score_pred, fit)
+        pair_drive[(first, b)] = fit.drive
         e1, _, _, r1t, r1i = _errs(score_pred, fit.effects, score_starts)
         pair_res[(first, b)] = (r1t, r1i)
+        pair_fx[(first, b)] = fit.effects
         pairs.append(PairResult(names=(first, b), params={n: {k2: v for k2, v in p.items() if k2 != "name"}
                                                           for n, p in fit.params.items()},
                                 error_before=e0, error_after=e1, shrink=1 - e1 / e0,
-                                significance=segment_t(after_res[first], (r1t, r1i), horizon)))
+                                significance=segment_t(after_res[first], (r1t, r1i), horizon),
+                                **_test_fields(score_pred, fit.effects, test_starts, e0_test)))
+        score_pred.drive = base_drive
     pairs.sort(key=lambda p: p.error_after)
-    found, explained, shrink = verdict(ranked, pairs)
+    t_first = segment_t((rbt, rbi), after_res[first], horizon)
+    found, explained, shrink = verdict(ranked, pairs, significance=t_first, baseline_error=eb)
     warnings, advice = alike_warnings(deltas, ranked)
+    warnings = warnings_pre + warnings
+    quant = quantization_evidence(data.theta_rad, data.run_ranges, model.gear_ratio) if not speed_only else \
+        {"found": "no", "reason": "no position readings (speed_column)"}
+    if quant.get("found") == "yes" and "encoder_quantization" not in found:
+        # read off the grid, whether or not it moves the error (a fine grid barely does)
+        found = [*found, "encoder_quantization"]
+        explained = explained or len(found) == 1
+    found_fx = pair_fx.get(tuple(found[:2]), fits[found[0]].effects if found else ())
+    score_pred.drive = pair_drive.get(tuple(found[:2]), fits[found[0]].drive if found else base_drive) or base_drive
+    drive_refit = {k: getattr(score_pred.drive, k) for k in DRIVE_KEYS}
+    shrink_test = _test_fields(score_pred, found_fx, test_starts, e0_test).get("shrink_test")
+    score_pred.drive = base_drive
+    if shrink_test is None:
+        shrink_test = shrink
 
     # ---- the gap of the nominal model
     progress("diagnose: residual analysis")
@@ -130,22 +229,30 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
         "current_a": G.signal_gap(r0i, idx, len(sd), sd.dt_s, masks, sd.voltage_v, o_i, sd.voltage_v[o_idx - 1],
                                   short_error=e0i, replay_error=rep_i),
     }
+    if not data.has_current:
+        del signals["current_a"]
     worst = G.worst_regimes(signals)
     summary = (f"nominal model: short-horizon nrmse theta {e0t:.3g}, current {e0i:.3g}; open-loop replay "
                f"theta error {rep_t:.3g} of its spread (drifts), current {rep_i:.3g}; "
                f"worst regimes: {', '.join(worst) if worst else 'none stands out'}")
-    fin = pair_res.get(tuple(found)) if len(found) == 2 else after_res[found[0]]
+    fin = pair_res.get(tuple(found[:2]), after_res[found[0]] if found else (rbt, rbi))
     unexplained = ""
     if not explained:
         rr = _combined_regimes(fin[0], fin[1], idx, masks)
         e_fin = combined_error(*fin)
         hot = [f"{k} ({v / e_fin:.2f}x)" for k, v in sorted(rr.items(), key=lambda kv: -kv[1]) if v > 1.2 * e_fin]
-        unexplained = (f"no catalog effect explains the gap (best held-out shrink {shrink:.2f}); the remaining "
-                       f"error lies in: {', '.join(hot) if hot else 'all regimes alike (noise-like)'}")
+        what = ("nothing in the catalog explains it" if not found else
+                f"{' + '.join(found)} explains only part of the gap")
+        unexplained = (f"{what} (best held-out shrink {ranked[0].shrink:.2f}, t = {t_first:.1f} against the "
+                       f"refitted nominal model); the remaining error lies in: "
+                       f"{', '.join(hot) if hot else 'all regimes alike (noise-like)'}")
     report = dict(metric=METRIC, metric_description=METRIC_DESCRIPTION.format(
         h=horizon, hs=horizon * data.dt_s, w=warmup), model_kind="dc_motor_gear", split=split_model,
         gap=GapReport(signals=signals, worst_regimes=worst, summary=summary), effects=ranked, pairs=pairs,
-        found=found, explained=explained, unexplained=unexplained, warnings=warnings, advice=advice)
+        found=found, explained=explained, unexplained=unexplained, warnings=warnings, advice=advice,
+        shrink_test=shrink_test, significance=t_first, not_identified=not_identified, drive_refit=drive_refit,
+        drive_uncertainty=drive_unc,
+        quantization=quant)
     plot_data = dict(kind="dc_motor_gear", t_s=sd.t_s[idx], speed=speed[idx], idx=idx,
                      before={"theta_rad": r0t, "current_a": r0i}, after={"theta_rad": fin[0], "current_a": fin[1]},
                      found=found, scales={"theta_rad": score_pred.scale_theta_rad,

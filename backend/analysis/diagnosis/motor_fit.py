@@ -27,6 +27,8 @@ class Fit:
     uncertainty: dict[str, dict[str, float]]
     fit_error: float
     effects: tuple = field(default_factory=tuple)
+    drive: object = None  # the drive refitted beside the effect (DriveParams), None: as given
+    drive_scales: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -89,6 +91,10 @@ def _effect_from(name: str, free: dict[str, float], fixed: dict[str, float | str
 
 def grid_candidates(name: str, pred: Predictor) -> list[dict[str, float | str]]:
     """Discrete parameter sets to try (fixed per local fit)."""
+    if name == "current_sensor_offset" and not pred.data.has_current:
+        return []
+    if name == "encoder_quantization" and getattr(pred, "speed_only", False):
+        return []
     if name == "input_delay":
         h = pred.data.dt_s / pred.substeps
         return [{"delay_s": k * h} for k in range(0, 8 * pred.substeps + 1)]
@@ -113,11 +119,21 @@ def grid_candidates(name: str, pred: Predictor) -> list[dict[str, float | str]]:
 class EffectFitter:
     """Fits single effects and pairs on the fit segments of one predictor."""
 
-    def __init__(self, pred: Predictor, fit_starts: np.ndarray):
+    def __init__(self, pred: Predictor, fit_starts: np.ndarray, tolerance: float = 0.0,
+                 drive_keys: tuple[str, ...] = ()):
         self.pred = pred
         self.starts = fit_starts
         self.n_evals = 0
         self.diff_step = 1e-3
+        self.tolerance = tolerance
+        self.drive_keys = tuple(drive_keys) if tolerance > 0 else ()
+        self.nominal_drive = pred.drive
+        self.drive0 = pred.drive  # starting drive of every local fit (set after the drive refit)
+
+    def _keys_for(self, names) -> tuple[str, ...]:
+        """Drive parameters refitted beside effects ``names``: not those the effect itself scales."""
+        skip = {"inertia_mismatch": "inertia_kg_m2", "viscous_mismatch": "viscous_damping_nm_s_per_rad"}
+        return tuple(k for k in self.drive_keys if k not in {skip.get(n) for n in names})
 
     def residual_vector(self, effects) -> np.ndarray:
         self.n_evals += 1
@@ -128,10 +144,15 @@ class EffectFitter:
         return float(np.sqrt(np.sum(self.residual_vector(effects) ** 2)))
 
     # ---- one local fit over the free parameters of one or more effects -------------------
-    def _local(self, items, base=()):
-        """items: list of (name, specs, fixed, x0 in scale units). Returns (effects, x, jac, cost)."""
+    def _local(self, items, base=(), drive_free: bool = False):
+        """items: list of (name, specs, fixed, x0 in scale units). Returns (effects, x, jac, cost);
+        with ``drive_free`` the drive's parameters (``_keys_for``) are refitted too, their scales
+        appended to x (within the tolerance around the model file's values); ``self.pred.drive``
+        is left at the fitted drive."""
         sizes = [len(it[1]) for it in items]
         all_specs = [sp for it in items for sp in it[1]]
+        keys = self._keys_for([it[0] for it in items]) if drive_free else ()
+        n_eff = len(all_specs)
 
         def build(x):
             effs, pos = [], 0
@@ -139,14 +160,21 @@ class EffectFitter:
                 free = {sp.name: float(x[pos + j] * sp.scale) for j, sp in enumerate(specs)}
                 effs.append(_effect_from(name, free, fixed))
                 pos += n
+            if keys:
+                self.pred.drive = scaled_drive(self.nominal_drive, dict(zip(keys, x[n_eff:], strict=True)))
             return tuple(base) + tuple(effs)
 
         x0 = np.concatenate([np.asarray(it[3], float) for it in items]) if all_specs else np.zeros(0)
-        if not all_specs:
-            effs = build(x0)
-            return effs, x0, None, 0.5 * self.error(effs) ** 2
         lo = np.array([sp.lo / sp.scale for sp in all_specs])
         hi = np.array([sp.hi / sp.scale for sp in all_specs])
+        if keys:
+            d0 = np.array([getattr(self.drive0, k) / getattr(self.nominal_drive, k) for k in keys])
+            x0 = np.concatenate([x0, d0])
+            lo = np.concatenate([lo, np.full(len(keys), 1 - self.tolerance)])
+            hi = np.concatenate([hi, np.full(len(keys), 1 + self.tolerance)])
+        if not x0.size:
+            effs = build(x0)
+            return effs, x0, None, 0.5 * self.error(effs) ** 2
         x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
         res = least_squares(lambda x: self.residual_vector(build(x)), x0, bounds=(lo, hi),
                             diff_step=self.diff_step, xtol=1e-4, ftol=1e-5, max_nfev=60)
@@ -168,6 +196,10 @@ class EffectFitter:
             out[name] = {sp.name: float(np.sqrt(max(cov[pos + j, pos + j], 0.0)) * sp.scale)
                          for j, sp in enumerate(specs)}
             pos += len(specs)
+        keys = self._keys_for([it[0] for it in items])
+        if jac.shape[1] == pos + len(keys) and keys:
+            out["drive"] = {k: float(np.sqrt(max(cov[pos + j, pos + j], 0.0)) * getattr(self.nominal_drive, k))
+                            for j, k in enumerate(keys)}
         return out
 
     def _rebuild(self, items, x):
@@ -176,15 +208,27 @@ class EffectFitter:
             free = {sp.name: float(x[pos + j] * sp.scale) for j, sp in enumerate(specs)}
             effs.append(_effect_from(name, free, fixed))
             pos += len(specs)
+        keys = self._keys_for([it[0] for it in items])
+        if len(x) == pos + len(keys) and keys:
+            self.pred.drive = scaled_drive(self.nominal_drive, dict(zip(keys, x[pos:], strict=True)))
         return tuple(effs)
+
+    def _drive_result(self, items, x) -> tuple[object, dict[str, float]]:
+        keys = self._keys_for([it[0] for it in items])
+        n_eff = sum(len(it[1]) for it in items)
+        if len(x) == n_eff + len(keys) and keys:
+            sc = dict(zip(keys, (float(v) for v in x[n_eff:]), strict=True))
+            return scaled_drive(self.nominal_drive, sc), sc
+        return self.pred.drive, {}
 
     # ---- single effects -------------------------------------------------------------------
     def fit_single(self, name: str, base: tuple = ()) -> Fit:
         """Fit one effect; ``base``: effects held fixed on top of the nominal model."""
+        self.pred.drive = self.drive0
         specs, fixed = continuous_specs(name, self.pred)
         grid = grid_candidates(name, self.pred)
         if not grid:
-            return Fit((name,), {name: {}}, {}, self.error(base), ())
+            return Fit((name,), {name: {}}, {}, self.error(base), (), self.drive0)
         if name == "cogging_torque":
             grid = self._cogging_grid(specs, fixed, base)
         if name == "backlash":
@@ -194,20 +238,24 @@ class EffectFitter:
             fx = {**fixed, **{k: v for k, v in g.items() if k != "_x0"}}
             starts = [g["_x0"]] if "_x0" in g else _start_points(specs)
             for x0 in starts:
+                self.pred.drive = self.drive0
                 items = [(name, specs, fx, x0)]
                 effs, x, jac, cost = self._local(items, base)
                 if best is None or cost < best[3]:
                     best = (items, x, jac, cost, fx)
         items, x, jac, cost, fx = best
         items = [(name, specs, fx, x)]
+        self.pred.drive = self.drive0
         effs = self._rebuild(items, x)
+        drive = self.drive0
         params = {name: _public_params(effs[0])}
         unc = self._uncertainty(items, x, jac)
         if name == "stribeck_friction" and name in unc:
             unc[name]["static_nm"] = float(np.hypot(unc[name].pop("static_extra_nm"), unc[name]["coulomb_nm"]))
         if name == "input_delay":
             unc[name] = {"delay_s": 0.5 * self.pred.data.dt_s / self.pred.substeps}
-        return Fit((name,), params, unc, float(np.sqrt(2 * cost)), effs)
+        self.pred.drive = self.drive0
+        return Fit((name,), params, unc, float(np.sqrt(2 * cost)), effs, drive, {})
 
     def _cogging_grid(self, specs, fixed, base=()) -> list[dict]:
         """Cogging is strongly non-linear in (periods, phase): a Gauss-Newton step on the
@@ -240,9 +288,11 @@ class EffectFitter:
         return [{"_x0": [widths[i] / specs[0].scale]} for i in order]
 
     # ---- pairs ------------------------------------------------------------------------------
-    def fit_pair(self, a: Fit, b: Fit) -> Fit:
+    def refine(self, fits: tuple[Fit, ...]) -> Fit:
+        """Refit the effects of ``fits`` jointly, the drive's own parameters beside them
+        (within the tolerance) when the fitter has drive keys."""
         items = []
-        for f in (a, b):
+        for f in fits:
             name = f.names[0]
             specs, fixed = continuous_specs(name, self.pred)
             pub = f.params[name]
@@ -254,10 +304,17 @@ class EffectFitter:
             else:
                 x0 = [float(pub[sp.name]) / sp.scale for sp in specs]
             items.append((name, specs, fx, x0))
-        effs, x, jac, cost = self._local(items)
+        self.pred.drive = fits[0].drive or self.drive0
+        effs, x, jac, cost = self._local(items, drive_free=bool(self.drive_keys))
+        drive, dsc = self._drive_result(items, x)
+        self.pred.drive = drive
         params = {e.name: _public_params(e) for e in effs}
         unc = self._uncertainty(items, x, jac)
-        return Fit(tuple(e.name for e in effs), params, unc, float(np.sqrt(2 * cost)), effs)
+        self.pred.drive = self.drive0
+        return Fit(tuple(e.name for e in effs), params, unc, float(np.sqrt(2 * cost)), effs, drive, dsc)
+
+    def fit_pair(self, a: Fit, b: Fit) -> Fit:
+        return self.refine((a, b))
 
 
 def _start_points(specs: list[ParamSpec]) -> list[list[float]]:
@@ -270,3 +327,49 @@ def _start_points(specs: list[ParamSpec]) -> list[list[float]]:
 def _public_params(effect) -> dict[str, float | str]:
     # Effect.params() walks __dataclass_fields__, which also lists the ClassVar ``name``
     return {k: (v if isinstance(v, str) else float(v)) for k, v in effect.params().items() if k != "name"}
+
+
+# ---- the drive's own parameters ---------------------------------------------------------------
+DRIVE_KEYS = ("resistance_ohm", "torque_constant_nm_per_a", "inertia_kg_m2", "viscous_damping_nm_s_per_rad")
+
+
+def scaled_drive(drive, scales: dict[str, float]):
+    """The drive with R, K_T = K_e (one scale), J and b multiplied by ``scales``."""
+    ch = {k: getattr(drive, k) * s for k, s in scales.items()}
+    if "torque_constant_nm_per_a" in scales:
+        ch["back_emf_constant_v_s_per_rad"] = drive.back_emf_constant_v_s_per_rad * scales["torque_constant_nm_per_a"]
+    return drive.with_changes(**ch)
+
+
+def refit_drive(fitter: EffectFitter, tolerance: float, keys=DRIVE_KEYS, base=(),
+                identifiable: tuple[str, ...] = DRIVE_KEYS):
+    """Least-squares refit of the drive's parameters on the fit segments, each within
+    [1 - tolerance, 1 + tolerance] of the model file's value (the model is "roughly known").
+    Sets ``fitter.pred.drive`` and returns (scales, 1-sigma of the scales, at_bound keys).
+    Cluster-robust uncertainty as for the effects."""
+    pred = fitter.pred
+    keys = [k for k in keys if k in identifiable]
+    if tolerance <= 0 or not keys:
+        return {}, {}, []
+    nominal = pred.drive
+
+    def resid(x):
+        pred.drive = scaled_drive(nominal, dict(zip(keys, x, strict=True)))
+        return fitter.residual_vector(base)
+
+    x0 = np.ones(len(keys))
+    res = least_squares(resid, x0, bounds=(x0 - tolerance, x0 + tolerance), diff_step=1e-3, xtol=1e-4,
+                        ftol=1e-5, max_nfev=40)
+    scales = dict(zip(keys, (float(v) for v in res.x), strict=True))
+    pred.drive = scaled_drive(nominal, scales)
+    r = fitter.residual_vector(base)
+    h, n_seg = pred.horizon, len(fitter.starts)
+    jac = res.jac
+    jt = jac.reshape(2, n_seg, h, -1).transpose(1, 0, 2, 3).reshape(n_seg, 2 * h, -1)
+    rt = r.reshape(2, n_seg, h).transpose(1, 0, 2).reshape(n_seg, 2 * h)
+    bread = np.linalg.pinv(jac.T @ jac)
+    meat = sum(np.outer(jt[s].T @ rt[s], jt[s].T @ rt[s]) for s in range(n_seg))
+    sd = np.sqrt(np.clip(np.diag(bread @ meat @ bread), 0, None))
+    unc = dict(zip(keys, (float(v) for v in sd), strict=True))
+    at_bound = [k for k, v in scales.items() if abs(abs(v - 1.0) - tolerance) < 1e-3 * max(tolerance, 1e-9)]
+    return scales, unc, at_bound

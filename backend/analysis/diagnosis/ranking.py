@@ -16,6 +16,8 @@ from api_schema.diagnosis import Advice, EffectResult, PairResult
 PARSIMONY = 0.02
 PAIR_GAIN = 0.08
 PAIR_T = 3.0
+SINGLE_T = 3.0
+MIN_GAIN = 0.03
 EXPLAINED_SHRINK = 0.2
 ALIKE_CORR = 0.9
 
@@ -65,10 +67,20 @@ def rank(effects: list[EffectResult]) -> list[EffectResult]:
     return sorted(effects, key=rank_key)
 
 
-def verdict(ranked: list[EffectResult], pairs: list[PairResult]) -> tuple[list[str], bool, float]:
-    """(found effect names, explained?, final held-out shrink)."""
+def verdict(ranked: list[EffectResult], pairs: list[PairResult], significance: float | None = None,
+            baseline_error: float | None = None) -> tuple[list[str], bool, float]:
+    """(found effect names, explained?, final held-out shrink).
+
+    ``significance``: paired t of the best single effect against the (refitted) nominal model
+    over held-out segments, and ``baseline_error`` that model's held-out error. When the best
+    effect removes less than ``MIN_GAIN`` of it or with t < ``SINGLE_T``, nothing is found:
+    nothing in the catalog explains the gap (never the name of an effect that changed nothing)."""
     best = ranked[0]
     found, shrink = [best.name], best.shrink
+    if significance is not None:
+        base = best.error_before if baseline_error is None else baseline_error
+        if significance < SINGLE_T or best.error_after > (1.0 - MIN_GAIN) * base:
+            return [], False, best.shrink
     if pairs:
         bp = min(pairs, key=lambda p: p.error_after * (1.0 + PARSIMONY * sum(N_FREE.get(n, 1) for n in p.names)))
         if bp.error_after < (1.0 - PAIR_GAIN) * best.error_after and bp.significance >= PAIR_T:

@@ -5,9 +5,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from backend.analysis.diagnosis.benchmark import nominal_model_doc
 from sim.effects import Rig, make_effect
+from sim.params import NOMINAL
 from sim.plant import Plant
+
+
+def nominal_model_doc(drive=NOMINAL) -> dict:
+    keys = ("resistance_ohm", "inductance_h", "torque_constant_nm_per_a", "back_emf_constant_v_s_per_rad",
+            "inertia_kg_m2", "viscous_damping_nm_s_per_rad", "gear_ratio", "supply_voltage_v")
+    return {"kind": "dc_motor_gear", **{k: getattr(drive, k) for k in keys}}
 
 
 def repo_root() -> Path:

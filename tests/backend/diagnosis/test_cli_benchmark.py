@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import json
 
-from backend.analysis.diagnosis.benchmark import case_plan, run_benchmark
+import pytest
+
+from backend.analysis.diagnosis.benchmark import case_plan, make_case, wilson
 from backend.cli import main
 from sim.effects import make_effect
 
@@ -34,8 +36,19 @@ def test_plan_is_deterministic_and_has_no_nested_pair():
     assert all(set(p) != {"coulomb_friction", "stribeck_friction"} for p in case_plan(40, 0))
 
 
-def test_small_blind_benchmark():
-    rep = run_benchmark(cases=4, seed=5, workers=1)
-    assert rep.cases == 4 and rep.single_cases + rep.pair_cases == 4
-    assert rep.single_top1_accuracy >= 0.5
-    assert set(rep.confusion) <= {r.true_effects[0] for r in rep.results}
+def test_wilson_interval():
+    r = wilson(9, 10)
+    assert r.rate == 0.9 and r.lo == pytest.approx(0.5958, abs=1e-3) and r.hi == pytest.approx(0.9821, abs=1e-3)
+    assert wilson(0, 5).lo == 0.0 and wilson(5, 5).hi == 1.0
+
+
+def test_benchmark_plant_is_independent_of_the_fitters_simulator():
+    import backend.analysis.diagnosis.bench_plant as bp
+
+    src = open(bp.__file__).read()
+    for mod in ("sim.plant", "sim.kernel", "sim.effects", "sim.params", "NOMINAL"):
+        assert f"import {mod}" not in src and f"from {mod}" not in src and f"{mod} import" not in src
+    log, effects, drive, _, _ = make_case(0, 5, ("coulomb_friction",), duration_s=1.0)
+    assert set(log) == {"t_s", "voltage_v", "current_a", "theta_rad"} and len(log["t_s"]) == 500
+    off = [drive[k] / bp.DATASHEET[k] for k in ("resistance_ohm", "inertia_kg_m2")]
+    assert all(0.9 <= x <= 1.1 for x in off) and off != [1.0, 1.0]

@@ -21,9 +21,9 @@ def _write_csv(path, cols: dict[str, np.ndarray]) -> None:
 
 def test_missing_column_is_named(tmp_path, model_doc):
     log = sim_log(n=600)
-    del log["current_a"]
+    del log["voltage_v"]
     _write_csv(tmp_path / "log.csv", log)
-    with pytest.raises(ValueError, match="missing column.*current_a"):
+    with pytest.raises(ValueError, match="missing column.*voltage_v"):
         diagnose(tmp_path / "log.csv", model_doc)
 
 

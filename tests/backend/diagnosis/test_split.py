@@ -32,8 +32,11 @@ def test_prediction_segments_and_their_warm_up_stay_in_their_block():
 
 def test_report_records_the_split(model_doc):
     rep = diagnose(sim_log(make_effect("coulomb_friction"), n=3000), model_doc, n_pairs=1)
-    assert rep.split.kind == "alternating_blocks"
-    assert not np.intersect1d(indices(rep.split.fit_ranges), indices(rep.split.score_ranges)).size
+    assert rep.split.kind == "nested_blocks"
+    f, c, t = (indices(r) for r in (rep.split.fit_ranges, rep.split.score_ranges, rep.split.test_ranges))
+    assert t.size and not np.intersect1d(f, c).size and not np.intersect1d(f, t).size
+    assert not np.intersect1d(c, t).size
+    assert rep.effects[0].shrink_test is not None and rep.shrink_test is not None
     val = diagnose(sim_log(make_effect("coulomb_friction"), n=3000), model_doc,
                    validate=sim_log(make_effect("coulomb_friction"), n=3000, seed=7), n_pairs=1)
     assert val.split.kind == "validation_log" and val.split.score_source == "validation_log"

@@ -1,0 +1,84 @@
+"""Several runs (issue 12): filters, derivatives, warm-ups and blocks never cross a run boundary;
+a glued log (time or position restarting inside one file) is split into runs with a warning."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from api_schema.diagnosis import TRANSMITTER_LOG_COLUMNS, LinearAxisModel
+from backend.analysis.diagnosis import diagnose
+from backend.analysis.diagnosis.axis import AxisData
+from backend.analysis.diagnosis.logio import check_log, concat_logs, log_from_arrays
+from backend.analysis.diagnosis.motor import MotorData, scored_indices, segment_starts
+from backend.analysis.diagnosis.split import NESTED_PATTERN, run_blocks
+from sim.effects import make_effect
+
+from .conftest import sim_log
+
+REQ = TRANSMITTER_LOG_COLUMNS
+
+
+def _two_runs():
+    a = sim_log(make_effect("coulomb_friction", torque_nm=3e-4), n=1500, seed=1)
+    b = sim_log(make_effect("coulomb_friction", torque_nm=3e-4), n=1500, seed=2)
+    b = {k: -v if k in ("voltage_v", "current_a", "theta_rad") else v for k, v in b.items()}
+    return a, b
+
+
+def test_filters_never_cross_a_run_boundary():
+    a, b = _two_runs()
+    la, lb = (check_log(log_from_arrays(x), REQ, "theta_rad") for x in (a, b))
+    glued = concat_logs([la, lb])
+    assert glued.run_ranges == [(0, 1500), (1500, 3000)]
+    whole, sa, sb = (MotorData.from_log(x) for x in (glued, la, lb))
+    for attr in ("speed_causal_rad_s", "theta_causal_fit_rad"):
+        joined = np.concatenate([getattr(sa, attr), getattr(sb, attr)])
+        assert np.array_equal(getattr(whole, attr), joined), attr
+    # the same for the zero-phase filter and the derivatives of the force-domain model
+    cols = {"t_s": glued["t_s"], "f": glued["voltage_v"], "q": glued["theta_rad"]}
+    m = LinearAxisModel(kind="linear_axis", input_column="f", position_column="q", position_filter_hz=40.0,
+                        decimation=2, drop_start_samples=10)
+    ax = AxisData(check_log(log_from_arrays(cols), ("t_s", "f", "q"), "q"), m)
+    parts = [AxisData(check_log(log_from_arrays({k: v[s] for k, v in cols.items()}), ("t_s", "f", "q"), "q"), m)
+             for s in (slice(0, 1500), slice(1500, 3000))]
+    for key in ("qd", "qdd"):
+        assert np.allclose(ax.columns()[key], np.concatenate([p.columns()[key] for p in parts]), atol=1e-9)
+
+
+def test_blocks_and_segments_stay_inside_their_run():
+    runs = [(0, 1300), (1300, 2100), (2100, 4000)]
+    blocks = run_blocks(runs, 500, NESTED_PATTERN)
+    for label, ranges in blocks.items():
+        for a, b in ranges:
+            assert any(r0 <= a and b <= r1 for r0, r1 in runs), (label, a, b)
+        starts = segment_starts(ranges, 50, 25)
+        used = scored_indices(starts, 50)
+        assert all(any(r0 <= k - 40 and k + 50 < r1 for r0, r1 in runs) for k in starts)
+        assert used.size
+
+
+def test_glued_log_is_split_with_a_warning(model_doc):
+    a, b = _two_runs()
+    glued = {k: np.concatenate([a[k], b[k]]) for k in a}  # time and position restart at 0
+    log = check_log(log_from_arrays(glued), REQ, "theta_rad")
+    assert log.run_ranges == [(0, 1500), (1500, 3000)]
+    assert any("row 1500" in w and "split into runs" in w for w in log.warnings)
+    # position only restarting (time goes on) is found too
+    glued["t_s"] = np.arange(3000) * 0.002
+    glued["theta_rad"][1500:] += 5.0
+    log = check_log(log_from_arrays(glued), REQ, "theta_rad")
+    assert log.run_ranges == [(0, 1500), (1500, 3000)] and "position jumps" in log.warnings[0]
+    rep = diagnose(glued, model_doc, n_pairs=1)
+    assert rep.split.runs == [(0, 1500), (1500, 3000)]
+    assert any("split into runs" in w for w in rep.warnings)
+    assert rep.found[0] == "coulomb_friction"
+
+
+def test_several_run_files_and_a_repeated_time_stamp(model_doc):
+    a, b = _two_runs()
+    rep = diagnose([a, b], model_doc, n_pairs=1)
+    assert rep.split.runs == [(0, 1500), (1500, 3000)]
+    a["t_s"][700] = a["t_s"][699]
+    with pytest.raises(ValueError, match="row 700"):
+        diagnose([a, b], model_doc, n_pairs=1)
