@@ -84,7 +84,16 @@ class LinearAxisModel(BaseModel):
     mass_kg: float | None = None
     viscous_friction_n_s_per_m: float | None = None
     offset_n: float | None = None
-    position_filter_hz: float = Field(default=100.0, gt=0)
+    position_filter_hz: float | None = Field(default=None, gt=0, description=(
+        "cutoff of the zero-phase position filter; None: chosen from the data (held-out error of the "
+        "nominal model over a grid of cutoffs below the Nyquist rate)"))
+    known_load_sin_n: float | None = Field(default=None, description=(
+        "a known position-dependent load (e.g. gravity m g l of a pendulum): known_load_sin_n * "
+        "sin(position + known_load_zero) is added to the model, not fitted"))
+    known_load_zero: float = 0.0
+    exclude_standstill: bool = Field(default=True, description=(
+        "leave standstill rows (|speed| < 1 % of its 99th percentile) out of the regression and the "
+        "score: there the force can be anything inside the static friction band"))
     decimation: int = Field(default=10, ge=1)
     drop_start_samples: int = Field(default=49, ge=0)
 
@@ -211,6 +220,9 @@ class BenchmarkCase(BaseModel):
     correct: bool = Field(description="single: top1 is the withheld effect; pair: both are found")
     spurious: list[str] = Field(default_factory=list, description="found effects that were not withheld")
     shrink: float = Field(description="held-out shrink of the found model on the test blocks")
+    best_single: str = Field(default="", description="the best single effect on the choice blocks")
+    best_single_gain: float = Field(default=0.0, description="its error gain over the refitted nominal model")
+    significance: float = Field(default=0.0, description="its paired t over choice segments")
     excitation: str
     current_noise_a: float
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from scipy.optimize import lsq_linear
 from scipy.signal import butter, decimate, filtfilt
 
 from api_schema.diagnosis import EffectResult, GapReport, HeldOutSplit, LinearAxisModel, PairResult
@@ -60,7 +61,7 @@ class AxisData:
     def __init__(self, log, model: LinearAxisModel, filter_hz: float | None = None):
         self.model = model
         self.dt_s = log.dt_s
-        self.filter_hz = model.position_filter_hz if filter_hz is None else filter_hz
+        self.filter_hz = (model.position_filter_hz or 100.0) if filter_hz is None else filter_hz
         fs = 1.0 / self.dt_s
         if self.filter_hz >= 0.5 * fs:
             raise ValueError(f"position_filter_hz {self.filter_hz} is above the Nyquist rate {0.5 * fs}")
@@ -129,6 +130,8 @@ def _design(cols, model: LinearAxisModel, extra: dict[str, np.ndarray], free_ext
     """Regressor matrix of the free parameters, and the known part to subtract from y."""
     names, mats = [], []
     known = np.zeros(len(cols["qd"]))
+    if model.known_load_sin_n:
+        known += model.known_load_sin_n * np.sin(cols["q"] + model.known_load_zero)
     for col, par in BASE:
         val = getattr(model, par)
         if val is None or par == free_extra:
@@ -142,8 +145,17 @@ def _design(cols, model: LinearAxisModel, extra: dict[str, np.ndarray], free_ext
     return names, np.column_stack(mats) if mats else np.zeros((len(known), 0)), known
 
 
-def _ols(x, y, rows):
+NON_NEGATIVE = ("mass_kg", "viscous_friction_n_s_per_m", "coulomb_n")
+
+
+def _ols(x, y, rows, names=()):
+    """Least squares; mass, viscous friction and Coulomb friction are constrained to >= 0
+    (a physically impossible fit is not reported: the bound holds instead and is flagged)."""
     theta, *_ = np.linalg.lstsq(x[rows], y[rows], rcond=None)
+    neg = [k for k, n in enumerate(names) if n in NON_NEGATIVE and theta[k] < 0]
+    if neg:
+        lo = np.array([0.0 if n in NON_NEGATIVE else -np.inf for n in names])
+        theta = lsq_linear(x[rows], y[rows], bounds=(lo, np.full(len(names), np.inf))).x
     r = y[rows] - x[rows] @ theta
     dof = max(len(rows) - x.shape[1], 1)
     cov = (r @ r / dof) * np.linalg.pinv(x[rows].T @ x[rows])
@@ -204,7 +216,7 @@ def _fit(cand, data: AxisData, rows, model, extra_base=None):
         extra.update(cand.extra_fn(cols, g, data))
         names, x, known = _design(cols, model, extra, cand.free_extra)
         target = cand.target_fn(data.y, g) if cand.target_fn else data.y
-        theta, std = _ols(x, target - known, rows)
+        theta, std = _ols(x, target - known, rows, names)
         err = float(np.linalg.norm(data.y[rows] - (known + x @ theta)[rows]))
         if best is None or err < best[0]:
             best = (err, g, theta, std, names)
@@ -255,8 +267,42 @@ def _test(y, pred, p0, rows) -> dict:
     return {"error_after_test": e1, "shrink_test": 1 - e1 / e0}
 
 
+FILTER_GRID_HZ = (2.0, 3.0, 5.0, 8.0, 12.0, 20.0, 30.0, 50.0, 80.0, 100.0, 150.0, 250.0)
+
+
+def moving_rows(data: AxisData) -> np.ndarray:
+    qd = np.abs(data.columns()["qd"])
+    return qd >= 0.01 * max(float(np.percentile(qd, 99)), 1e-300)
+
+
+def choose_filter_hz(log, model: LinearAxisModel, block_s: float) -> tuple[float, dict[str, float]]:
+    """The position filter cutoff with the lowest held-out error of the nominal model, on
+    alternating blocks of the fit log only (a validation log is never used to choose it)."""
+    fs = 1.0 / log.dt_s
+    grid = [f for f in FILTER_GRID_HZ if f < 0.45 * fs] or [0.2 * fs]
+    nominal = AxisCandidate("nominal", [None], lambda c, g, d: {})
+    errs = {}
+    for f in grid:
+        d = AxisData(log, model, filter_hz=f)
+        block = max(int(round(block_s / (d.dt_s * model.decimation))), 20)
+        b = run_blocks(d.runs, min(block, max(len(d.y) // 2, 1)), ("fit", "score"))
+        fr, sr = indices(b["fit"]), indices(b["score"])
+        if model.exclude_standstill:
+            mv = moving_rows(d)
+            fr, sr = fr[mv[fr]], sr[mv[sr]]
+        _, _, th, _, names = _fit(nominal, d, fr, model)
+        errs[f"{f:g}"] = rel_err(d.y, _predict(nominal, None, d, model, th, names), sr)
+    best = min(errs, key=errs.get)
+    return float(best), errs
+
+
 def diagnose_axis(log, model: LinearAxisModel, validate=None, *, block_s: float = 2.0, nested: bool = True,
                   progress: Callable[[str], None] = lambda s: None) -> tuple[dict, dict]:
+    filter_note = {}
+    if model.position_filter_hz is None:
+        progress("diagnose: choosing the position filter cutoff")
+        hz, filter_note = choose_filter_hz(log, model, block_s)
+        model = model.model_copy(update={"position_filter_hz": hz})
     fit_d = AxisData(log, model)
     score_d = AxisData(validate, model) if validate is not None else fit_d
     n_fit = len(fit_d.y)
@@ -273,6 +319,15 @@ def diagnose_axis(log, model: LinearAxisModel, validate=None, *, block_s: float 
         split = dict(kind="nested_blocks" if nested else "alternating_blocks",
                      block_s=block * fit_d.dt_s * model.decimation, score_source="log")
     fit_rows, score_rows, test_rows = indices(fit_ranges), indices(score_ranges), indices(test_ranges)
+    n_still = 0
+    if model.exclude_standstill:
+        mv_fit, mv_score = moving_rows(fit_d), moving_rows(score_d)
+        if np.mean(mv_fit) < 0.05:
+            raise ValueError(f"{log.source}: the position hardly moves ({100 * np.mean(mv_fit):.1f} % of the rows "
+                             "move): a log without motion identifies nothing; excite the axis")
+        n_still = int(np.count_nonzero(~mv_fit[fit_rows]) + np.count_nonzero(~mv_score[score_rows]))
+        fit_rows = fit_rows[mv_fit[fit_rows]]
+        score_rows, test_rows = score_rows[mv_score[score_rows]], test_rows[mv_score[test_rows]]
     split_model = HeldOutSplit(fit_ranges=fit_ranges, score_ranges=score_ranges, test_ranges=test_ranges,
                                n_fit=len(fit_rows), n_score=len(score_rows), n_test=len(test_rows),
                                runs=fit_d.runs, **split)
@@ -287,6 +342,7 @@ def diagnose_axis(log, model: LinearAxisModel, validate=None, *, block_s: float 
     cols = score_d.columns()
     scale = float(np.sqrt(np.mean(y[score_rows] ** 2)))
     masks = G.regime_masks(cols["qd"], y, cols["qdd"], score_d.dt_s * model.decimation)
+    masks.update(G.position_masks(cols["q"]))
     r0 = 100 * (y - p0) / scale
     reg0 = G.regime_errors(r0[score_rows], score_rows, masks)
     cands = _candidates(fit_d, fit_d.nominal_pred, model)
@@ -307,6 +363,9 @@ def diagnose_axis(log, model: LinearAxisModel, validate=None, *, block_s: float 
             note = f"{cand.free_extra} is fitted in the nominal model already"
         if name == "encoder_quantization":
             note = "position grid detected; the filtered derivatives do not depend on it"
+        at_zero = [n for n, v in params.items() if n in NON_NEGATIVE and v == 0.0]
+        if at_zero:
+            note = (note + "; " if note else "") + f"{', '.join(at_zero)} held at 0 (the free fit was negative)"
         results.append(EffectResult(name=name, params=params, uncertainty=unc, error_before=e0, error_after=e1,
                                     shrink=1 - e1 / e0, per_signal={"force": (e0, e1)},
                                     per_regime={k: (reg0[k], v) for k, v in
@@ -359,7 +418,9 @@ def diagnose_axis(log, model: LinearAxisModel, validate=None, *, block_s: float 
                        f"error lies in: {', '.join(hot) if hot else 'all regimes alike (noise-like)'}")
     coul = next(e for e in results if e.name == "coulomb_friction")
     coul_fit = float(100 * fits["coulomb_friction"][3] / np.linalg.norm(fit_d.y[fit_rows]))
-    reference = {"nominal_fit_error_percent": e0_fit, "nominal_held_out_error_percent": e0,
+    reference = {"position_filter_hz": float(model.position_filter_hz), "standstill_rows_excluded": float(n_still),
+                 **{f"filter_choice_error_percent_at_{k}_hz": v for k, v in filter_note.items()},
+                 "nominal_fit_error_percent": e0_fit, "nominal_held_out_error_percent": e0,
                  "coulomb_fit_error_percent": coul_fit, "coulomb_held_out_error_percent": coul.error_after}
     report = dict(metric=METRIC, metric_description=(
         "100 ||y - y_hat|| / ||y|| of the input force predicted by the inverse dynamic model (IDIM-LS, "

@@ -10,7 +10,8 @@ must not be an inverse crime, so its logs come from code that shares nothing wit
   a Lorentzian Stribeck curve with its own viscous part, backlash as two inertias with a stiff
   damped contact spring across the gap (a random load share), a soft-knee saturation, a delay
   that is not a multiple of any substep, two-harmonic cogging, a rounding encoder with a random
-  zero, at the head or at the motor.
+  zero, at the head or at the motor. ``gravity_load`` (a torque T sin(head angle) on the head) is
+  outside the catalog on purpose: a gap that no catalog effect explains.
 * Coloured sensor noise: AR(1) current noise, AR(1) angle noise on continuous sensors.
 
 No import of sim.plant, sim.kernel, sim.effects or sim.params.
@@ -130,6 +131,7 @@ def simulate(u: np.ndarray, drive: dict[str, float], effects: dict[str, dict], r
     c_c = 2 * 0.5 * math.sqrt(k_c * jl) if bl else 0.0
     cog = effects.get("cogging_torque")
     cf = effects.get("coulomb_friction")
+    grav = effects.get("gravity_load")
     sf = effects.get("stribeck_friction")
 
     def friction(w):
@@ -149,6 +151,8 @@ def simulate(u: np.ndarray, drive: dict[str, float], effects: dict[str, dict], r
             p = cog["periods_per_rev"]
             tau -= cog["amplitude_nm"] * (math.sin(p * th + cog["phase_rad"])
                                           + cog["second_harmonic"] * math.sin(2 * p * th + 2 * cog["phase_rad"]))
+        if grav:  # outside the catalog: a pendulum-like load on the head, a function of the head angle
+            tau -= grav["torque_head_nm"] / N * math.sin((x[2] if bl else th) / N)
         if not bl:
             return [w, tau / J]
         d, dd = th - x[2], w - x[3]

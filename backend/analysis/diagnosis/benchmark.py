@@ -84,6 +84,8 @@ def run_case(args) -> BenchmarkCase:
     return BenchmarkCase(index=index, seed=seed, true_effects=truth, true_params=params, found=rep.found,
                          top1=top1, correct=bool(correct), spurious=spurious,
                          shrink=float(rep.shrink_test if rep.shrink_test is not None else 0.0),
+                         best_single=rep.effects[0].name, significance=rep.significance,
+                         best_single_gain=rep.reference.get("best_single_gain_over_refit", 0.0),
                          excitation=kinds, current_noise_a=noise_a)
 
 
@@ -101,6 +103,8 @@ def _score(results: list[BenchmarkCase], seed: int | None) -> BenchmarkSeed:
 def run_benchmark(cases: int = 40, seeds: tuple[int, ...] = (100, 101, 102), workers: int | None = None,
                   cluster=None, duration_s: float = DURATION_S,
                   progress: Callable[[str], None] = lambda s: None) -> BenchmarkReport:
+    from . import axis, engine, motor_diagnose, motor_fit  # noqa: F401  (pinned before workers fork)
+
     jobs = [(i, s, names, duration_s) for s in seeds for i, names in enumerate(case_plan(cases, s))]
     done = [0]
 

@@ -44,6 +44,14 @@ def regime_masks(speed: np.ndarray, u: np.ndarray, accel: np.ndarray, dt_s: floa
     return masks
 
 
+def position_masks(pos: np.ndarray) -> dict[str, np.ndarray]:
+    """Four position bands (quartiles of the position): a gap that depends on position (a load
+    that varies with the angle, cogging) shows as bands of unequal error."""
+    edges = np.percentile(pos, [25, 50, 75])
+    band = np.digitize(pos, edges)
+    return {f"position_q{k + 1}": band == k for k in range(4)}
+
+
 def _corr_outside(x: np.ndarray, y: np.ndarray | None, max_lag: int) -> float:
     x = x - x.mean()
     n = len(x)

@@ -63,6 +63,7 @@ def _test_fields(pred, effects, starts, e0) -> dict:
 
 
 N_REFINE = 4
+N_SECOND = 6
 N_FREE_DRIVE = {"encoder_quantization": 0}
 
 
@@ -173,8 +174,11 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
     first = ranked[0].name
     seconds = []
     fitter.drive0 = fits[first].drive or base_drive
-    for name in CATALOG if n_pairs > 1 else ():
-        if name != first and fits[first].effects:
+    # second candidates: the N_SECOND best singles on the fit segments (a second effect that
+    # changes nothing alone is not looked for on top of the first)
+    cands = [n for n in sorted(CATALOG, key=lambda n: fits[n].fit_error) if n != first][:N_SECOND]
+    for name in cands if n_pairs > 1 else ():
+        if fits[first].effects:
             progress(f"diagnose: fitting {name} on top of {first}")
             seconds.append(fitter.fit_single(name, base=fits[first].effects))
     fitter.drive0 = base_drive
@@ -250,7 +254,9 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
         h=horizon, hs=horizon * data.dt_s, w=warmup), model_kind="dc_motor_gear", split=split_model,
         gap=GapReport(signals=signals, worst_regimes=worst, summary=summary), effects=ranked, pairs=pairs,
         found=found, explained=explained, unexplained=unexplained, warnings=warnings, advice=advice,
-        shrink_test=shrink_test, significance=t_first, not_identified=not_identified, drive_refit=drive_refit,
+        shrink_test=shrink_test, significance=t_first, not_identified=not_identified,
+        reference={"refitted_nominal_error": eb, "best_single_gain_over_refit": 1 - ranked[0].error_after / eb},
+        drive_refit=drive_refit,
         drive_uncertainty=drive_unc,
         quantization=quant)
     plot_data = dict(kind="dc_motor_gear", t_s=sd.t_s[idx], speed=speed[idx], idx=idx,

@@ -16,8 +16,8 @@ from api_schema.diagnosis import Advice, EffectResult, PairResult
 PARSIMONY = 0.02
 PAIR_GAIN = 0.08
 PAIR_T = 3.0
-SINGLE_T = 3.0
-MIN_GAIN = 0.03
+SINGLE_T = 2.0
+MIN_GAIN = 0.05
 EXPLAINED_SHRINK = 0.2
 ALIKE_CORR = 0.9
 
