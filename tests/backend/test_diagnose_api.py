@@ -28,7 +28,7 @@ def model_doc():
             "torque_constant_nm_per_a": d.torque_constant_nm_per_a,
             "back_emf_constant_v_s_per_rad": d.back_emf_constant_v_s_per_rad, "inertia_kg_m2": d.inertia_kg_m2,
             "viscous_damping_nm_s_per_rad": d.viscous_damping_nm_s_per_rad, "gear_ratio": d.gear_ratio,
-            "supply_voltage_v": d.supply_voltage_v}
+            "supply_voltage_v": d.supply_voltage_v, "drive_tolerance": 0.0}
 
 
 def log_csv():
@@ -53,10 +53,10 @@ def test_diagnose_endpoint_ranks_the_hidden_effect_first(client, tmp_path):
 
 
 def test_diagnose_endpoint_names_a_missing_column(client):
-    bad = "t_s,voltage_v,theta_rad\n0,0,0\n0.002,1,0\n"
+    bad = "t_s,voltage_v,current_a\n0,0,0\n0.002,1,0\n"
     r = client.post("/api/v1/diagnose", json={"log_csv": bad, "model": model_doc()})
     assert r.status_code == 422
-    assert "current_a" in r.text
+    assert "missing column(s) theta_rad" in r.text
 
 
 def test_diagnose_endpoint_takes_several_runs(client):

@@ -152,7 +152,7 @@ def simulate(u: np.ndarray, drive: dict[str, float], effects: dict[str, dict], r
             tau -= cog["amplitude_nm"] * (math.sin(p * th + cog["phase_rad"])
                                           + cog["second_harmonic"] * math.sin(2 * p * th + 2 * cog["phase_rad"]))
         if grav:  # outside the catalog: a pendulum-like load on the head, a function of the head angle
-            tau -= grav["torque_head_nm"] / N * math.sin((x[2] if bl else th) / N)
+            tau -= grav["torque_head_nm"] / N * math.sin(grav.get("periods_per_head_rev", 1) * (x[2] if bl else th) / N)
         if not bl:
             return [w, tau / J]
         d, dd = th - x[2], w - x[3]

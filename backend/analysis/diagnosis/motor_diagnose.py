@@ -14,7 +14,7 @@ from . import gap as G
 from .motor import MotorData, Predictor, combined_error, drive_from_model, scored_indices, segment_starts, smooth_speed
 from .motor_fit import DRIVE_KEYS, EffectFitter, refit_drive
 from .quant import quantization_evidence
-from .ranking import alike_warnings, rank, verdict
+from .ranking import alike_warnings, excitation_advice, rank, verdict
 from .split import NESTED_PATTERN, run_blocks
 
 METRIC = "short_horizon_nrmse"
@@ -38,10 +38,13 @@ def _errs(pred: Predictor, effects, starts) -> tuple[float, float, float, np.nda
 
 
 def segment_t(res_a, res_b, horizon: int) -> float:
-    """Paired t statistic over held-out segments of (SSE with a) - (SSE with b)."""
+    """Paired t statistic over held-out segments of log(SSE with a / SSE with b): > 0 when b
+    predicts better. The log ratio keeps a few segments with large errors (a reversal, a step)
+    from swamping a consistent gain, which a t on the SSE differences would."""
     sa = (res_a[0] ** 2 + res_a[1] ** 2).reshape(-1, horizon).sum(axis=1)
     sb = (res_b[0] ** 2 + res_b[1] ** 2).reshape(-1, horizon).sum(axis=1)
-    d = sa - sb
+    eps = 1e-9 * max(float(np.mean(sa)), 1e-300)
+    d = np.log((sa + eps) / (sb + eps))
     sd = float(np.std(d, ddof=1))
     return float(np.mean(d) / sd * np.sqrt(len(d))) if sd > 0 else 0.0
 
@@ -204,6 +207,7 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
     found, explained, shrink = verdict(ranked, pairs, significance=t_first, baseline_error=eb)
     warnings, advice = alike_warnings(deltas, ranked)
     warnings = warnings_pre + warnings
+    advice += excitation_advice(float(np.mean(masks["low_speed"])))
     quant = quantization_evidence(data.theta_rad, data.run_ranges, model.gear_ratio) if not speed_only else \
         {"found": "no", "reason": "no position readings (speed_column)"}
     if quant.get("found") == "yes" and "encoder_quantization" not in found:

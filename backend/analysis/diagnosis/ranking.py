@@ -47,6 +47,12 @@ EXPERIMENTS: dict[frozenset, str] = {
     frozenset({"backlash", "coulomb_friction"}):
         "slow reversals with a dwell at zero speed and an encoder on the output (head) side: play "
         "shows as lost motion at each reversal",
+    frozenset({"cogging_torque", "stribeck_friction"}):
+        "slow constant-speed crawls (a few motor turns per second) in both directions: cogging repeats with "
+        "the motor angle, Stribeck friction depends on speed only",
+    frozenset({"cogging_torque", "coulomb_friction"}):
+        "slow constant-speed crawls in both directions: cogging repeats with the motor angle, Coulomb "
+        "friction is constant at any speed",
     frozenset({"backlash", "cogging_torque"}):
         "slow constant-speed crawl over several motor turns: cogging repeats with motor angle, play "
         "appears only at reversals",
@@ -57,6 +63,21 @@ EXPERIMENTS: dict[frozenset, str] = {
 }
 GENERIC_EXPERIMENT = ("widen the excitation: slow ramps through zero speed, steps of several amplitudes to steady "
                       "state, and a chirp past the mechanical pole, in both directions")
+
+
+SLOW_SHARE = 0.05
+SLOW_MOTION = ("cogging needs slow motion: add slow voltage ramps or constant-speed crawls (a few motor turns "
+               "per second, both directions) so that the detent torque is not averaged out by inertia")
+
+
+def excitation_advice(low_speed_share: float) -> list[Advice]:
+    """The log's share of samples in the low-speed band (1-10 % of the top speed): cogging and
+    breakaway friction show only there."""
+    if low_speed_share >= SLOW_SHARE:
+        return []
+    return [Advice(effects=("cogging_torque", "stribeck_friction"),
+                   reason=f"only {100 * low_speed_share:.1f} % of the samples are at low speed",
+                   experiment=SLOW_MOTION)]
 
 
 def rank_key(e: EffectResult) -> float:

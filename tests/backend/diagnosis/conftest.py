@@ -43,4 +43,5 @@ def sim_log(*effects, n: int = 5000, seed: int = 1, noise_a: float = 0.003) -> d
 
 @pytest.fixture
 def model_doc() -> dict:
-    return nominal_model_doc()
+    """The simulator's exact drive: no drive refit (that is tested on its own, test_robust.py)."""
+    return {**nominal_model_doc(), "drive_tolerance": 0.0}

@@ -45,7 +45,8 @@ def test_a_gap_outside_the_catalog_is_not_given_an_effects_name():
     rng = np.random.default_rng(4)
     u, _ = BP.excitation(rng, 3000)
     drive = dict(BP.DATASHEET)
-    log = BP.simulate(u, drive, {"gravity_load": {"torque_head_nm": 0.12}}, rng)
+    # a load periodic in the head angle (3 per head turn): no catalog effect has that shape
+    log = BP.simulate(u, drive, {"gravity_load": {"torque_head_nm": 0.15, "periods_per_head_rev": 3}}, rng)
     rep = diagnose(log, BP.model_doc(), n_pairs=1)
     assert rep.found == [] and not rep.explained
     assert rep.unexplained.startswith("nothing in the catalog explains it")
@@ -95,3 +96,10 @@ def test_linear_axis_without_motion_identifies_nothing():
     log["q"] = np.full_like(log["q"], 0.1)
     with pytest.raises(ValueError, match="identifies nothing"):
         diagnose(log, {"kind": "linear_axis", "input_column": "f", "position_column": "q", "decimation": 1})
+
+
+def test_the_advisor_asks_for_slow_motion_when_the_log_has_none():
+    from backend.analysis.diagnosis.ranking import SLOW_MOTION, excitation_advice
+
+    assert excitation_advice(0.01)[0].experiment == SLOW_MOTION
+    assert "cogging needs slow motion" in SLOW_MOTION and excitation_advice(0.2) == []
