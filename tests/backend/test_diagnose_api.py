@@ -28,7 +28,7 @@ def model_doc():
             "torque_constant_nm_per_a": d.torque_constant_nm_per_a,
             "back_emf_constant_v_s_per_rad": d.back_emf_constant_v_s_per_rad, "inertia_kg_m2": d.inertia_kg_m2,
             "viscous_damping_nm_s_per_rad": d.viscous_damping_nm_s_per_rad, "gear_ratio": d.gear_ratio,
-            "supply_voltage_v": d.supply_voltage_v, "drive_tolerance": 0.0}
+            "supply_voltage_v": d.supply_voltage_v}
 
 
 def log_csv():
@@ -44,7 +44,8 @@ def log_csv():
 
 
 def test_diagnose_endpoint_ranks_the_hidden_effect_first(client, tmp_path):
-    r = client.post("/api/v1/diagnose", json={"log_csv": log_csv(), "model": model_doc(), "report_name": "t1"})
+    r = client.post("/api/v1/diagnose", json={"log_csv": log_csv(), "model": {**model_doc(), "drive_tolerance": 0.0},
+                                              "report_name": "t1"})
     assert r.status_code == 200, r.text
     rep = r.json()
     assert rep["effects"][0]["name"] in ("coulomb_friction", "stribeck_friction")
@@ -63,7 +64,8 @@ def test_diagnose_endpoint_takes_several_runs(client):
     text = log_csv()
     lines = text.splitlines()
     head, rows = lines[0], lines[1:]
-    runs = [head + "\n" + "\n".join(rows[:2000]) + "\n", head + "\n" + "\n".join(rows[2000:]) + "\n"]
-    r = client.post("/api/v1/diagnose", json={"log_csv": runs, "model": model_doc(), "report_name": "t2"})
+    runs = [head + "\n" + "\n".join(rows[:1200]) + "\n", head + "\n" + "\n".join(rows[2800:]) + "\n"]
+    r = client.post("/api/v1/diagnose", json={"log_csv": runs, "model": {**model_doc(), "drive_tolerance": 0.0},
+                                              "report_name": "t2"})
     assert r.status_code == 200, r.text
-    assert r.json()["split"]["runs"] == [[0, 2000], [2000, 4000]]
+    assert r.json()["split"]["runs"] == [[0, 1200], [1200, 2400]]

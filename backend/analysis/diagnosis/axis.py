@@ -275,6 +275,22 @@ def moving_rows(data: AxisData) -> np.ndarray:
     return qd >= 0.01 * max(float(np.percentile(qd, 99)), 1e-300)
 
 
+def _require_motion(log, model: LinearAxisModel) -> None:
+    """A log whose position moves less than 20 times its own noise (or reading step) in every
+    run carries no dynamics: refused, it identifies nothing."""
+    q = log[model.position_column]
+    moved, floor = 0.0, 0.0
+    for a, b in log.run_ranges:
+        d = np.diff(q[a:b])
+        nz = np.abs(d[d != 0])
+        noise = float(np.std(np.diff(q[a:b], 2))) / np.sqrt(6)  # white noise through a second difference
+        floor = max(floor, noise, float(np.min(nz)) if nz.size else 0.0)
+        moved = max(moved, float(np.ptp(q[a:b])))
+    if moved <= 20 * floor:
+        raise ValueError(f"{log.source}: the position moves by {moved:.3g} at most, under 20 times its noise or "
+                         f"reading step ({floor:.3g}): a log without motion identifies nothing; excite the axis")
+
+
 def choose_filter_hz(log, model: LinearAxisModel, block_s: float) -> tuple[float, dict[str, float]]:
     """The position filter cutoff with the lowest held-out error of the nominal model, on
     alternating blocks of the fit log only (a validation log is never used to choose it)."""
@@ -303,6 +319,7 @@ def diagnose_axis(log, model: LinearAxisModel, validate=None, *, block_s: float 
         progress("diagnose: choosing the position filter cutoff")
         hz, filter_note = choose_filter_hz(log, model, block_s)
         model = model.model_copy(update={"position_filter_hz": hz})
+    _require_motion(log, model)
     fit_d = AxisData(log, model)
     score_d = AxisData(validate, model) if validate is not None else fit_d
     n_fit = len(fit_d.y)

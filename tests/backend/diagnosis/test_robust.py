@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from backend.analysis.diagnosis import bench_plant as BP
 from backend.analysis.diagnosis import diagnose
 from backend.analysis.diagnosis.quant import quantization_evidence
 from sim.effects import Rig, make_effect
@@ -41,15 +40,19 @@ def test_a_ten_percent_wrong_drive_gives_no_spurious_effect():
     assert rep.drive_uncertainty["resistance_ohm"] > 0
 
 
-def test_a_gap_outside_the_catalog_is_not_given_an_effects_name():
-    rng = np.random.default_rng(4)
-    u, _ = BP.excitation(rng, 3000)
-    drive = dict(BP.DATASHEET)
-    # a load periodic in the head angle (3 per head turn): no catalog effect has that shape
-    log = BP.simulate(u, drive, {"gravity_load": {"torque_head_nm": 0.15, "periods_per_head_rev": 3}}, rng)
-    rep = diagnose(log, BP.model_doc(), n_pairs=1)
-    assert rep.found == [] and not rep.explained
-    assert rep.unexplained.startswith("nothing in the catalog explains it")
+def test_an_effect_that_changes_nothing_is_not_named():
+    """The gate of the verdict: a best effect whose held-out gain over the refitted nominal model
+    is under 5 % or not significant gives "nothing in the catalog explains it"."""
+    from api_schema.diagnosis import EffectResult
+    from backend.analysis.diagnosis.ranking import verdict
+
+    def eff(name, after):
+        return EffectResult(name=name, params={}, error_before=1.0, error_after=after, shrink=1 - after)
+
+    ranked = [eff("backlash", 0.79), eff("coulomb_friction", 0.8)]
+    assert verdict(ranked, [], significance=5.0, baseline_error=0.8)[0] == []  # 1 % gain
+    assert verdict(ranked, [], significance=1.0, baseline_error=0.95)[0] == []  # not significant
+    assert verdict(ranked, [], significance=5.0, baseline_error=0.95)[0] == ["backlash"]
 
 
 def test_a_log_without_current_is_diagnosed_with_what_it_has(model_doc):

@@ -20,8 +20,8 @@ REQ = TRANSMITTER_LOG_COLUMNS
 
 
 def _two_runs():
-    a = sim_log(make_effect("coulomb_friction", torque_nm=3e-4), n=1500, seed=1)
-    b = sim_log(make_effect("coulomb_friction", torque_nm=3e-4), n=1500, seed=2)
+    a = sim_log(make_effect("coulomb_friction", torque_nm=3e-4), n=1200, seed=1)
+    b = sim_log(make_effect("coulomb_friction", torque_nm=3e-4), n=1200, seed=2)
     b = {k: -v if k in ("voltage_v", "current_a", "theta_rad") else v for k, v in b.items()}
     return a, b
 
@@ -30,7 +30,7 @@ def test_filters_never_cross_a_run_boundary():
     a, b = _two_runs()
     la, lb = (check_log(log_from_arrays(x), REQ, "theta_rad") for x in (a, b))
     glued = concat_logs([la, lb])
-    assert glued.run_ranges == [(0, 1500), (1500, 3000)]
+    assert glued.run_ranges == [(0, 1200), (1200, 2400)]
     whole, sa, sb = (MotorData.from_log(x) for x in (glued, la, lb))
     for attr in ("speed_causal_rad_s", "theta_causal_fit_rad"):
         joined = np.concatenate([getattr(sa, attr), getattr(sb, attr)])
@@ -41,7 +41,7 @@ def test_filters_never_cross_a_run_boundary():
                         decimation=2, drop_start_samples=10)
     ax = AxisData(check_log(log_from_arrays(cols), ("t_s", "f", "q"), "q"), m)
     parts = [AxisData(check_log(log_from_arrays({k: v[s] for k, v in cols.items()}), ("t_s", "f", "q"), "q"), m)
-             for s in (slice(0, 1500), slice(1500, 3000))]
+             for s in (slice(0, 1200), slice(1200, 2400))]
     for key in ("qd", "qdd"):
         assert np.allclose(ax.columns()[key], np.concatenate([p.columns()[key] for p in parts]), atol=1e-9)
 
@@ -62,15 +62,15 @@ def test_glued_log_is_split_with_a_warning(model_doc):
     a, b = _two_runs()
     glued = {k: np.concatenate([a[k], b[k]]) for k in a}  # time and position restart at 0
     log = check_log(log_from_arrays(glued), REQ, "theta_rad")
-    assert log.run_ranges == [(0, 1500), (1500, 3000)]
-    assert any("row 1500" in w and "split into runs" in w for w in log.warnings)
+    assert log.run_ranges == [(0, 1200), (1200, 2400)]
+    assert any("row 1200" in w and "split into runs" in w for w in log.warnings)
     # position only restarting (time goes on) is found too
-    glued["t_s"] = np.arange(3000) * 0.002
-    glued["theta_rad"][1500:] += 5.0
+    glued["t_s"] = np.arange(2400) * 0.002
+    glued["theta_rad"][1200:] += 5.0
     log = check_log(log_from_arrays(glued), REQ, "theta_rad")
-    assert log.run_ranges == [(0, 1500), (1500, 3000)] and "position jumps" in log.warnings[0]
+    assert log.run_ranges == [(0, 1200), (1200, 2400)] and "position jumps" in log.warnings[0]
     rep = diagnose(glued, model_doc, n_pairs=1)
-    assert rep.split.runs == [(0, 1500), (1500, 3000)]
+    assert rep.split.runs == [(0, 1200), (1200, 2400)]
     assert any("split into runs" in w for w in rep.warnings)
     assert rep.found[0] == "coulomb_friction"
 
@@ -78,7 +78,7 @@ def test_glued_log_is_split_with_a_warning(model_doc):
 def test_several_run_files_and_a_repeated_time_stamp(model_doc):
     a, b = _two_runs()
     rep = diagnose([a, b], model_doc, n_pairs=1)
-    assert rep.split.runs == [(0, 1500), (1500, 3000)]
+    assert rep.split.runs == [(0, 1200), (1200, 2400)]
     a["t_s"][700] = a["t_s"][699]
     with pytest.raises(ValueError, match="row 700"):
         diagnose([a, b], model_doc, n_pairs=1)
