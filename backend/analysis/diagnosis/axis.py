@@ -31,6 +31,7 @@ from api_schema.diagnosis import EffectResult, GapReport, HeldOutSplit, LinearAx
 from sim.effects import CATALOG
 
 from . import gap as G
+from .axis_guards import choose_filter_hz, moving_rows, require_motion
 from .quant import quantization_evidence
 from .ranking import alike_warnings, rank, verdict
 from .split import NESTED_PATTERN, indices, run_blocks
@@ -267,51 +268,6 @@ def _test(y, pred, p0, rows) -> dict:
     return {"error_after_test": e1, "shrink_test": 1 - e1 / e0}
 
 
-FILTER_GRID_HZ = (2.0, 3.0, 5.0, 8.0, 12.0, 20.0, 30.0, 50.0, 80.0, 100.0, 150.0, 250.0)
-
-
-def moving_rows(data: AxisData) -> np.ndarray:
-    qd = np.abs(data.columns()["qd"])
-    return qd >= 0.01 * max(float(np.percentile(qd, 99)), 1e-300)
-
-
-def _require_motion(log, model: LinearAxisModel) -> None:
-    """A log whose position moves less than 20 times its own noise (or reading step) in every
-    run carries no dynamics: refused, it identifies nothing."""
-    q = log[model.position_column]
-    moved, floor = 0.0, 0.0
-    for a, b in log.run_ranges:
-        d = np.diff(q[a:b])
-        nz = np.abs(d[d != 0])
-        noise = float(np.std(np.diff(q[a:b], 2))) / np.sqrt(6)  # white noise through a second difference
-        floor = max(floor, noise, float(np.min(nz)) if nz.size else 0.0)
-        moved = max(moved, float(np.ptp(q[a:b])))
-    if moved <= 20 * floor:
-        raise ValueError(f"{log.source}: the position moves by {moved:.3g} at most, under 20 times its noise or "
-                         f"reading step ({floor:.3g}): a log without motion identifies nothing; excite the axis")
-
-
-def choose_filter_hz(log, model: LinearAxisModel, block_s: float) -> tuple[float, dict[str, float]]:
-    """The position filter cutoff with the lowest held-out error of the nominal model, on
-    alternating blocks of the fit log only (a validation log is never used to choose it)."""
-    fs = 1.0 / log.dt_s
-    grid = [f for f in FILTER_GRID_HZ if f < 0.45 * fs] or [0.2 * fs]
-    nominal = AxisCandidate("nominal", [None], lambda c, g, d: {})
-    errs = {}
-    for f in grid:
-        d = AxisData(log, model, filter_hz=f)
-        block = max(int(round(block_s / (d.dt_s * model.decimation))), 20)
-        b = run_blocks(d.runs, min(block, max(len(d.y) // 2, 1)), ("fit", "score"))
-        fr, sr = indices(b["fit"]), indices(b["score"])
-        if model.exclude_standstill:
-            mv = moving_rows(d)
-            fr, sr = fr[mv[fr]], sr[mv[sr]]
-        _, _, th, _, names = _fit(nominal, d, fr, model)
-        errs[f"{f:g}"] = rel_err(d.y, _predict(nominal, None, d, model, th, names), sr)
-    best = min(errs, key=errs.get)
-    return float(best), errs
-
-
 def diagnose_axis(log, model: LinearAxisModel, validate=None, *, block_s: float = 2.0, nested: bool = True,
                   progress: Callable[[str], None] = lambda s: None) -> tuple[dict, dict]:
     filter_note = {}
@@ -319,7 +275,7 @@ def diagnose_axis(log, model: LinearAxisModel, validate=None, *, block_s: float 
         progress("diagnose: choosing the position filter cutoff")
         hz, filter_note = choose_filter_hz(log, model, block_s)
         model = model.model_copy(update={"position_filter_hz": hz})
-    _require_motion(log, model)
+    require_motion(log, model)
     fit_d = AxisData(log, model)
     score_d = AxisData(validate, model) if validate is not None else fit_d
     n_fit = len(fit_d.y)
