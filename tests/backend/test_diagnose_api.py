@@ -44,7 +44,8 @@ def log_csv():
 
 
 def test_diagnose_endpoint_ranks_the_hidden_effect_first(client, tmp_path):
-    r = client.post("/api/v1/diagnose", json={"log_csv": log_csv(), "model": model_doc(), "report_name": "t1"})
+    r = client.post("/api/v1/diagnose", json={"log_csv": log_csv(), "model": {**model_doc(), "drive_tolerance": 0.0},
+                                              "report_name": "t1"})
     assert r.status_code == 200, r.text
     rep = r.json()
     assert rep["effects"][0]["name"] in ("coulomb_friction", "stribeck_friction")
@@ -53,7 +54,18 @@ def test_diagnose_endpoint_ranks_the_hidden_effect_first(client, tmp_path):
 
 
 def test_diagnose_endpoint_names_a_missing_column(client):
-    bad = "t_s,voltage_v,theta_rad\n0,0,0\n0.002,1,0\n"
+    bad = "t_s,voltage_v,current_a\n0,0,0\n0.002,1,0\n"
     r = client.post("/api/v1/diagnose", json={"log_csv": bad, "model": model_doc()})
     assert r.status_code == 422
-    assert "current_a" in r.text
+    assert "missing column(s) theta_rad" in r.text
+
+
+def test_diagnose_endpoint_takes_several_runs(client):
+    text = log_csv()
+    lines = text.splitlines()
+    head, rows = lines[0], lines[1:]
+    runs = [head + "\n" + "\n".join(rows[:1200]) + "\n", head + "\n" + "\n".join(rows[2800:]) + "\n"]
+    r = client.post("/api/v1/diagnose", json={"log_csv": runs, "model": {**model_doc(), "drive_tolerance": 0.0},
+                                              "report_name": "t2"})
+    assert r.status_code == 200, r.text
+    assert r.json()["split"]["runs"] == [[0, 1200], [1200, 2400]]

@@ -16,6 +16,8 @@ from api_schema.diagnosis import Advice, EffectResult, PairResult
 PARSIMONY = 0.02
 PAIR_GAIN = 0.08
 PAIR_T = 3.0
+SINGLE_T = 2.0
+MIN_GAIN = 0.05
 EXPLAINED_SHRINK = 0.2
 ALIKE_CORR = 0.9
 
@@ -45,6 +47,12 @@ EXPERIMENTS: dict[frozenset, str] = {
     frozenset({"backlash", "coulomb_friction"}):
         "slow reversals with a dwell at zero speed and an encoder on the output (head) side: play "
         "shows as lost motion at each reversal",
+    frozenset({"cogging_torque", "stribeck_friction"}):
+        "slow constant-speed crawls (a few motor turns per second) in both directions: cogging repeats with "
+        "the motor angle, Stribeck friction depends on speed only",
+    frozenset({"cogging_torque", "coulomb_friction"}):
+        "slow constant-speed crawls in both directions: cogging repeats with the motor angle, Coulomb "
+        "friction is constant at any speed",
     frozenset({"backlash", "cogging_torque"}):
         "slow constant-speed crawl over several motor turns: cogging repeats with motor angle, play "
         "appears only at reversals",
@@ -57,6 +65,21 @@ GENERIC_EXPERIMENT = ("widen the excitation: slow ramps through zero speed, step
                       "state, and a chirp past the mechanical pole, in both directions")
 
 
+SLOW_SHARE = 0.05
+SLOW_MOTION = ("cogging needs slow motion: add slow voltage ramps or constant-speed crawls (a few motor turns "
+               "per second, both directions) so that the detent torque is not averaged out by inertia")
+
+
+def excitation_advice(low_speed_share: float) -> list[Advice]:
+    """The log's share of samples in the low-speed band (1-10 % of the top speed): cogging and
+    breakaway friction show only there."""
+    if low_speed_share >= SLOW_SHARE:
+        return []
+    return [Advice(effects=("cogging_torque", "stribeck_friction"),
+                   reason=f"only {100 * low_speed_share:.1f} % of the samples are at low speed",
+                   experiment=SLOW_MOTION)]
+
+
 def rank_key(e: EffectResult) -> float:
     return e.error_after * (1.0 + PARSIMONY * N_FREE.get(e.name, 1))
 
@@ -65,10 +88,20 @@ def rank(effects: list[EffectResult]) -> list[EffectResult]:
     return sorted(effects, key=rank_key)
 
 
-def verdict(ranked: list[EffectResult], pairs: list[PairResult]) -> tuple[list[str], bool, float]:
-    """(found effect names, explained?, final held-out shrink)."""
+def verdict(ranked: list[EffectResult], pairs: list[PairResult], significance: float | None = None,
+            baseline_error: float | None = None) -> tuple[list[str], bool, float]:
+    """(found effect names, explained?, final held-out shrink).
+
+    ``significance``: paired t of the best single effect against the (refitted) nominal model
+    over held-out segments, and ``baseline_error`` that model's held-out error. When the best
+    effect removes less than ``MIN_GAIN`` of it or with t < ``SINGLE_T``, nothing is found:
+    nothing in the catalog explains the gap (never the name of an effect that changed nothing)."""
     best = ranked[0]
     found, shrink = [best.name], best.shrink
+    if significance is not None:
+        base = best.error_before if baseline_error is None else baseline_error
+        if significance < SINGLE_T or best.error_after > (1.0 - MIN_GAIN) * base:
+            return [], False, best.shrink
     if pairs:
         bp = min(pairs, key=lambda p: p.error_after * (1.0 + PARSIMONY * sum(N_FREE.get(n, 1) for n in p.names)))
         if bp.error_after < (1.0 - PAIR_GAIN) * best.error_after and bp.significance >= PAIR_T:
