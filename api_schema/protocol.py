@@ -131,6 +131,7 @@ class TxStatus(_Msg):
     fault: str | None = None
     telemetry_on: bool = False
     moving: bool = False
+    boot_id: str | None = None  # changes at every power-up: a new value means the device rebooted
 
 
 class TelemetryBatch(_Msg):
@@ -162,6 +163,7 @@ class DetStatus(_Msg):
     firmware: str
     placed: bool
     battery_pct: float
+    boot_id: str | None = None  # changes at every power-up: a new value means the device rebooted
 
 
 class Beam(_Msg):

@@ -2,13 +2,38 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import BaseModel, ConfigDict, Field
 
 
+class LinkHealth(BaseModel):
+    """One device link (transmitter or detector) as the service sees it."""
+
+    connected: bool
+    state: Literal["connecting", "connected", "reconnecting", "stalled", "disconnected"] = Field(
+        description="reconnecting: the link is lost and the driver is reconnecting with backoff; stalled: "
+                    "connected, but no telemetry/frames for 2 s while a job runs")
+    since: str | None = Field(default=None, description="ISO time the link was lost or stalled")
+    reason: str | None = None
+    link: str = Field(description="the transport (serial URL, pty path, sim:tx)")
+    reconnects: int = 0
+    reboots: int = Field(default=0, description="sessions the device started anew (new boot id, numbering restarted)")
+    last_reboot: str | None = None
+
+
+class DeviceHealth(BaseModel):
+    connected: bool = Field(description="both links connected")
+    transmitter: LinkHealth
+    detector: LinkHealth
+
+
 class HealthPublic(BaseModel):
-    status: str
+    status: Literal["ok", "degraded"] = Field(description="degraded while any device link is down or stalled")
     device: str
     version: str
+    reason: str | None = Field(default=None, description="why degraded, in words; null when ok")
+    devices: dict[str, DeviceHealth] = Field(default_factory=dict, description="per device pair (name: default, ...)")
 
 
 class StepResponsePublic(BaseModel):

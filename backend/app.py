@@ -13,6 +13,7 @@ from backend.api.headers import SecurityHeaders
 from backend.jobs.devices import open_node, service_devices
 from backend.jobs.runner import JobError
 from backend.plans.jobs import job_plan
+from backend.plans.recheck import reboot_recheck
 from backend.service import Service
 from backend.settings import Settings
 from backend.storage.automation import IdempotencyConflict
@@ -24,7 +25,8 @@ def create_app(settings: Settings | None = None, devices_factory=None, plan_fact
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
-        service = Service(settings, devices_factory or service_devices, plan_factory or job_plan, open_node)
+        service = Service(settings, devices_factory or service_devices, plan_factory or job_plan, open_node,
+                          recheck_factory=reboot_recheck)
         await service.start()
         app.state.service = service
         try:

@@ -21,11 +21,12 @@ CLOSE_TIMEOUT_S = 1.0  # per device link, when the service stops
 
 class Service:
     def __init__(self, settings: Settings, devices_factory: Callable, plan_factory: PlanFactory,
-                 connect_device: Callable | None = None):
+                 connect_device: Callable | None = None, recheck_factory: PlanFactory | None = None):
         self.settings = settings
         self.devices_factory = devices_factory
         self.connect_device = connect_device
         self.plan_factory = plan_factory
+        self.recheck_factory = recheck_factory  # the re-check plan after a device reboot
         self.broadcaster = Broadcaster()
         self.engine = make_engine(settings.db_url)
         sessions = make_sessionmaker(self.engine)
@@ -41,7 +42,8 @@ class Service:
     async def start(self) -> None:
         await self.webhooks.start()
         self.devices = await self.devices_factory(self.settings, self.broadcaster.publish)
-        self.runner = JobRunner(self.repo, self.devices, self.plan_factory, self.broadcaster.publish)
+        self.runner = JobRunner(self.repo, self.devices, self.plan_factory, self.broadcaster.publish,
+                                recheck_factory=self.recheck_factory)
         await self.runner.start()
 
     async def stop(self) -> None:

@@ -167,6 +167,17 @@ class TransmitterTwin:
         self._check_not_stopped()
         self.mode, self._move_pending = "idle", False
 
+    def reboot(self, controller_name: str) -> None:
+        """Power cycle: everything the firmware held in RAM is gone (mode idle, laser off, telemetry
+        off, no fault, queued output dropped); the controller is the power-on one. The drive and
+        its absolute encoder keep their physical state."""
+        self.mode, self.laser_on, self.telemetry_on, self.fault = "idle", False, False, None
+        self.omega_ref_rad_s, self.sweep_end_rad, self._move_pending, self._settled_count = 0.0, None, False, 0
+        self.telemetry, self.notices = [], []
+        self._controller = None
+        self.set_controller(controller_name)
+        self.theta_ref_rad = self.plant.measure().theta_rad
+
     # ---- the 500 Hz loop -------------------------------------------------------------------
     def tick(self) -> None:
         """One control period: sample, compute, apply (thesis §5.3 state machine)."""

@@ -72,6 +72,7 @@ class World:
         self._detsim: DetectorSim | None = None
         self._placements = 0
         self.battery_pct = 100.0
+        self.beam_blocked = False  # something (a person) stands in the beam: no light reaches the PSD
 
     # ---- geometry ------------------------------------------------------------------------
     def polar_of(self, x_mm: float, y_mm: float) -> tuple[float, float]:
@@ -111,8 +112,8 @@ class World:
         for k in range(n):
             self.tx.tick()
             t[k] = self.tx.plant.t_s
-            # with the laser off nothing reaches the PSD: present the beam as pointing away
-            th[k] = self.tx.plant.theta_head_rad + (0.0 if self.tx.laser_on else math.pi)
+            # with the laser off (or the beam blocked) nothing reaches the PSD: present the beam as pointing away
+            th[k] = self.tx.plant.theta_head_rad + (0.0 if self.tx.laser_on and not self.beam_blocked else math.pi)
         out = WorldOutput()
         out.telemetry, out.notices = self.tx.drain()
         if self._detsim is not None and n > 0:

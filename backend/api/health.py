@@ -7,7 +7,7 @@ from typing import Annotated
 import numpy as np
 from fastapi import APIRouter, Depends, Query, Request
 
-from api_schema.sim import HealthPublic, StepResponsePublic
+from api_schema.sim import DeviceHealth, HealthPublic, StepResponsePublic
 from backend.bench.sim import KI_V_PER_RAD_S, KP_V_PER_RAD
 from sim.plant import Plant
 from sim.rig import reference_rig
@@ -19,9 +19,26 @@ def get_settings(request: Request):
     return request.app.state.settings
 
 
+def _why(name: str, which: str, link: dict) -> str:
+    since = f" since {link['since']}" if link.get("since") else ""
+    return f"{name} {which} {link['state']}{since}: {link.get('reason') or 'no reason given'}"
+
+
 @router.get("/health", response_model=HealthPublic)
-def health(settings: Annotated[object, Depends(get_settings)]) -> HealthPublic:
-    return HealthPublic(status="ok", device=settings.device, version="0.1.0")
+def health(request: Request, settings: Annotated[object, Depends(get_settings)]) -> HealthPublic:
+    """``ok`` when every device link is connected and moving on, ``degraded`` (with the reason) otherwise."""
+    service = getattr(request.app.state, "service", None)
+    devices, reasons = {}, []
+    for name, node in (getattr(service, "devices", None) or {}).items():
+        link_health = getattr(node, "link_health", None)
+        if link_health is None:
+            continue
+        h = link_health()
+        devices[name] = DeviceHealth(connected=h["connected"], transmitter=h["transmitter"], detector=h["detector"])
+        reasons += [_why(name, which, h[which]) for which in ("transmitter", "detector")
+                    if h[which]["state"] != "connected"]
+    return HealthPublic(status="degraded" if reasons else "ok", device=settings.device, version="0.1.0",
+                        reason="; ".join(reasons) or None, devices=devices)
 
 
 @router.get("/sim/step-response", response_model=StepResponsePublic)

@@ -7,10 +7,16 @@ one shared simulated world, so the service's serial path runs end to end.
 Then e.g. ``laseralign serve --device /dev/pts/N,/dev/pts/M`` or ``--device socket://127.0.0.1:7000``.
 Real time by default; ``--lockstep`` lets the world advance only on the host's ``sim_advance``
 (append ``#lockstep`` to the device setting on the host side). Stop with Ctrl-C or SIGTERM.
+
+Faults for tests and demos, repeatable, T and D in seconds of emulator time (docs/service.md):
+
+    --fault link-drop:at=T,for=D[,device=transmitter|detector]   --fault reboot:at=T
+    --fault beam-block:at=T,for=D                                 --fault garble:rate=R
 """
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 
@@ -25,12 +31,19 @@ def _parse_xy(text: str) -> tuple[float, float]:
 
 def _emulate(args) -> int:
     from backend.emulator.core import EmulatorCore
+    from backend.emulator.faults import FaultPlan
     from backend.emulator.server import EmulatorServer
     from backend.emulator.worlds import DEFAULT_DETECTOR_AT_MM, sim_world
 
+    try:
+        faults = FaultPlan.parse(args.fault, seed=args.seed)
+    except ValueError as exc:
+        print(f"laseralign emulate: {exc}", file=sys.stderr)
+        return 2
     at = None if args.no_detector else (_parse_xy(args.detector_at) if args.detector_at else DEFAULT_DETECTOR_AT_MM)
     world = sim_world(args.seed, controller=args.controller, detector_at_mm=at)
-    runner = EmulatorServer(EmulatorCore(world, lockstep=args.lockstep), realtime=not args.lockstep)
+    core = EmulatorCore(world, lockstep=args.lockstep, faults=faults, boot_prefix=os.urandom(3).hex())
+    runner = EmulatorServer(core, realtime=not args.lockstep)
     mode = "lockstep" if args.lockstep else "real time"
     if args.tcp is not None:
         ports = runner.listen_tcp(args.host, args.tcp)
@@ -40,6 +53,8 @@ def _emulate(args) -> int:
         paths = runner.open_ptys()
         print(f"transmitter: {paths['tx']}", flush=True)
         print(f"detector: {paths['det']}", flush=True)
+    for fault in faults.faults:
+        print(f"fault: {fault}", file=sys.stderr, flush=True)
     print(f"emulating ({mode}, seed {args.seed}); Ctrl-C to stop", file=sys.stderr, flush=True)
 
     def _stop(signum, frame):
@@ -66,4 +81,8 @@ def register(sub) -> None:
     p.add_argument("--controller", default="best", help="the firmware's control law (sim.control name)")
     p.add_argument("--detector-at", default=None, metavar="X_MM,Y_MM", help="where the operator put the detector")
     p.add_argument("--no-detector", action="store_true", help="no detector placed")
+    p.add_argument("--fault", action="append", default=[], metavar="KIND:K=V,...",
+                   help="inject a fault (repeatable; T, D in s of emulator time): link-drop:at=T,for=D"
+                        "[,device=transmitter|detector], reboot:at=T[,device=...], beam-block:at=T,for=D, "
+                        "garble:rate=R")
     p.set_defaults(func=_emulate)

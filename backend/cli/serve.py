@@ -27,6 +27,13 @@ def _serve(args) -> int:
                                    "db_url": args.db}.items() if v is not None}
     settings = Settings(**overrides)
     _log_to_stderr()
+    from backend.factory import parse_device_setting
+
+    try:
+        parse_device_setting(settings.device)  # a malformed setting is a one-line error, not a traceback
+    except ValueError as exc:
+        print(f"laseralign serve: {exc}", file=sys.stderr)
+        return 2
     print(f"laseralign API: http://{settings.host}:{settings.port}/api/v1/health", flush=True)
     print(f"OpenAPI docs:   http://{settings.host}:{settings.port}/docs", flush=True)
     print(f"Console:        http://{settings.host}:{settings.port}/", flush=True)

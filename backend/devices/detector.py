@@ -13,7 +13,7 @@ import math
 from dataclasses import replace
 
 from api_schema import protocol as p
-from backend.devices.link import DeviceLink, DeviceTimeout
+from backend.devices.link import DeviceDisconnected, DeviceLink, DeviceTimeout
 from backend.devices.records import BeamEvent, DetectorStatus, PSDReading
 from backend.wire.codec import Frame
 
@@ -27,14 +27,16 @@ class DetectorDriver(DeviceLink):
         self._events: list[BeamEvent] = []
         self._readings: list[PSDReading] = []
         self._sync_us = -1
+        self._sync_waiting_us: int | None = None
         self._synced = asyncio.Event()
+        self.add_listener(self._synced)  # a lost link wakes the lockstep wait at once
 
     @property
     def status(self) -> DetectorStatus:
         return replace(self._status, connected=self.connected)
 
-    async def connect(self) -> DetectorStatus:
-        await super().connect()
+    async def connect(self, keep_trying: bool = False) -> DetectorStatus:
+        await super().connect(keep_trying=keep_trying)
         return self.status
 
     @property
@@ -59,13 +61,28 @@ class DetectorDriver(DeviceLink):
     async def wait_synced(self, t_us: int, timeout_s: float | None = None) -> None:
         """Simulator only (lockstep): wait for the detector's ``sim_sync`` stamped at ``t_us`` or later."""
         timeout_s = self.timeout_s if timeout_s is None else timeout_s
-        while self._sync_us < t_us:
-            self._synced.clear()
-            try:
-                await asyncio.wait_for(self._synced.wait(), timeout_s)
-            except TimeoutError:
-                raise DeviceTimeout(f"detector sent no sim_sync for t = {t_us} us within {timeout_s:g} s "
-                                    f"(last {self._sync_us} us); link: {self.transport.name}") from None
+        self._sync_waiting_us = t_us
+        try:
+            while self._sync_us < t_us:
+                if not self.connected:
+                    raise DeviceDisconnected(f"detector is not connected ({self.lost_reason})")
+                self._synced.clear()
+                try:
+                    await asyncio.wait_for(self._synced.wait(), timeout_s)
+                except TimeoutError:
+                    if self.state == "connected":
+                        self._lose(f"no sim_sync within {timeout_s:g} s")
+                    raise DeviceTimeout(f"detector sent no sim_sync for t = {t_us} us within {timeout_s:g} s "
+                                        f"(last {self._sync_us} us); link: {self.transport.name}") from None
+        finally:
+            self._sync_waiting_us = None
+
+    def _on_garbled(self) -> None:
+        """Lockstep: the lost frame may have been the sim_sync being waited for; do not wait for it
+        (the next advance brings a later one). What else it carried is lost either way."""
+        if self._sync_waiting_us is not None:
+            self._sync_us = max(self._sync_us, self._sync_waiting_us)
+            self._synced.set()
 
     def _on_message(self, frame: Frame, rx_s: float) -> None:
         msg, st = frame.msg, self._status

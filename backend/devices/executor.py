@@ -4,19 +4,32 @@ The plan executor next to ``backend.plans.world_executor``: same messages, same 
 through the wire protocol, so the same plan runs on the in-process simulator, on the emulator
 over ptys/TCP, or on the real devices. Time passes through the ``clock`` (RealTimeClock, or
 LockstepClock for the simulator: then the results equal world_executor's).
+
+Lost links and stalls are conditions (``m.DeviceUnavailable``), not failures: a driver error
+during a message, a link that is down, or a watchdog that sees no transmitter telemetry (or no
+detector frame) for ``STALL_S`` of wall-clock time while a job runs. The job runner then waits
+with ``wait_ready`` and, before the plan goes on, ``restore`` brings the devices back to a known
+state (after a reboot: the controller settings and the head angle).
 """
 
 from __future__ import annotations
 
 import asyncio
-from collections.abc import Generator
+import time
+from collections.abc import Callable, Generator
+from dataclasses import replace
 
 from backend.devices.clock import Clock
 from backend.devices.detector import DetectorDriver
+from backend.devices.link import DeviceError
 from backend.devices.transmitter import TransmitterDriver
 from backend.plans import messages as m
 
 MIN_STEP_S = 0.002  # the transmitter's control period: the smallest time step worth waiting for
+STALL_S = 2.0  # no telemetry (transmitter) / no frame (detector) this long while a job runs: stalled
+IDLE_GAP_S = 0.5  # a pause between messages longer than this starts the watchdog afresh
+WATCH_CHUNK_S = 1.0  # longest sleep between two watchdog checks
+REHOME_TIMEOUT_S = 10.0
 
 
 class DeviceExecutor:
@@ -26,12 +39,66 @@ class DeviceExecutor:
         self._arrived = asyncio.Event()
         self.tx.add_listener(self._arrived)
         self.det.add_listener(self._arrived)
+        self._streak_mono = 0.0
+        self._last_end_mono = -1e9
+        self._reboots_seen = 0
+        self._last_good = replace(self.tx.status)
 
+    # ---- conditions ---------------------------------------------------------------------------------
+    @property
+    def drivers(self) -> dict:
+        return {"transmitter": self.tx, "detector": self.det}
+
+    def _lost(self) -> m.DeviceUnavailable | None:
+        for name, d in self.drivers.items():
+            if not d.connected:
+                return m.DeviceUnavailable(name, d.lost_reason or "not connected", d.lost_since)
+        return None
+
+    def _check(self) -> None:
+        """Raise DeviceUnavailable if a link is down or a device stopped moving on (the watchdog)."""
+        lost = self._lost()
+        if lost is not None:
+            raise lost
+        now = time.monotonic()
+        for name, d, what in (("transmitter", self.tx, "telemetry"), ("detector", self.det, "frame")):
+            if name == "transmitter" and not self.tx.telemetry_wanted:
+                continue
+            quiet_s = now - max(d.heartbeat_mono or 0.0, self._streak_mono)
+            if quiet_s > STALL_S:
+                reason = (f"no {what} from the {name} for {STALL_S:g} s while the job runs (stuck firmware, or "
+                          f"a lockstep emulator behind a real-time host)")
+                d.mark_stalled(reason)
+                raise m.DeviceUnavailable(name, reason, d.stalled_since)
+
+    def _as_condition(self, exc: DeviceError) -> m.DeviceUnavailable:
+        lost = self._lost()
+        if lost is not None:
+            return lost
+        name = "detector" if str(exc).startswith("detector") else "transmitter"
+        return m.DeviceUnavailable(name, str(exc), time.time())
+
+    def reboots(self) -> int:
+        return self.tx.reboots + self.det.reboots
+
+    # ---- execution ------------------------------------------------------------------------------------
     def _collect(self) -> m.Arrivals:
         telemetry, notices = self.tx.drain()
         events, readings = self.det.drain()
         return m.Arrivals(t_s=self.clock.now(), telemetry=telemetry, notices=notices, events=events,
                           readings=readings)
+
+    async def _sleep(self, dt_s: float, wake: asyncio.Event | None = None) -> None:
+        """Let ``dt_s`` pass on the clock, checking the links and the watchdog at least every 1 s."""
+        t_end = self.clock.now() + dt_s
+        while True:
+            self._check()
+            remaining = t_end - self.clock.now()
+            if remaining <= 1e-12:
+                return
+            await self.clock.sleep(min(remaining, WATCH_CHUNK_S), wake=wake)
+            if wake is not None and wake.is_set():
+                return
 
     async def _wait_for(self, msg: m.WaitFor) -> m.Arrivals:
         acc = m.Arrivals(t_s=self.clock.now())
@@ -46,10 +113,25 @@ class DeviceExecutor:
             remaining = t_end - self.clock.now()
             if remaining <= 1e-12:
                 return acc
-            await self.clock.sleep(max(min(self.chunk_s, remaining), MIN_STEP_S), wake=self._arrived)
+            await self._sleep(max(min(self.chunk_s, remaining), MIN_STEP_S), wake=self._arrived)
 
     async def execute(self, msg):
-        """Carry out one plan message; returns the plan's answer (as world_executor.execute)."""
+        """Carry out one plan message; returns the plan's answer (as world_executor.execute).
+        Raises m.DeviceUnavailable when a link is lost or a device stalls."""
+        now = time.monotonic()
+        if now - self._last_end_mono > IDLE_GAP_S:
+            self._streak_mono = now
+        try:
+            self._check()
+            answer = await self._execute(msg)
+        except DeviceError as exc:
+            raise self._as_condition(exc) from exc
+        finally:
+            self._last_end_mono = time.monotonic()
+        self._last_good = replace(self.tx.status)
+        return answer
+
+    async def _execute(self, msg):
         tx = self.tx
         if isinstance(msg, m.MoveTo):
             await tx.move_to(msg.theta_rad)
@@ -64,7 +146,7 @@ class DeviceExecutor:
         elif isinstance(msg, m.SetController):
             await tx.set_controller(msg.name, **msg.gains)
         elif isinstance(msg, m.Wait):
-            await self.clock.sleep(msg.dt_s)
+            await self._sleep(msg.dt_s)
             return self._collect()
         elif isinstance(msg, m.WaitFor):
             return await self._wait_for(msg)
@@ -75,6 +157,76 @@ class DeviceExecutor:
         else:
             raise TypeError(f"unknown plan message {msg!r}")
         return None
+
+    # ---- suspension -----------------------------------------------------------------------------------
+    async def wait_ready(self, deadline_mono: float, cancelled: Callable[[], bool] = lambda: False,
+                         poll_s: float = 0.05) -> bool:
+        """Wait (wall clock) until both links are up and both devices move on again; returns True when
+        a device rebooted meanwhile. Raises m.Cancelled if ``cancelled()``, and DeviceUnavailable
+        (``final``) at ``deadline_mono``. A lockstep clock is advanced a little to see frames flow."""
+        t0 = time.monotonic()
+        while True:
+            if cancelled():
+                raise m.Cancelled()
+            if self._lost() is None:
+                try:
+                    await self.clock.sleep(poll_s)
+                except DeviceError:
+                    pass
+                fresh = ((not self.tx.telemetry_wanted or (self.tx.heartbeat_mono or 0) > t0)
+                         and (self.det.heartbeat_mono or 0) > t0)
+                if fresh and self._lost() is None:
+                    self.tx.mark_stalled(None)
+                    self.det.mark_stalled(None)
+                    self._drain_stale()
+                    return self.reboots() > self._reboots_seen
+            if time.monotonic() >= deadline_mono:
+                lost = self._lost()
+                stalled = [(n, d) for n, d in self.drivers.items() if d.stalled_reason]
+                name, d = ((lost.device, self.drivers[lost.device]) if lost
+                           else (stalled or [("transmitter", self.tx)])[0])
+                reason = d.lost_reason or d.stalled_reason or "did not come back"
+                raise m.DeviceUnavailable(name, reason, d.lost_since or d.stalled_since, final=True)
+            await asyncio.sleep(poll_s)
+
+    def _drain_stale(self) -> None:
+        """What arrived while the job was suspended belongs to no measurement."""
+        self.tx.drain()
+        self.det.drain()
+
+    async def restore(self) -> dict:
+        """Bring the transmitter back to a known state before the plan goes on; returns
+        ``{"rebooted": bool, "steps": [...]}``. Always: laser off, hold. After a reboot also: the
+        controller settings the host had set (or the one the device ran before), and re-homing: back
+        to the head angle it held (the rig's encoder is absolute, so homing is a move to a known
+        angle, awaited until move_done)."""
+        tx, before, steps = self.tx, self._last_good, []
+        rebooted = self.reboots() > self._reboots_seen
+        self._reboots_seen = self.reboots()
+        try:
+            if tx.status.mode == "e_stop":
+                return {"rebooted": rebooted, "steps": ["emergency stop latched: left as it is"]}
+            await tx.set_laser(False)
+            steps.append("laser off")
+            if rebooted:
+                if tx.status.fault:
+                    await tx.reset_fault()
+                    steps.append("fault reset")
+                name, gains = tx.controller_setting or (before.controller, {})
+                if name and (tx.controller_setting or name != tx.status.controller):
+                    await tx.set_controller(name, **gains)
+                    steps.append(f"controller {name} restored")
+                await tx.move_to(before.theta_ref_rad if before.mode == "position" else before.theta_rad)
+                got = await self._wait_for(m.WaitFor(("move_done",), timeout_s=REHOME_TIMEOUT_S))
+                steps.append("re-homed" if got.matched is not None else "re-homing did not settle")
+            else:
+                await tx.stop()
+                steps.append("holding")
+        except DeviceError as exc:
+            raise self._as_condition(exc) from exc
+        self._drain_stale()
+        self._streak_mono = time.monotonic()
+        return {"rebooted": rebooted, "steps": steps}
 
 
 async def run_plan(executor: DeviceExecutor, plan: Generator):

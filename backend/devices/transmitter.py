@@ -23,14 +23,16 @@ class TransmitterDriver(DeviceLink):
         self._status = TransmitterStatus()
         self._telemetry: list[TelemetrySample] = []
         self._notices: list[Notice] = []
+        self.telemetry_wanted = False  # re-applied on every new session (a rebooted device starts with it off)
+        self.controller_setting: tuple[str, dict] | None = None  # the last set_controller (restored after a reboot)
 
     @property
     def status(self) -> TransmitterStatus:
         return replace(self._status, connected=self.connected)
 
     # ---- commands ----------------------------------------------------------------------------------
-    async def connect(self) -> TransmitterStatus:
-        await super().connect()
+    async def connect(self, keep_trying: bool = False) -> TransmitterStatus:
+        await super().connect(keep_trying=keep_trying)
         return self.status
 
     async def get_status(self) -> TransmitterStatus:
@@ -71,15 +73,25 @@ class TransmitterDriver(DeviceLink):
     async def set_controller(self, name: str, **gains: float) -> None:
         await self.request(p.SetController(name=name, gains=gains))
         self._status.controller = name
+        self.controller_setting = (name, dict(gains))
 
     async def set_telemetry(self, on: bool) -> None:
+        self.telemetry_wanted = bool(on)
         await self.request(p.Telemetry(on=on))
         self._status.telemetry_on = bool(on)
+
+    async def _after_connect(self) -> None:
+        if self.telemetry_wanted and not self._status.telemetry_on:
+            await self.request(p.Telemetry(on=True))
+            self._status.telemetry_on = True
 
     async def sim_advance(self, dt_s: float) -> float:
         """Simulator only (lockstep): advance the shared world; returns the device time after it."""
         frame = await self.request(p.SimAdvance(dt_s=dt_s))
         return frame.t_us / 1e6
+
+    def _heartbeat(self, msg) -> bool:
+        return isinstance(msg, p.TelemetryBatch)
 
     # ---- received data -----------------------------------------------------------------------------
     def drain(self) -> tuple[list[TelemetrySample], list[Notice]]:

@@ -16,16 +16,25 @@ Device timestamps are the world's clock: the transmitter stamps a frame with the
 it is sent in; the detector stamps beam and PSD frames with the time they reach the link
 (sim.optics' ``t_arrival_s``: detection plus radio latency), and payloads carry the detector's
 decision/sample times.
+
+Faults (``faults``: a FaultPlan, ``laseralign emulate --fault``): while a link is down the core
+takes no bytes from it and sends none on it, as a cut cable; a reboot resets that device's firmware
+state, sequence numbers and decoder, keeps its link silent for REBOOT_S, then announces the new
+session with an unsolicited status carrying the new ``boot_id``; a beam block keeps light off the
+PSD; garbling flips a bit in a share of the frames sent. Fault edges split ``advance`` so they
+take effect at their exact emulator time (to the 2 ms period).
 """
 
 from __future__ import annotations
 
 from api_schema import protocol as p
+from backend.emulator.faults import FaultPlan
 from backend.wire.codec import Frame, FrameDecoder, FrameFault, SequenceCounter, encode_frame
 from sim.firmware import FirmwareError
 from sim.world import Placement, World
 
 FIRMWARE = "laseralign-emulator 0.1"
+PERIOD_S = 0.002
 LINKS = ("tx", "det")
 _NAK_KINDS = ("bad_payload", "unknown_type", "bad_version")
 _SILENT_KINDS = ("noise", "sequence_gap", "out_of_order")
@@ -37,8 +46,14 @@ def us(t_s: float) -> int:
 
 class EmulatorCore:
     def __init__(self, world: World, *, lockstep: bool, telemetry_batch: int = p.TELEMETRY_BATCH,
-                 battery_period_s: float = 1.0, battery_low_pct: float = 10.0):
+                 battery_period_s: float = 1.0, battery_low_pct: float = 10.0, faults: FaultPlan | None = None,
+                 boot_prefix: str = "emu"):
         self.world, self.lockstep = world, lockstep
+        self.faults = faults or FaultPlan()
+        self.boot_prefix = boot_prefix
+        self._boots = {link: 1 for link in LINKS}
+        self._announce: dict[str, bool] = {}  # links whose device rebooted and has not yet announced it
+        self._power_on_controller = world.tx.controller_name
         self.telemetry_batch, self.battery_period_s, self.battery_low_pct = (telemetry_batch, battery_period_s,
                                                                              battery_low_pct)
         self._decoders = {link: FrameDecoder() for link in LINKS}
@@ -55,6 +70,8 @@ class EmulatorCore:
     # ---- bytes in / bytes out -------------------------------------------------------------------
     def feed(self, link: str, data: bytes) -> dict[str, bytes]:
         """Handle the host's bytes on ``link``; returns the bytes each link sends back."""
+        if self.faults and self.faults.link_down(link, self.t_s):
+            return self._take()  # the link is cut: the bytes are lost
         for item in self._decoders[link].feed(data):
             if isinstance(item, Frame) and isinstance(item.msg, p.Hello):
                 self._decoders[link].reset_sequence("host")  # a new host session numbers from 0
@@ -78,8 +95,42 @@ class EmulatorCore:
         return out
 
     def _send(self, link: str, msg: p._Msg, t_us: int | None = None) -> None:
+        if self.faults and self.faults.link_down(link, self.t_s):
+            return  # nothing leaves a cut link or a rebooting device
         sender = "tx" if link == "tx" else "det"
-        self._out[link] += encode_frame(msg, self._seq[link].take(), us(self.t_s) if t_us is None else t_us, sender)
+        frame = encode_frame(msg, self._seq[link].take(), us(self.t_s) if t_us is None else t_us, sender)
+        self._out[link] += self.faults.garble(frame) if self.faults else frame
+
+    def boot_id(self, link: str) -> str:
+        return f"{self.boot_prefix}-{link}-{self._boots[link]}"
+
+    def link_down(self, link: str) -> bool:
+        """The link is cut now (the server closes a TCP client and refuses new ones meanwhile)."""
+        return bool(self.faults) and self.faults.link_down(link, self.t_s)
+
+    def needs_time(self) -> bool:
+        """A fault is under way that only the passing of time ends (lockstep: the server advances)."""
+        return bool(self.faults) and (self.faults.any_link_down(self.t_s) or bool(self._announce))
+
+    # ---- faults -----------------------------------------------------------------------------------
+    def _apply_faults(self) -> None:
+        self.world.beam_blocked = self.faults.beam_blocked(self.t_s)
+        for link in self.faults.reboots_due(self.t_s):
+            self._reboot(link)
+        for link in list(self._announce):
+            if not self.faults.link_down(link, self.t_s):
+                del self._announce[link]
+                self._send(link, self._tx_status(None) if link == "tx" else self._det_status(None))
+
+    def _reboot(self, link: str) -> None:
+        """The device on ``link`` power-cycles: RAM state, numbering and partial input are gone."""
+        self._boots[link] += 1
+        self._seq[link], self._decoders[link] = SequenceCounter(), FrameDecoder()
+        self._out[link].clear()
+        if link == "tx":
+            self.world.tx.reboot(self._power_on_controller)
+            self._pending_tel = []
+        self._announce[link] = True
 
     # ---- commands ---------------------------------------------------------------------------------
     def _on_bad_frame(self, link: str, fault: FrameFault) -> None:
@@ -94,11 +145,11 @@ class EmulatorCore:
         tx = self.world.tx
         return p.TxStatus(ack_seq=ack_seq, firmware=FIRMWARE, mode=tx.mode, laser_on=tx.laser_on,
                           theta_rad=tx.theta_rad, theta_ref_rad=tx.theta_ref_rad, controller=tx.controller_name,
-                          fault=tx.fault, telemetry_on=tx.telemetry_on, moving=tx.moving)
+                          fault=tx.fault, telemetry_on=tx.telemetry_on, moving=tx.moving, boot_id=self.boot_id("tx"))
 
     def _det_status(self, ack_seq: int | None) -> p.DetStatus:
         return p.DetStatus(ack_seq=ack_seq, firmware=FIRMWARE, placed=self.world.placement is not None,
-                           battery_pct=self.world.battery_pct)
+                           battery_pct=self.world.battery_pct, boot_id=self.boot_id("det"))
 
     def _on_tx_command(self, frame: Frame) -> None:
         tx, msg = self.world.tx, frame.msg
@@ -150,6 +201,19 @@ class EmulatorCore:
 
     # ---- time ------------------------------------------------------------------------------------
     def _advance(self, dt_s: float) -> None:
+        if not self.faults:
+            self._advance_periods(dt_s)
+            return
+        n_total, t0, done = int(round(dt_s / PERIOD_S)), self.t_s, 0
+        self._apply_faults()
+        for edge in self.faults.boundaries(t0, t0 + n_total * PERIOD_S) + [t0 + n_total * PERIOD_S]:
+            k = min(n_total, max(done, int(-(-(edge - t0 - 1e-9) // PERIOD_S))))
+            if k > done:
+                self._advance_periods((k - done) * PERIOD_S)
+                done = k
+            self._apply_faults()
+
+    def _advance_periods(self, dt_s: float) -> None:
         out = self.world.advance(dt_s)
         frames: list[tuple[int, p._Msg]] = []  # transmitter frames, sent in time order
         for s in out.telemetry:

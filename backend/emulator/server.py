@@ -8,6 +8,11 @@ Ptys: the emulator holds the master and keeps the slave open (so the line surviv
 closing and reopening it); the host opens the slave's path like any serial device. TCP: the
 transmitter listens on PORT and the detector on PORT+1 (docs/protocol.md); one client per link,
 a new client replaces the old one.
+
+Faults (backend.emulator.faults): while the core says a link is cut, a TCP link's client is
+disconnected and new connections are accepted and closed at once (a refused cable); a pty stays
+open but carries nothing (a radio out of range). In lockstep nobody would advance the world while
+a link is down, so the server then paces it in real time itself until the fault is over.
 """
 
 from __future__ import annotations
@@ -65,6 +70,12 @@ class _TcpEnd:
         self.listener.setblocking(False)
         self.port = self.listener.getsockname()[1]
         self.client: socket.socket | None = None
+        self.refusing = False  # a link-drop fault: accept and close at once
+
+    def cut(self, down: bool) -> None:
+        self.refusing = down
+        if down:
+            self._drop_client()
 
     def read_fds(self):
         return [self.listener] + ([self.client] if self.client else [])
@@ -72,6 +83,9 @@ class _TcpEnd:
     def on_readable(self, fd) -> bytes:
         if fd is self.listener:
             conn, _ = self.listener.accept()
+            if self.refusing:
+                conn.close()
+                return b""
             conn.setblocking(False)
             conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             self._drop_client()
@@ -176,16 +190,28 @@ class EmulatorServer:
             if len(buf) > MAX_BACKLOG_BYTES:
                 buf.clear()
 
+    def _apply_cuts(self) -> None:
+        for link, end in self.ends.items():
+            cut = getattr(end, "cut", None)
+            if cut is not None:
+                cut(self.core.link_down(link))
+
     def serve(self) -> None:
         t_last = time.monotonic()
+        paced = self.realtime
         while not self._stop.is_set():
+            self._apply_cuts()
+            pace = self.realtime or self.core.needs_time()
+            if pace and not paced:
+                t_last = time.monotonic()  # lockstep: the world moves on by itself from now on
+            paced = pace
             owners = {}
             for link, end in self.ends.items():
                 for fd in end.read_fds():
                     owners[fd] = (link, end)
             writers = {end.write_fd(): link for link, end in self.ends.items()
                        if self._out[link] and end.write_fd() is not None}
-            timeout = max(0.0, t_last + 5 * PERIOD_S - time.monotonic()) if self.realtime else None
+            timeout = max(0.0, t_last + 5 * PERIOD_S - time.monotonic()) if pace else None
             readable, writable, _ = select.select([self._wake_r, *owners], list(writers), [], timeout)
             for fd in readable:
                 if fd == self._wake_r:
@@ -200,7 +226,7 @@ class EmulatorServer:
             for link, data, queued in injected:
                 self._queue({link: data})
                 queued.set()
-            if self.realtime:
+            if pace:
                 now = time.monotonic()
                 if now - t_last > MAX_LAG_S:
                     t_last = now - PERIOD_S

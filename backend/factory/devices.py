@@ -26,6 +26,8 @@ from backend.emulator.worlds import sim_world
 from backend.factory.inprocess import InProcessEmulator
 
 LOCKSTEP_SUFFIX = "#lockstep"
+FORMS = (f"accepted: 'sim', 'URL_TX,URL_DET' (e.g. '/dev/ttyUSB0,/dev/ttyUSB1') or 'socket://host:PORT', "
+         f"each optionally followed by {LOCKSTEP_SUFFIX}")
 
 
 @dataclass(frozen=True)
@@ -47,11 +49,15 @@ def parse_device_setting(setting: str) -> DeviceSetting:
         return DeviceSetting("serial", lockstep, (parts[0], parts[1]))
     if len(parts) == 1 and parts[0].startswith("socket://"):
         u = urlsplit(parts[0])
-        if u.port is None:
-            raise ValueError(f"device setting {setting!r}: socket:// needs a port")
+        try:
+            port = u.port
+        except ValueError:
+            port = None
+        if port is None or not u.hostname:
+            raise ValueError(f"device setting {setting!r}: socket:// needs host and port, as in "
+                             f"'socket://127.0.0.1:7000'; {FORMS}")
         return DeviceSetting("serial", lockstep, (parts[0], f"socket://{u.hostname}:{u.port + 1}"))
-    raise ValueError(f"device setting {setting!r}: expected 'sim', 'URL_TX,URL_DET' or 'socket://host:PORT' "
-                     f"(optionally with {LOCKSTEP_SUFFIX}); two links are needed, one per device")
+    raise ValueError(f"device setting {setting!r}: two links are needed, one per device; {FORMS}")
 
 
 @dataclass
@@ -62,14 +68,16 @@ class Devices:
     description: str
     emulator: InProcessEmulator | None = None
 
-    async def connect(self) -> None:
+    async def connect(self, keep_trying: bool = False) -> None:
+        """Connect both links. ``keep_trying``: a device that is not there does not raise; its link
+        keeps reconnecting in the background (with backoff) and reports itself as reconnecting."""
         if self.emulator is not None:
             self.emulator.start()
         try:
-            await self.transmitter.connect()
-            await self.detector.connect()
-            if isinstance(self.clock, LockstepClock):  # the emulator may have run before this session
-                await self.clock.sync()
+            await self.transmitter.connect(keep_trying=keep_trying)
+            await self.detector.connect(keep_trying=keep_trying)
+            if isinstance(self.clock, LockstepClock) and self.transmitter.connected and self.detector.connected:
+                await self.clock.sync()  # the emulator may have run before this session
         except Exception:
             await self.close()
             raise

@@ -14,6 +14,7 @@ from dataclasses import asdict
 
 import numpy as np
 
+from backend.devices.link import DeviceDisconnected, DeviceError, DeviceTimeout
 from backend.factory import open_devices, parse_device_setting
 from backend.plans import messages as m
 from backend.settings import Settings
@@ -89,8 +90,38 @@ class DeviceNode:
     async def safe_state(self) -> None:
         tx = self.devices.transmitter
         if tx.connected and tx.status.mode != "e_stop":
-            await tx.set_laser(False)
-            await tx.stop()
+            try:
+                await tx.set_laser(False)
+                await tx.stop()
+            except DeviceError:  # the link went meanwhile; the executor restores it on reconnect
+                pass
+
+    # ---- lost links: the job runner's suspension goes through the executor ---------------------
+    async def wait_ready(self, deadline_mono: float, cancelled=lambda: False) -> bool:
+        return await self.executor.wait_ready(deadline_mono, cancelled)
+
+    async def restore(self) -> dict:
+        return await self.executor.restore()
+
+    def link_health(self) -> dict:
+        """Per device link: connected, state (connected/reconnecting/stalled/disconnected), since, reason."""
+        tx, det = self.devices.transmitter.health(), self.devices.detector.health()
+        ok = tx["state"] == "connected" and det["state"] == "connected"
+        return {"connected": tx["connected"] and det["connected"], "ok": ok, "transmitter": tx, "detector": det}
+
+    @property
+    def simulated(self) -> bool:
+        """The far end is the simulator (known once the detector has answered hello)."""
+        return self.devices.detector.simulated
+
+    async def operator_place(self, x_mm: float, y_mm: float, operator, point_index: int) -> None:
+        """Simulator only: the simulated operator's hands put the detector (over the protocol too)."""
+        placement = simulated_placement(x_mm, y_mm, operator, point_index)
+        try:
+            await self.devices.detector.sim_place(placement.x_mm, placement.y_mm, placement.yaw_rad)
+        except (DeviceDisconnected, DeviceTimeout) as exc:
+            raise self.executor._as_condition(exc) from exc
+        self.placements[point_index] = placement
 
     def status(self) -> dict:
         """A flat summary (what the console and the 3D view show) plus both drivers' details."""
@@ -106,25 +137,20 @@ class DeviceNode:
         await self.devices.close()
 
 
-class SimDeviceNode(DeviceNode):
-    """The far end is the simulator (in-process or the emulator over a serial link): the runner
-    may ask the simulated operator to place the detector, which goes over the protocol too."""
-
-    async def operator_place(self, x_mm: float, y_mm: float, operator, point_index: int) -> None:
-        placement = simulated_placement(x_mm, y_mm, operator, point_index)
-        await self.devices.detector.sim_place(placement.x_mm, placement.y_mm, placement.yaw_rad)
-        self.placements[point_index] = placement
+SimDeviceNode = DeviceNode  # the far end is the simulator when ``simulated`` (kept for older imports)
 
 
-async def open_node(settings: Settings, publish, device: str | None = None) -> DeviceNode:
+async def open_node(settings: Settings, publish, device: str | None = None, keep_trying: bool = False) -> DeviceNode:
+    """Build and connect one device pair. ``keep_trying`` (the service's start-up): a device that
+    is not there yet gives a node whose links keep reconnecting in the background (health
+    degraded) instead of an error; a malformed setting is always an error (ValueError)."""
     setting = device_setting(settings, device)
     world = build_world(settings) if parse_device_setting(setting).kind == "sim" else None
     devices = open_devices(setting, world=world, seed=settings.sim_seed)
-    await devices.connect()
-    await devices.transmitter.set_telemetry(True)
-    node_cls = SimDeviceNode if devices.detector.simulated else DeviceNode
-    return node_cls(devices, world, publish)
+    devices.transmitter.telemetry_wanted = True  # switched on in every session (_after_connect)
+    await devices.connect(keep_trying=keep_trying)
+    return DeviceNode(devices, world, publish)
 
 
 async def service_devices(settings: Settings, publish) -> dict:
-    return {"default": await open_node(settings, publish)}
+    return {"default": await open_node(settings, publish, keep_trying=True)}

@@ -1,9 +1,13 @@
 """The job runner: one worker per device, explicit states, plans executed message by message.
 
-States: queued -> running <-> paused, running <-> waiting_for_operator, then completed, failed or
-cancelled. One job per device at a time, in submission order. Cancel works in every state; the
-device's safe state (motor stopped, laser off) is reached whatever happens. Jobs that were
-active when the service stopped (even by kill -9) are taken up again at start: the plan skips
+States: queued -> running <-> paused, running <-> waiting_for_operator, running <-> waiting_for_device,
+then completed, incomplete, failed or cancelled. A lost device link (``m.DeviceUnavailable`` from the
+executor) suspends the job in ``waiting_for_device`` until the link is back (or ``link_timeout_s``),
+then the plan is re-created from the stored points: the interrupted point is measured again from
+its start, nothing measured is lost or doubled (docs/service.md "Lost links").
+One job per device at a time, in submission order. Cancel works in every state; the device's
+safe state (motor stopped, laser off) is reached whatever happens. Jobs that were active when the
+service stopped (even by kill -9) are taken up again at start: the plan skips
 the points already stored, so no reading is lost or duplicated.
 
 Stopping the service (``stop``: SIGTERM, Ctrl-C, a container stop) does what bluesky's RunEngine
@@ -21,6 +25,7 @@ import logging
 import time
 from collections.abc import Callable, Generator
 from dataclasses import dataclass, field
+from datetime import UTC, datetime
 
 from api_schema.jobs import FINAL_STATES, JobCreate, JobPublic, PointPublic, Prompt
 from backend.plans import messages as m
@@ -53,10 +58,11 @@ class _Control:
 
 class JobRunner:
     def __init__(self, repo: Repo, executors: dict, plan_factory: PlanFactory,
-                 publish: Callable[[dict], None] = lambda doc: None):
+                 publish: Callable[[dict], None] = lambda doc: None, recheck_factory: PlanFactory | None = None):
         self.repo = repo
         self.executors = executors
         self.plan_factory = plan_factory
+        self.recheck_factory = recheck_factory  # run before the resumed plan when a device rebooted
         self.publish = publish
         self._controls: dict[int, _Control] = {}
         self._kick: dict[str, asyncio.Event] = {device: asyncio.Event() for device in executors}
@@ -213,7 +219,7 @@ class JobRunner:
     async def _ask_operator(self, job_id: int, msg: m.AskOperator, executor, spec: JobCreate, c: _Control) -> None:
         prompt = Prompt(point_index=msg.point_index, x_mm=msg.x_mm, y_mm=msg.y_mm, text=msg.text)
         self._set(job_id, state="waiting_for_operator", prompt=prompt, current_point=msg.point_index)
-        simulated = hasattr(executor, "operator_place")
+        simulated = getattr(executor, "simulated", hasattr(executor, "operator_place"))
         if not (spec.unattended and simulated):
             c.confirmed = False
             while not c.confirmed and not c.cancel and not self._stopping.is_set():
@@ -266,6 +272,67 @@ class JobRunner:
             log.info("job %s: safe state: laser %s, motor %s (%s)", job_id, "on" if st.get("laser_on") else "off",
                      "moving" if st.get("mode") == "velocity" else "stopped", st.get("mode"))
 
+    # ---- lost links (item 3 of issue 10; the executor raises, the runner suspends) ------------
+    @staticmethod
+    def _abandon(plan, max_messages: int = 100) -> None:
+        """End a plan whose devices are gone: throw Cancelled, answer None to whatever its clean-up
+        yields (the executor restores the safe state when the link is back)."""
+        try:
+            plan.throw(m.Cancelled())
+            for _ in range(max_messages):
+                plan.send(None)
+        except (m.Cancelled, StopIteration, m.DeviceUnavailable):
+            pass
+        except Exception:  # a plan whose clean-up fails without its devices: nothing to add
+            log.debug("plan clean-up without devices failed", exc_info=True)
+
+    def _device_prompt(self, job_id: int, lost: m.DeviceUnavailable) -> Prompt:
+        job = self.repo.job(job_id)
+        points = self.repo.points(job_id)
+        here = next((p for p in points if p.index == job.current_point), None) or next(
+            (p for p in points if p.state != "measured"), points[0] if points else None)
+        since = datetime.fromtimestamp(lost.since or time.time(), UTC).strftime("%H:%M:%S UTC")
+        text = (f"Waiting for the {lost.device} since {since}: {lost.reason}. Reconnecting by itself; "
+                f"the interrupted point will be measured again.")
+        return Prompt(point_index=here.index if here else 0, x_mm=here.x_mm if here else 0.0,
+                      y_mm=here.y_mm if here else 0.0, text=text)
+
+    async def _suspend_for_device(self, job: JobPublic, plan, executor, lost: m.DeviceUnavailable, c: _Control):
+        """Abandon the plan, wait in ``waiting_for_device`` for the link (wall clock, up to the job's
+        ``link_timeout_s`` from the loss), restore the devices, re-create the plan from the stored
+        points (after a reboot: the re-check plan first). Returns the new plan, or None when the job
+        ended here (cancelled, or failed after the timeout)."""
+        self._abandon(plan)
+        deadline = time.monotonic() - (time.time() - (lost.since or time.time())) + job.spec.link_timeout_s
+        self._set(job.id, state="waiting_for_device", prompt=self._device_prompt(job.id, lost))
+        log.warning("job %s waiting for device: %s", job.id, lost)
+        try:
+            await executor.wait_ready(deadline, lambda: c.cancel or self._stopping.is_set())
+            restored = await self._until_stopped(executor.restore())
+        except m.Cancelled:  # ServiceStopping is a Cancelled: the job stays resumable
+            stopping = self._stopping.is_set()
+            self._set(job.id, state=("paused" if c.pause else "queued") if stopping else "cancelled", prompt=None)
+            return None
+        except m.DeviceUnavailable as gone:
+            if not gone.final:  # lost again while restoring: wait again
+                return await self._suspend_for_device(job, iter(()), executor, gone, c)
+            measured = sum(p.state == "measured" for p in self.repo.points(job.id))
+            since = datetime.fromtimestamp(gone.since or time.time(), UTC).strftime("%H:%M:%S UTC")
+            self._set(job.id, state="incomplete" if measured else "failed", prompt=None,
+                      error=f"DeviceUnavailable: the {gone.device} has been unavailable since {since} and did not "
+                            f"come back within link_timeout_s = {job.spec.link_timeout_s:g} s: {gone.reason}")
+            return None
+        self.repo.merge_result(job.id, {"link_recoveries": (self.repo.result(job.id) or {}).get(
+            "link_recoveries", 0) + 1, "last_recovery": {"device": lost.device, "reason": lost.reason,
+                                                         **restored}})
+        self._set(job.id, state="running", prompt=None)
+        fresh = self.repo.job(job.id)
+        points = self.repo.points(job.id)
+        resumed = self.plan_factory(fresh, points)
+        if self.recheck_factory is not None and restored["rebooted"]:
+            return _chain(self.recheck_factory(fresh, points), resumed)
+        return resumed
+
     async def _run(self, job: JobPublic) -> None:
         c = self._control(job.id)
         if c.cancel:
@@ -308,6 +375,11 @@ class JobRunner:
                     await self._unwind(plan, executor)
                     self._set(job.id, state="cancelled", prompt=None)
                     return
+                except m.DeviceUnavailable as lost:
+                    resumed = await self._suspend_for_device(job, plan, executor, lost, c)
+                    if resumed is None:
+                        return
+                    plan = resumed
         except Exception as exc:  # the job fails; the service goes on
             log.exception("job %s failed", job.id)
             self._set(job.id, state="failed", prompt=None, error=f"{type(exc).__name__}: {exc}")
@@ -319,3 +391,9 @@ class JobRunner:
                 log.warning("job %s: plan did not close cleanly", job.id)
             await self._safe_state(job.id, executor)
             self._controls.pop(job.id, None)
+
+
+def _chain(first, second):
+    """Run plan ``first`` (a re-check), then ``second``; the job's result is ``second``'s."""
+    yield from first
+    return (yield from second)

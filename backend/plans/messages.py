@@ -25,6 +25,22 @@ class Cancelled(Exception):
     """Raised into a plan at a checkpoint when its job is cancelled."""
 
 
+class DeviceUnavailable(Exception):
+    """A condition, not a failure (STYLE.md 11): a device link is lost, or the device stopped moving on
+    (no telemetry). The executor raises it; the job runner suspends the job (``waiting_for_device``),
+    waits for the link to come back, and re-runs the plan from its last checkpoint (the last stored
+    point). ``final``: the wait is over (``link_timeout_s``), the job fails with this reason."""
+
+    def __init__(self, device: str, reason: str, since: float | None = None, final: bool = False):
+        super().__init__(f"{device}: {reason}")
+        self.device, self.reason, self.since, self.final = device, reason, since, final
+
+
+class DeviceRebooted(Exception):
+    """Thrown into a re-check plan's context (never raised by the executor): the device came back
+    with a new session, its state is lost. ``detail``: which device and how it was detected."""
+
+
 class DetectorLost(Exception):
     """The detector stopped answering or is not where the plan expected it."""
 

@@ -25,10 +25,10 @@ def test_hello_is_answered_with_the_exact_status_frame(core):
     assert core.feed("tx", host(p.Hello(), 0)) == {"tx": (
         b'$LA,1,tx,0,0,tx_status,{"ack_seq":0,"firmware":"laseralign-emulator 0.1","mode":"idle",'
         b'"laser_on":false,"theta_rad":0.0,"theta_ref_rad":0.0,"controller":"pd","fault":null,'
-        b'"telemetry_on":false,"moving":false}*6A21\r\n'), "det": b""}
+        b'"telemetry_on":false,"moving":false,"boot_id":"emu-tx-1"}*5930\r\n'), "det": b""}
     assert core.feed("det", host(p.Hello(), 0)) == {"tx": b"", "det": (
         b'$LA,1,det,0,0,det_status,{"ack_seq":0,"firmware":"laseralign-emulator 0.1","placed":true,'
-        b'"battery_pct":100.0}*7536\r\n')}
+        b'"battery_pct":100.0,"boot_id":"emu-det-1"}*AFB2\r\n')}
 
 
 def test_a_command_is_acked_with_its_seq(core):
