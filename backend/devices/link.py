@@ -82,6 +82,7 @@ class DeviceLink:
         self.link_faults: Counter[str] = Counter()
         self.recent_faults: deque[str] = deque(maxlen=50)  # link faults and device faults, as text
         self.latency = LatencyStats()
+        self.resends = 0  # commands sent again because a garbled frame may have been their answer
         # link supervision (wall-clock: a link is lost in the real world, whatever the host clock does)
         self.state = "disconnected"  # connecting | connected | reconnecting | disconnected (closed by us)
         self.lost_reason: str | None = None
@@ -116,11 +117,12 @@ class DeviceLink:
 
     async def _open_session(self) -> p._Msg:
         prev_seq = self._last_dev_seq
-        self.state = "connecting"
+        if self.state != "reconnecting":
+            self.state = "connecting"
         try:
             await self.transport.open()
         except TransportClosed as exc:
-            self.state = "disconnected"
+            self.state = "reconnecting" if self.state == "reconnecting" else "disconnected"
             raise DeviceDisconnected(f"{self.device_name}: {exc}") from exc
         self._decoder = FrameDecoder()
         self._offset_samples.clear()
@@ -135,7 +137,7 @@ class DeviceLink:
         except DeviceError:
             self.connected = False
             await self._close_transport()
-            self.state = "disconnected"
+            self.state = "reconnecting" if self.state == "reconnecting" else "disconnected"
             raise
         self.state = "connected"
         self.lost_reason = self.lost_since = self.lost_since_mono = None
@@ -328,7 +330,7 @@ class DeviceLink:
         for seq, entry in self._sent.items():
             if entry[1] < MAX_RESENDS and seq in self._pending:
                 entry[1] += 1
-                self.link_faults["resent"] += 1
+                self.resends += 1
                 asyncio.get_running_loop().create_task(self._resend(entry[0]))
         self._on_garbled()
 

@@ -17,6 +17,7 @@ a link is down, so the server then paces it in real time itself until the fault 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import select
 import socket
@@ -142,10 +143,10 @@ class EmulatorServer:
         self.ends = {link: _PtyEnd() for link in LINKS}
         return {link: end.path for link, end in self.ends.items()}
 
-    def listen_tcp(self, host: str = "127.0.0.1", port: int = 0) -> dict[str, int]:
-        """Transmitter on ``port``, detector on ``port + 1`` (port 0: two free ports)."""
+    def listen_tcp(self, host: str = "127.0.0.1", port: int = 0, det_port: int | None = None) -> dict[str, int]:
+        """Transmitter on ``port``, detector on ``port + 1`` or ``det_port`` (port 0: two free ports)."""
         tx = _TcpEnd(host, port)
-        det = _TcpEnd(host, port + 1 if port else 0)
+        det = _TcpEnd(host, det_port if det_port is not None else (port + 1 if port else 0))
         self.ends = {"tx": tx, "det": det}
         return {"tx": tx.port, "det": det.port}
 
@@ -167,7 +168,8 @@ class EmulatorServer:
 
     def stop(self) -> None:
         self._stop.set()
-        os.write(self._wake_w, b"x")
+        with contextlib.suppress(OSError):  # already closed
+            os.write(self._wake_w, b"x")
         if self._thread is not None:
             self._thread.join(5.0)
             self._thread = None

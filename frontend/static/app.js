@@ -202,7 +202,8 @@ export async function startJob(spec) {
 
 // ---- run ------------------------------------------------------------------------------------
 const STATE_TEXT = { queued: "Queued", running: "Measuring", waiting_for_operator: "Waiting for you", paused: "Paused",
-  completed: "Completed", failed: "Failed", cancelled: "Cancelled" };
+  waiting_for_device: "Waiting for the device", completed: "Completed", incomplete: "Incomplete", failed: "Failed",
+  cancelled: "Cancelled" };
 
 function timeLeft(job) {
   const d = state.doneTimes;
@@ -264,12 +265,14 @@ function renderRun() {
     $("#confirm").disabled = job.spec.unattended;
     $("#confirm").textContent = job.spec.unattended ? "Simulated operator placing…" : "Confirm";
   }
-  const final = ["completed", "failed", "cancelled"].includes(job.state);
+  const final = ["completed", "incomplete", "failed", "cancelled"].includes(job.state);
   const msg = { queued: "Waiting for the device…", running: "Measuring: keep clear of the beam.",
     paused: "Paused. Resume to go on from where the job stopped.", completed: "The job is complete.",
     failed: `The job failed: ${job.error || ""}`, cancelled: "The job was cancelled. The laser is off." };
-  $("#run-message").textContent = waiting ? "Place the detector on the marked point, level it, then tap Confirm."
-    : (msg[job.state] || "");
+  // a lost link: the prompt says which device and since when
+  const linkLost = job.state === "waiting_for_device" && job.prompt ? job.prompt.text : null;
+  $("#run-message").textContent = linkLost || (waiting ? "Place the detector on the marked point, level it, then tap Confirm."
+    : (msg[job.state] || ""));
   $("#pause").disabled = final || job.state === "paused";
   $("#resume").disabled = job.state !== "paused";
   $("#cancel").disabled = final;
@@ -347,13 +350,16 @@ function renderLive() {
   $("#live-battery").textContent = s.battery_pct != null ? `${s.battery_pct.toFixed(0)} %` : "—";
   $("#live-fault").textContent = s.fault || "none";
   const pill = $("#status-pill");
-  pill.textContent = `${s.kind === "sim" ? "Simulator" : s.kind} · laser ${s.laser_on ? "ON" : "off"}`;
-  pill.className = `pill ${s.fault ? "bad" : "ok"}`;
+  const link = state.health && state.health.status === "degraded" ? " · link degraded" : "";
+  pill.textContent = `${s.kind === "sim" ? "Simulator" : s.kind} · laser ${s.laser_on ? "ON" : "off"}${link}`;
+  pill.title = state.health && state.health.reason ? state.health.reason : "";
+  pill.className = `pill ${s.fault || link ? "bad" : "ok"}`;
 }
 
 async function poll() {
   try {
     state.devices = (await api("GET", "/api/v1/devices")).devices;
+    state.health = await api("GET", "/api/v1/health");  // link state: ok, or degraded with the reason
     renderLive();
     if (document.body.dataset.screen === "run" && state.job) await refreshRun();
   } catch (_) { /* the service is restarting; keep trying */ }

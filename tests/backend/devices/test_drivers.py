@@ -127,10 +127,13 @@ def test_garbled_frames_from_the_device_do_not_kill_the_link(kind):
         for chunk in garbage:
             h.inject("tx", chunk)
         status = await h.tx.get_status()
-        return status, dict(h.tx.link_faults)
+        await h.tx.get_status()  # any answer to a resent command has arrived by now
+        return status, dict(h.tx.link_faults), h.tx.resends
 
-    status, faults = run(kind, body)
+    status, faults, resends = run(kind, body)
     assert status.connected
+    # a command waiting while a frame is lost to noise is sent again; its second answer arrives late
+    assert faults.pop("late_answer", 0) == resends <= 2
     assert faults == {"bad_checksum": 1, "noise": 1, "bad_payload": 1, "truncated": 1}
 
 

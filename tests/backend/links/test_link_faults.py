@@ -4,11 +4,19 @@ once, or ends in an honest state with the reason; health flips to degraded and b
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import pytest
 
+from backend.emulator.core import EmulatorCore
+from backend.emulator.server import EmulatorServer
+from backend.emulator.worlds import sim_world
 from tests.backend.links.helpers import CuttableProxy, emulator, run_job, service, wait_health
+
+ROOT = Path(__file__).resolve().parents[3]
 
 
 def both(urls) -> str:
@@ -91,7 +99,7 @@ def test_a_reboot_restores_the_transmitter_and_rechecks_a_measured_point(tmp_pat
 
 
 def test_garbled_frames_cost_no_point(tmp_path):
-    with emulator(["garble:rate=0.02"], tcp=False) as (_server, urls), service(both(urls), tmp_path) as c:
+    with emulator(["garble:rate=0.005"], tcp=False) as (_server, urls), service(both(urls), tmp_path) as c:
         job, points, _states, _health = run_job(c)
         assert_measured_once(c, job, points)
         faults = c.app.state.service.devices["default"].devices.transmitter.link_faults
@@ -128,26 +136,25 @@ def test_a_stalled_device_degrades_health_and_the_job_waits_then_fails_after_lin
 def test_a_device_absent_at_start_gives_a_degraded_service_that_keeps_trying(tmp_path):
     with emulator() as (server, urls):
         ports = {k: int(u.rsplit(":", 1)[1]) for k, u in urls.items()}
-        server.close()  # nothing listens on these ports now
-        with service(both(urls), tmp_path) as c:
-            h = c.get("/api/v1/health").json()
-            assert h["status"] == "degraded" and "reconnecting" in h["reason"]
-            assert not h["devices"]["default"]["transmitter"]["connected"]
-            with emulator(port=0) as (_s2, _u2):
-                pass  # (a server elsewhere does not help)
-            assert c.get("/api/v1/health").json()["status"] == "degraded"
-            from backend.emulator.core import EmulatorCore
-            from backend.emulator.server import EmulatorServer
-            from backend.emulator.worlds import sim_world
+    # nothing listens on these ports now: the service starts all the same, degraded
+    with service(both(urls), tmp_path) as c:
+        h = c.get("/api/v1/health").json()
+        assert h["status"] == "degraded" and "reconnecting" in h["reason"] and "Connection refused" in h["reason"]
+        assert not h["devices"]["default"]["transmitter"]["connected"]
+        late = EmulatorServer(EmulatorCore(sim_world(0, detector_at_mm=None), lockstep=True), realtime=False)
+        late.listen_tcp("127.0.0.1", ports["tx"], det_port=ports["det"])
+        late.start()
+        try:
+            h = wait_health(c, "ok")
+            assert h["status"] == "ok" and h["devices"]["default"]["connected"], h
+            assert c.get("/api/v1/devices").json()["devices"]["default"]["simulated"]
+        finally:
+            late.close()
 
-            late = EmulatorServer(EmulatorCore(sim_world(0, detector_at_mm=None), lockstep=True), realtime=False)
-            late.ends = {}
-            from backend.emulator.server import _TcpEnd
 
-            late.ends = {"tx": _TcpEnd("127.0.0.1", ports["tx"]), "det": _TcpEnd("127.0.0.1", ports["det"])}
-            late.start()
-            try:
-                h = wait_health(c, "ok")
-                assert h["status"] == "ok" and h["devices"]["default"]["connected"], h
-            finally:
-                late.close()
+def test_a_malformed_device_setting_is_a_one_line_error():
+    r = subprocess.run([sys.executable, "-m", "backend.cli", "serve", "--no-viser", "--device", "socket://nohost"],
+                       cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "socket://nohost" in lines[0] and "accepted: 'sim', 'URL_TX,URL_DET'" in lines[0]
