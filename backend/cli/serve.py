@@ -54,6 +54,13 @@ def _serve(args) -> int:
         print(f"laseralign serve: error: {problem}", file=sys.stderr)
         return 2
     _log_to_stderr()
+    from backend.factory import parse_device_setting
+
+    try:
+        parse_device_setting(settings.device)  # a malformed setting is a one-line error, not a traceback
+    except ValueError as exc:
+        print(f"laseralign serve: {exc}", file=sys.stderr)
+        return 2
     auth = AuthState(settings)
     scheme = "https" if settings.tls else "http"
     shown = _shown_host(settings.host)
