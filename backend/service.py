@@ -45,10 +45,31 @@ class Service:
         self.runner = JobRunner(self.repo, self.devices, self.plan_factory, self.broadcaster.publish,
                                 recheck_factory=self.recheck_factory)
         await self.runner.start()
+        self._health_task = asyncio.create_task(self._watch_health(), name="health-watch")
+
+    async def _watch_health(self, period_s: float = 0.5) -> None:
+        """Publish a ``{"type": "health", …}`` document whenever the health status changes (the
+        stream's clients and the webhooks' device.degraded / device.ok see it)."""
+        from backend.api.health import health_of
+
+        last = "ok"
+        while True:
+            await asyncio.sleep(period_s)
+            try:
+                h = health_of(self, self.settings.device)
+            except Exception:  # a device mid-swap: look again next period
+                log.debug("health watch", exc_info=True)
+                continue
+            if h.status != last:
+                last = h.status
+                self.broadcaster.publish({"type": "health", **h.model_dump(mode="json")})
 
     async def stop(self) -> None:
         """Running plans clean up to the safe state and their jobs stay resumable (JobRunner.stop),
         then the links close; every step is bounded, so a stop takes seconds in every mode."""
+        task = getattr(self, "_health_task", None)
+        if task is not None:
+            task.cancel()
         if self.runner is not None:
             await self.runner.stop()
         await self.webhooks.stop()

@@ -24,10 +24,8 @@ def _why(name: str, which: str, link: dict) -> str:
     return f"{name} {which} {link['state']}{since}: {link.get('reason') or 'no reason given'}"
 
 
-@router.get("/health", response_model=HealthPublic)
-def health(request: Request, settings: Annotated[object, Depends(get_settings)]) -> HealthPublic:
+def health_of(service, device_setting: str) -> HealthPublic:
     """``ok`` when every device link is connected and moving on, ``degraded`` (with the reason) otherwise."""
-    service = getattr(request.app.state, "service", None)
     devices, reasons = {}, []
     for name, node in (getattr(service, "devices", None) or {}).items():
         link_health = getattr(node, "link_health", None)
@@ -37,8 +35,14 @@ def health(request: Request, settings: Annotated[object, Depends(get_settings)])
         devices[name] = DeviceHealth(connected=h["connected"], transmitter=h["transmitter"], detector=h["detector"])
         reasons += [_why(name, which, h[which]) for which in ("transmitter", "detector")
                     if h[which]["state"] != "connected"]
-    return HealthPublic(status="degraded" if reasons else "ok", device=settings.device, version="0.1.0",
+    return HealthPublic(status="degraded" if reasons else "ok", device=device_setting, version="0.1.0",
                         reason="; ".join(reasons) or None, devices=devices)
+
+
+@router.get("/health", response_model=HealthPublic)
+def health(request: Request, settings: Annotated[object, Depends(get_settings)]) -> HealthPublic:
+    """``ok`` when every device link is connected and moving on, ``degraded`` (with the reason) otherwise."""
+    return health_of(getattr(request.app.state, "service", None), settings.device)
 
 
 @router.get("/sim/step-response", response_model=StepResponsePublic)
