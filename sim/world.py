@@ -73,6 +73,7 @@ class World:
         self._placements = 0
         self.battery_pct = 100.0
         self.beam_blocked = False  # something (a person) stands in the beam: no light reaches the PSD
+        self.beam_blocks: list[tuple[float, float]] = []  # (t_start_s, t_end_s): something stands in the beam
 
     # ---- geometry ------------------------------------------------------------------------
     def polar_of(self, x_mm: float, y_mm: float) -> tuple[float, float]:
@@ -99,6 +100,17 @@ class World:
                                    seed=self.seed * 100003 + self._placements, modulation=self.modulation)
         self.placement = placement
 
+    def bump_detector(self, dx_mm: float = 0.0, dy_mm: float = 0.0, dz_mm: float = 0.0) -> None:
+        """Someone knocks the standing detector: it moves by (dx, dy) on the floor and its PSD
+        centre by dz up, at once; the detector keeps running (its readings in flight stay)."""
+        if self.placement is None or self._detsim is None:
+            raise ValueError("no detector is placed")
+        self.placement = replace(self.placement, x_mm=self.placement.x_mm + dx_mm, y_mm=self.placement.y_mm + dy_mm)
+        distance_m, bearing = self.polar_of(self.placement.x_mm, self.placement.y_mm)
+        self.detector = replace(self.detector, distance_m=distance_m, bearing_rad=bearing,
+                                centre_height_mm=self.detector.centre_height_mm + dz_mm)
+        self._detsim.detector = self.detector
+
     def remove_detector(self) -> None:
         self.placement = self.detector = self._detsim = None
 
@@ -112,8 +124,9 @@ class World:
         for k in range(n):
             self.tx.tick()
             t[k] = self.tx.plant.t_s
-            # with the laser off (or the beam blocked) nothing reaches the PSD: present the beam as pointing away
-            th[k] = self.tx.plant.theta_head_rad + (0.0 if self.tx.laser_on and not self.beam_blocked else math.pi)
+            # with the laser off or the beam blocked nothing reaches the PSD: present it as pointing away
+            lit = self.tx.laser_on and not self.beam_blocked and not any(a <= t[k] < b for a, b in self.beam_blocks)
+            th[k] = self.tx.plant.theta_head_rad + (0.0 if lit else math.pi)
         out = WorldOutput()
         out.telemetry, out.notices = self.tx.drain()
         if self._detsim is not None and n > 0:

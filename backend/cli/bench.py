@@ -32,6 +32,13 @@ def _localize(args) -> int:
                                     progress=progress(args)))
 
 
+def _setup(args) -> int:
+    from backend.bench import setup
+
+    return _emit(args, setup.run(seeds=args.seeds, first_seed=args.first_seed, rows=args.rows, columns=args.columns,
+                                 workers=args.workers, progress=progress(args)))
+
+
 def _controllers(args) -> int:
     from backend.bench import controllers
 
@@ -80,6 +87,14 @@ def register(sub) -> None:
     lo.add_argument("--workers", type=int, default=1, help="worker processes for the trials")
     add_output_flags(lo)
     lo.set_defaults(func=_localize)
+    su = bsub.add_parser("setup", help="grid jobs from a rough transmitter setup (+-15 deg, +-300 mm) vs a known pose")
+    su.add_argument("--seeds", type=int, default=50, help="cases (one seed each)")
+    su.add_argument("--first-seed", type=int, default=1000, help="first seed; 0-9 were used for tuning")
+    su.add_argument("--rows", type=int, default=8)
+    su.add_argument("--columns", type=int, default=5)
+    su.add_argument("--workers", type=int, default=1, help="worker processes for the cases")
+    add_output_flags(su)
+    su.set_defaults(func=_setup)
     c = bsub.add_parser("controllers", help="thesis step-response tables and our controller on the reference rig")
     c.add_argument("--mc", type=int, default=200, help="Monte Carlo plants for the best controller (0: none)")
     c.add_argument("--mc-seeds", default="101", help="Monte Carlo seeds, comma-separated, --mc plants each "

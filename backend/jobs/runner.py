@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 
 from api_schema.jobs import FINAL_STATES, JobCreate, JobPublic, PointPublic, Prompt
+from backend.jobs.outcome import final_state
 from backend.plans import messages as m
 from backend.storage.repo import Repo
 
@@ -347,8 +348,9 @@ class JobRunner:
                 try:
                     msg = plan.send(answer)
                 except StopIteration as stop:
-                    self.repo.merge_result(job.id, stop.value or {})
-                    self._set(job.id, state="completed", prompt=None)
+                    state, error, summary = final_state(self.repo.points(job.id))
+                    self.repo.merge_result(job.id, {**(stop.value or {}), "summary": summary})
+                    self._set(job.id, state=state, prompt=None, error=error)
                     return
                 answer = None
                 try:

@@ -11,6 +11,12 @@ points themselves stand only within the placement tolerance of their planned pos
 both residuals carry the placement error: sigma_beta^2 = s_beta^2 + (s_p / L)^2,
 sigma_L^2 = s_L^2 + s_p^2. The result predicts the bearing and distance of the next points
 with their 1-sigma errors, which size the next search windows (geometry.window_half_width_rad).
+
+Rough setup (issue 10): the operator's entered pose is a prior, (x, y, psi) within stated
+tolerances. ``register_pose(..., prior=, prior_sigma=)`` adds it as three more residuals
+(x - x0) / s_x, (y - y0) / s_y, wrap(psi - psi0) / s_psi (a heading of unknown value: no heading
+term), so that one located point already fixes the heading and leaves the position free only
+along the circle of radius L_1 round it, within the prior; two or three points fix the pose.
 """
 
 from __future__ import annotations
@@ -44,12 +50,32 @@ class Pose:
         jac = np.array([dy / r2, -dx / r2, -1.0])
         return math.sqrt(r2) / 1000.0, bearing, float(math.sqrt(max(jac @ self.cov @ jac, 0.0)))
 
+    def sigma_distance_m(self, x_mm: float, y_mm: float) -> float:
+        """1-sigma error of the predicted distance to a planned floor point (m)."""
+        dx, dy = x_mm - self.x_mm, y_mm - self.y_mm
+        r = max(math.hypot(dx, dy), 1e-9)
+        jac = np.array([-dx / r, -dy / r, 0.0])
+        return float(math.sqrt(max(jac @ self.cov @ jac, 0.0))) / 1000.0
 
-def _residuals(p, pts_mm, dist_mm, bearing_rad, s_l_mm, s_b_rad):
+
+def _residuals(p, pts_mm, dist_mm, bearing_rad, s_l_mm, s_b_rad, prior=None):
     dx, dy = pts_mm[:, 0] - p[0], pts_mm[:, 1] - p[1]
     r_l = (np.hypot(dx, dy) - dist_mm) / s_l_mm
     r_b = wrap_rad(np.arctan2(dy, dx) - p[2] - bearing_rad) / s_b_rad
-    return np.concatenate([r_l, r_b])
+    if prior is None:
+        return np.concatenate([r_l, r_b])
+    x0, s0 = prior
+    r_p = [(p[0] - x0[0]) / s0[0], (p[1] - x0[1]) / s0[1]]
+    if math.isfinite(s0[2]):
+        r_p.append(float(wrap_rad(p[2] - x0[2])) / s0[2])
+    return np.concatenate([r_l, r_b, r_p])
+
+
+def _heading_from_position(pts_mm, dist_mm, bearing_rad, x_mm: float, y_mm: float) -> float:
+    """Heading that makes the located bearings agree with a transmitter at (x, y): the circular
+    mean of atan2(P_i - T) - beta_i."""
+    az = np.arctan2(pts_mm[:, 1] - y_mm, pts_mm[:, 0] - x_mm) - bearing_rad
+    return float(np.angle(np.mean(np.exp(1j * az))))
 
 
 def _initial_guess(pts_mm, dist_mm, bearing_rad) -> np.ndarray:
@@ -67,19 +93,35 @@ def _initial_guess(pts_mm, dist_mm, bearing_rad) -> np.ndarray:
 
 
 def register_pose(points_mm, distances_m, bearings_rad, sigma_distance_m=0.002, sigma_bearing_rad=5e-6,
-                  placement_sigma_mm: float = 0.0, guess: Pose | None = None) -> Pose:
+                  placement_sigma_mm: float = 0.0, guess: Pose | None = None, prior: Pose | None = None,
+                  prior_sigma: tuple[float, float, float] | None = None) -> Pose:
     """Least-squares pose from >= 3 located points (2 determine it only with ranges and bearings
-    both; 3 make it over-determined and give a meaningful covariance)."""
+    both; 3 make it over-determined and give a meaningful covariance). With ``prior`` (the
+    entered pose) and ``prior_sigma`` (s_x_mm, s_y_mm, s_heading_rad; inf: heading unknown) one
+    located point is enough."""
     pts = np.asarray(points_mm, dtype=float).reshape(-1, 2)
     dist_mm = 1000.0 * np.asarray(distances_m, dtype=float)
     bearing = np.asarray(bearings_rad, dtype=float)
-    if pts.shape[0] < 2 or dist_mm.shape != (pts.shape[0],) or bearing.shape != dist_mm.shape:
-        raise ValueError("register_pose needs >= 2 points with one distance and one bearing each")
+    need = 1 if prior is not None else 2
+    if pts.shape[0] < need or dist_mm.shape != (pts.shape[0],) or bearing.shape != dist_mm.shape:
+        raise ValueError(f"register_pose needs >= {need} points with one distance and one bearing each")
+    prior_args = None
+    if prior is not None:
+        if prior_sigma is None or min(prior_sigma[:2]) <= 0 or prior_sigma[2] <= 0:
+            raise ValueError("register_pose: prior_sigma must be three positive sigmas (x_mm, y_mm, heading_rad)")
+        heading0 = prior.heading_rad
+        if not math.isfinite(prior_sigma[2]) or not math.isfinite(heading0):
+            heading0 = _heading_from_position(pts, dist_mm, bearing, prior.x_mm, prior.y_mm)
+        prior_args = (np.array([prior.x_mm, prior.y_mm, heading0]), tuple(float(v) for v in prior_sigma))
+        if guess is None:
+            guess = Pose(prior.x_mm, prior.y_mm, heading0, prior.cov)
     s_l = np.sqrt((1000.0 * np.broadcast_to(sigma_distance_m, dist_mm.shape)) ** 2 + placement_sigma_mm ** 2)
     s_b = np.sqrt(np.broadcast_to(sigma_bearing_rad, dist_mm.shape) ** 2 + (placement_sigma_mm / dist_mm) ** 2)
     x0 = (np.array([guess.x_mm, guess.y_mm, guess.heading_rad]) if guess is not None
           else _initial_guess(pts, dist_mm, bearing))
-    sol = least_squares(_residuals, x0, args=(pts, dist_mm, bearing, s_l, s_b), method="lm",
+    if not math.isfinite(x0[2]):
+        x0[2] = _heading_from_position(pts, dist_mm, bearing, x0[0], x0[1])
+    sol = least_squares(_residuals, x0, args=(pts, dist_mm, bearing, s_l, s_b, prior_args), method="lm",
                         x_scale=np.array([100.0, 100.0, 1e-3]))
     dof = max(sol.fun.size - 3, 1)
     chi2 = float(np.sum(sol.fun ** 2)) / dof

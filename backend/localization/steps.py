@@ -8,6 +8,7 @@ t_sample is paired with the angle the head had at t_sample, not when the reading
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -92,6 +93,9 @@ def sweep_pass(log: ArrivalLog, start_rad: float, end_rad: float, omega_abs_rad_
     """Move to ``start``, sweep to ``end``; stop early at the first entry if asked. After the
     sweep (or the stop) wait for the exit and for anything still in flight (latency bound)."""
     yield from move(log, start_rad, move_controller)
+    if log.theta_rad:  # the firmware moves the short way round: sweep in the turn the head is in
+        turns = round((log.theta_rad[-1] - start_rad) / (2.0 * math.pi))
+        start_rad, end_rad = start_rad + 2.0 * math.pi * turns, end_rad + 2.0 * math.pi * turns
     omega = omega_abs_rad_s if end_rad > start_rad else -omega_abs_rad_s
     if sweep_controller is not None:
         yield m.SetController(sweep_controller)

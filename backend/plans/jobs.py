@@ -1,140 +1,49 @@
-"""Job plans: ``localize``, ``align``, ``measure`` and ``flatness_grid`` (issue 5), composed
-from the localization plan (backend/plans/localize.py).
+"""Job plans: ``localize``, ``align``, ``measure`` and ``flatness_grid`` (issues 5 and 10),
+composed from the localization plan (backend/plans/localize.py) and the point procedure
+(backend/plans/point.py).
 
-Per point: ask the operator to place the detector, predict its bearing and distance from the
-transmitter pose (re-registered from the located points once three are known), search the
-grid-prior window, centre the beam on the PSD, then measure: the PSD readings over a window are
-averaged (height = -v, the PSD's vertical axis points up and a higher surface lowers the spot
-on it) and their spread reported; if the spread or the centring residual fail the quality gate
-the point is centred and measured again. Every point's full-rate trace is stored as
-event-model documents (start, descriptor, events, stop).
+The transmitter pose is the operator's rough entry (position within
+``transmitter_position_tolerance_mm``, heading within ``transmitter_heading_tolerance_rad`` or
+unknown) until points are located; ``backend.localization.setup.PoseTracker`` registers it from
+every located point and sizes each point's search window: the first point(s) in a window as
+wide as the tolerance, then narrow ones. Per point the operator is asked to place the detector,
+the point is located, centred and measured (point.py), and its result, failure reason and
+full-rate trace (event-model documents: start, descriptor, events, stop) are stored at once.
+
+A device restart (the runner throws ``RecheckPose`` into the plan) re-measures one measured
+point to check the pose and the laser height before the job goes on (backend/plans/recheck.py).
 """
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
-
 from api_schema.jobs import JobCreate, JobPublic, PointPublic
-from backend.localization.geometry import window_half_width_rad
-from backend.localization.log import ArrivalLog
-from backend.localization.pose import Pose, register_pose
-from backend.localization.steps import THESIS_DETECTOR, hold_readings
+from backend.localization.setup import EnteredPose, PoseTracker
+from backend.localization.steps import THESIS_DETECTOR
 from backend.plans import messages as m
-from backend.plans.localize import LocalizeConfig, Prior, localize
+from backend.plans.localize import LocalizeConfig
+from backend.plans.point import (  # noqa: F401 - re-exported for the runner and older callers
+    TraceLog,
+    height_from_v_mm,
+    point_procedure,
+    recording,
+    trace_documents,
+)
+from backend.plans.recheck import RecheckPose, reboot_check, reference_point
 
-HEADING_SIGMA_RAD = 0.01  # operator-entered transmitter heading before registration (~0.6 deg)
-POSITION_SIGMA_MM = 20.0
-
-
-def height_from_v_mm(v_mm: float) -> float:
-    return -float(v_mm)
-
-
-class TraceLog(ArrivalLog):
-    """The arrival log plus the full telemetry samples, for the point's trace documents."""
-
-    def __init__(self):
-        super().__init__()
-        self.telemetry: list = []
-
-    def add(self, arrivals) -> None:
-        super().add(arrivals)
-        if arrivals is not None:
-            self.telemetry += arrivals.telemetry
-
-
-def recording(plan, log: ArrivalLog):
-    """Pass a sub-plan through unchanged while keeping every answer it receives in ``log``."""
-    answer = None
-    while True:
-        try:
-            msg = plan.send(answer)
-        except StopIteration as stop:
-            return stop.value
-        answer = yield msg
-        if isinstance(answer, m.Arrivals):
-            log.add(answer)
-
-
-def trace_documents(log: TraceLog, point: PointPublic, t0_s: float, status: str, result: dict) -> list:
-    """Event-model documents of one point: start, descriptor (units, shapes), events, stop."""
-    tel = [s for s in log.telemetry if s.t_s >= t0_s]
-    rd = [r for r in log.readings if r.t_arrival_s >= t0_s]
-    return [
-        ("start", {"point_index": point.index, "x_mm": point.x_mm, "y_mm": point.y_mm, "t0_s": t0_s}),
-        ("descriptor", {"data_keys": {
-            "telemetry": {"t_s": "s", "theta_rad": "rad", "theta_ref_rad": "rad", "voltage_v": "V",
-                          "current_a": "A", "rate_hz": 500},
-            "psd": {"t_sample_s": "s", "t_arrival_s": "s", "h_mm": "mm", "v_mm": "mm"}}}),
-        ("event", {"stream": "telemetry", "t_s": [s.t_s for s in tel], "theta_rad": [s.theta_rad for s in tel],
-                   "theta_ref_rad": [s.theta_ref_rad for s in tel], "voltage_v": [s.voltage_v for s in tel],
-                   "current_a": [s.current_a for s in tel]}),
-        ("event", {"stream": "psd", "t_sample_s": [r.t_sample_s for r in rd],
-                   "t_arrival_s": [r.t_arrival_s for r in rd],
-                   "h_mm": [None if math.isnan(r.h_mm) else r.h_mm for r in rd],
-                   "v_mm": [None if math.isnan(r.v_mm) else r.v_mm for r in rd]}),
-        ("stop", {"exit_status": status, **result}),
-    ]
-
-
-def _prior_pose(spec: JobCreate) -> Pose:
-    cov = np.diag([POSITION_SIGMA_MM**2, POSITION_SIGMA_MM**2, HEADING_SIGMA_RAD**2])
-    return Pose(spec.transmitter_x_mm, spec.transmitter_y_mm, spec.transmitter_heading_rad, cov)
-
-
-def point_procedure(point: PointPublic, pose: Pose, spec: JobCreate, cfg: LocalizeConfig, measure: bool = True):
-    """Locate and centre on one point, then (``measure``) measure it.
-    Returns (values, readings, status, attempts, log, t0_s, reason)."""
-    log = TraceLog()
-    t0 = yield m.Now()
-    distance_m, bearing, sigma_b = pose.predict(point.x_mm, point.y_mm)
-    placement_tol = max(spec.operator.placement_error_mm, 50.0)
-    prior = Prior(bearing_rad=bearing, distance_m=distance_m,
-                  half_width_rad=window_half_width_rad(distance_m, placement_tol, sigma_b))
-    q = spec.quality
-    values: dict = {}
-    readings: list = []
-    for attempt in range(1, q.max_attempts + 1):
-        res = yield from recording(localize(prior, cfg), log)
-        if not res.found:
-            return {"distance_m": None}, [], "failed", attempt, log, t0, res.reason
-        if not measure:
-            values = {"distance_m": res.distance_m, "bearing_rad": res.bearing_rad,
-                      "centring_residual_mm": abs(res.h_mm)}
-            return values, [], "measured", attempt, log, t0, ""
-        yield m.Laser(True)
-        n = max(3, int(round(q.window_s * cfg.spec.reading_rate_hz)))
-        _theta, h, v = yield from hold_readings(log, cfg.spec, n)
-        yield m.Laser(False)
-        if len(v) < 3:
-            prior = Prior(bearing_rad=res.bearing_rad, distance_m=res.distance_m, half_width_rad=prior.half_width_rad)
-            continue
-        spread = float(np.std(v, ddof=1))
-        residual = abs(float(np.mean(h)))
-        values = {"height_mm": height_from_v_mm(float(np.mean(v))), "spread_mm": spread,
-                  "centring_residual_mm": residual, "distance_m": res.distance_m, "bearing_rad": res.bearing_rad}
-        readings = [(float(i), float(hh), float(vv)) for i, (hh, vv) in enumerate(zip(h, v, strict=True))]
-        if spread <= q.max_spread_mm and residual <= q.max_centring_residual_mm:
-            return values, readings, "measured", attempt, log, t0, ""
-        prior = Prior(bearing_rad=res.bearing_rad, distance_m=res.distance_m, half_width_rad=prior.half_width_rad)
-    return values, readings, "failed", q.max_attempts, log, t0, "quality gate failed on every attempt"
+__all__ = ["RecheckPose", "job_plan", "flatness_grid", "single_point", "tracker_for"]
 
 
 def _localize_config(spec: JobCreate) -> LocalizeConfig:
     return LocalizeConfig(spec=THESIS_DETECTOR)
 
 
-def _register(located, spec: JobCreate, pose: Pose) -> Pose:
-    if len(located) < 3:
-        return pose
-    xy = np.array([r[:2] for r in located])
-    return register_pose(xy, [r[2] for r in located], [r[3] for r in located],
-                         placement_sigma_mm=max(spec.operator.placement_error_mm, 1.0) / 2, guess=pose)
+def tracker_for(spec: JobCreate) -> PoseTracker:
+    entered = EnteredPose(spec.transmitter_x_mm, spec.transmitter_y_mm, spec.transmitter_heading_rad,
+                          spec.transmitter_position_tolerance_mm, spec.transmitter_heading_tolerance_rad)
+    return PoseTracker(entered, placement_mm=max(spec.operator.placement_error_mm, 50.0))
 
 
-def drift_revisit(first: PointPublic, pose: Pose, spec: JobCreate, cfg: LocalizeConfig, revisits: list,
+def drift_revisit(first: PointPublic, tracker: PoseTracker, spec: JobCreate, cfg: LocalizeConfig, revisits: list,
                   sequence_index: float):
     """Measure the first point again; the (sequence index, height) pair is stored at once."""
     label = first.label or first.index + 1
@@ -142,52 +51,108 @@ def drift_revisit(first: PointPublic, pose: Pose, spec: JobCreate, cfg: Localize
                         f"Drift check: place the detector back at {label} "
                         f"(x {first.x_mm:.0f} mm, y {first.y_mm:.0f} mm)")
     yield m.Checkpoint()
-    values, _readings, status, _attempts, _log, _t0, reason = yield from point_procedure(first, pose, spec, cfg)
-    if status == "measured":
-        revisits.append([sequence_index, values["height_mm"]])
+    out = yield from point_procedure(first, tracker, spec, cfg)
+    if out.status == "measured":
+        revisits.append([sequence_index, out.values["height_mm"]])
         yield m.UpdateResult({"drift_revisits": revisits})
     else:
-        yield m.UpdateResult({"drift_check_failed": reason})
+        yield m.UpdateResult({"drift_check_failed": f"{out.failure_reason}: {out.detail}"})
 
 
-def flatness_grid(job: JobPublic, points: list[PointPublic], measure: bool = True):
-    spec = job.spec
-    cfg = _localize_config(spec)
-    pose = _prior_pose(spec)
-    located = [(p.x_mm, p.y_mm, p.distance_m, p.bearing_rad) for p in points
-               if p.state == "measured" and p.distance_m is not None]
-    revisits = list((job.result or {}).get("drift_revisits", []))
-    sequence = max([p.sequence or 0 for p in points], default=0)
-    measured = sum(p.state == "measured" for p in points)
-    first_ok = bool(points) and points[0].state == "measured"
-    failed = 0
-    for p in points:
-        if p.state == "measured":
-            continue
-        pose = _register(located, spec, pose)
+class _Job:
+    """The grid plan's state across points (so that a restart check can be run between any two)."""
+
+    def __init__(self, job: JobPublic, points: list[PointPublic], measure: bool):
+        self.spec, self.points, self.measure = job.spec, points, measure
+        self.cfg = _localize_config(job.spec)
+        self.tracker = tracker_for(job.spec)
+        self.stored = {p.index: p.model_dump() for p in points if p.state == "measured"}
+        result = job.result or {}
+        last = next((c for c in reversed(result.get("reboot_checks", [])) if c.get("re_registered")), None)
+        after = last.get("after_sequence", 0) if last else -1  # re-registered at a restart: newer points only
+        if last and last.get("located"):
+            loc = last["located"]
+            self.tracker.add(loc["x_mm"], loc["y_mm"], loc["distance_m"], loc["bearing_rad"])
+        for p in points:
+            if (p.state == "measured" and p.distance_m is not None and p.bearing_rad is not None
+                    and (p.sequence or 0) > after):
+                self.tracker.add(p.x_mm, p.y_mm, p.distance_m, p.bearing_rad)
+        self.revisits = list(result.get("drift_revisits", []))
+        self.checks = list(result.get("reboot_checks", []))
+        self.sequence = max([p.sequence or 0 for p in points], default=0)
+        self.failed = 0
+
+    def guarded(self, make_step):
+        """Run the step ``make_step()``; a RecheckPose thrown into it runs the restart check and
+        then the step again from its start."""
+        while True:
+            try:
+                return (yield from make_step())
+            except RecheckPose as exc:
+                yield from self.recheck(str(exc) or "device restarted")
+
+    def recheck(self, reason: str):
+        while True:
+            ref = reference_point(self.points, self.stored)
+            if ref is None:  # nothing measured yet: nothing to compare; the search windows stay wide
+                self.tracker.reset(self.tracker.entered)
+                self.checks.append({"reason": reason, "measured": False, "agrees": None, "re_registered": True,
+                                    "detail": "no point measured yet"})
+                yield m.UpdateResult({"reboot_checks": self.checks})
+                return
+            try:
+                return (yield from reboot_check(ref, self.stored[ref.index], self.tracker, self.spec, self.cfg,
+                                                self.checks, reason, tuple(self.stored.values())))
+            except RecheckPose as exc:  # restarted again during the check
+                reason = str(exc) or reason
+
+    def point(self, p: PointPublic):
         yield m.AskOperator(p.index, p.x_mm, p.y_mm,
                             f"Place the detector at {p.label or p.index + 1} (x {p.x_mm:.0f} mm, y {p.y_mm:.0f} mm)")
         yield m.Checkpoint()
-        values, readings, status, attempts, log, t0, reason = yield from point_procedure(p, pose, spec, cfg, measure)
-        result = {k: v for k, v in values.items() if v is not None}
-        docs = trace_documents(log, p, t0, status, {**result, "reason": reason})
-        yield m.RecordPoint(p.index, status, result, readings, docs, attempts)
-        yield m.Checkpoint()
-        sequence += 1
-        if status == "measured":
-            located.append((p.x_mm, p.y_mm, values["distance_m"], values["bearing_rad"]))
-            measured += 1
+        out = yield from point_procedure(p, self.tracker, self.spec, self.cfg, self.measure)
+        return out
+
+    def record(self, p: PointPublic, out):
+        result = {k: v for k, v in out.values.items() if v is not None}
+        if out.status != "measured":
+            result["failure_reason"] = out.failure_reason
+        docs = trace_documents(out.log, p, out.t0_s, out.status,
+                               {**result, "reason": out.detail, "searches": out.searches,
+                                "beam_waits_s": out.beam_waits_s})
+        yield m.RecordPoint(p.index, out.status, result, out.readings, docs, out.attempts)
+        self.sequence += 1
+        if out.status == "measured":
+            self.stored[p.index] = {**p.model_dump(), **result, "state": "measured"}
+            self.tracker.add(p.x_mm, p.y_mm, out.values["distance_m"], out.values["bearing_rad"])
         else:
-            failed += 1
-        if p.index == points[0].index:
-            first_ok = status == "measured"
+            self.failed += 1
+        yield m.Checkpoint()
+
+
+def flatness_grid(job: JobPublic, points: list[PointPublic], measure: bool = True):
+    j = _Job(job, points, measure)
+    spec = j.spec
+    first = points[0] if points else None
+    for p in points:
+        if p.state == "measured":
+            continue
+        out = yield from j.guarded(lambda p=p: j.point(p))
+        yield from j.record(p, out)
+        first_ok = first is not None and first.index in j.stored
         k = spec.drift_check_every
-        if measure and first_ok and k and status == "measured" and measured % k == 0 and p is not points[-1]:
-            yield from drift_revisit(points[0], _register(located, spec, pose), spec, cfg, revisits, sequence + 0.5)
+        measured = len(j.stored)
+        if measure and first_ok and k and out.status == "measured" and measured % k == 0 and p is not points[-1]:
+            seq = j.sequence + 0.5
+            yield from j.guarded(lambda seq=seq: drift_revisit(first, j.tracker, spec, j.cfg, j.revisits, seq))
+    first_ok = first is not None and first.index in j.stored
     if measure and first_ok and spec.drift_check and job.kind == "flatness_grid" and len(points) >= 2 and (
-            not revisits or revisits[-1][0] < sequence):
-        yield from drift_revisit(points[0], _register(located, spec, pose), spec, cfg, revisits, sequence + 0.5)
-    return {"points_failed": failed, "pose": {"x_mm": pose.x_mm, "y_mm": pose.y_mm, "heading_rad": pose.heading_rad}}
+            not j.revisits or j.revisits[-1][0] < j.sequence):
+        seq = j.sequence + 0.5
+        yield from j.guarded(lambda: drift_revisit(first, j.tracker, spec, j.cfg, j.revisits, seq))
+    pose = j.tracker.pose
+    return {"points_failed": j.failed,
+            "pose": {"x_mm": pose.x_mm, "y_mm": pose.y_mm, "heading_rad": pose.heading_rad}}
 
 
 def single_point(job: JobPublic, points: list[PointPublic]):

@@ -57,6 +57,8 @@ class Prior:
     range_end_rad: float = math.pi / 2
     max_distance_m: float = 40.0
     near_distance_m: float = 2.5  # cold schedule: the fast first pass sees detectors up to here
+    distance_tolerance_m: float | None = None  # grid prior: how far the distance may be off (None: 2 % + 50 mm)
+    wide: bool = False  # a rough-setup window (issue 10): swept at ``cold_safety``, like a cold search
 
 
 @dataclass(frozen=True)
@@ -119,10 +121,12 @@ def search_schedule(prior: Prior, cfg: LocalizeConfig) -> list[tuple[float, floa
     16x sooner; the worst case is (1 + near/max) / cold_safety = 1.12x the lower bound."""
     spec = cfg.spec
     if prior.bearing_rad is not None:
-        d_max = prior.distance_m * 1.02 + 0.05
+        tol = prior.distance_tolerance_m
+        d_max = prior.distance_m * 1.02 + 0.05 if tol is None else prior.distance_m + tol
         margin = float(half_angle_rad(d_max, spec.width_mm))
         w = prior.half_width_rad + margin
-        omega = float(dwell_limited_speed_rad_s(d_max, spec.min_on_s, spec.width_mm, cfg.safety))
+        safety = cfg.cold_safety if prior.wide else cfg.safety
+        omega = float(dwell_limited_speed_rad_s(d_max, spec.min_on_s, spec.width_mm, safety))
         return [(prior.bearing_rad - w, prior.bearing_rad + w, omega)]
     a, b = prior.range_start_rad, prior.range_end_rad
     slow = float(dwell_limited_speed_rad_s(prior.max_distance_m, spec.min_on_s, spec.width_mm, cfg.cold_safety))

@@ -52,7 +52,7 @@ def test_unattended_job_runs_to_completion_and_stores_every_point(repo, world):
     pts = repo.points(job_id)
     assert [p.state for p in pts] == ["measured"] * 4
     assert len(repo.readings(job_id)) == 4
-    assert repo.result(job_id) == {"points": 4}
+    assert repo.result(job_id) == {"points": 4, "summary": "all 4 points measured"}
     assert ex.safe_calls == 1 and not world.tx.laser_on
 
 

@@ -1,0 +1,204 @@
+"""One grid point, from search to stored reading (issue 5, made field-ready in issue 10).
+
+Per point: search the window the pose tracker gives (backend/localization/setup.py: the wide
+tolerance window until a point is located, then narrow); a point not found there is searched
+again in a widened window before it is given up ("not found in window"). Then centre and
+measure: the PSD readings over the quality window are averaged (height = -v, the PSD's vertical
+axis points up and a higher surface lowers the spot) and their spread reported.
+
+Faults are conditions, not exceptions (STYLE.md 11):
+
+* readings that vanish while the beam is on the PSD (a person in the beam) are waited out, the
+  laser on and the head still, up to ``beam_block_timeout_s``; then the point is measured again
+  from its centring (the interrupted window is discarded). A block that outlasts every attempt
+  fails the point with "beam blocked";
+* a detector bumped during its measurement moves the readings: the spread (std of v) or the
+  centring residual (mean h) fails the quality gate and the point is centred and measured
+  again; every attempt failing the gate fails the point with "quality gate".
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from api_schema.jobs import JobCreate, PointPublic
+from backend.localization.log import ArrivalLog
+from backend.localization.setup import PoseTracker, Window
+from backend.localization.steps import hold_readings, wait
+from backend.plans import messages as m
+from backend.plans.localize import LocalizeConfig, Prior, localize
+
+NOT_FOUND = "not found in window"
+BEAM_BLOCKED = "beam blocked"
+QUALITY_GATE = "quality gate"
+BEAM_POLL_S = 0.25
+
+
+def height_from_v_mm(v_mm: float) -> float:
+    return -float(v_mm)
+
+
+class TraceLog(ArrivalLog):
+    """The arrival log plus the full telemetry samples, for the point's trace documents."""
+
+    def __init__(self):
+        super().__init__()
+        self.telemetry: list = []
+
+    def add(self, arrivals) -> None:
+        super().add(arrivals)
+        if arrivals is not None:
+            self.telemetry += arrivals.telemetry
+
+
+def recording(plan, log: ArrivalLog):
+    """Pass a sub-plan through unchanged while keeping every answer it receives in ``log``. An
+    exception thrown in (Cancelled, RecheckPose) is forwarded to the sub-plan, so its clean-up
+    (laser off in a ``finally``) runs and what it still yields goes to the runner."""
+    answer, thrown = None, None
+    while True:
+        try:
+            msg = plan.send(answer) if thrown is None else plan.throw(thrown)
+        except StopIteration as stop:
+            return stop.value
+        thrown = None
+        try:
+            answer = yield msg
+        except Exception as exc:  # forwarded; the sub-plan re-raises what it does not handle
+            answer, thrown = None, exc
+            continue
+        if isinstance(answer, m.Arrivals):
+            log.add(answer)
+
+
+def trace_documents(log: TraceLog, point: PointPublic, t0_s: float, status: str, result: dict) -> list:
+    """Event-model documents of one point: start, descriptor (units, shapes), events, stop."""
+    tel = [s for s in log.telemetry if s.t_s >= t0_s]
+    rd = [r for r in log.readings if r.t_arrival_s >= t0_s]
+    return [
+        ("start", {"point_index": point.index, "x_mm": point.x_mm, "y_mm": point.y_mm, "t0_s": t0_s}),
+        ("descriptor", {"data_keys": {
+            "telemetry": {"t_s": "s", "theta_rad": "rad", "theta_ref_rad": "rad", "voltage_v": "V",
+                          "current_a": "A", "rate_hz": 500},
+            "psd": {"t_sample_s": "s", "t_arrival_s": "s", "h_mm": "mm", "v_mm": "mm"}}}),
+        ("event", {"stream": "telemetry", "t_s": [s.t_s for s in tel], "theta_rad": [s.theta_rad for s in tel],
+                   "theta_ref_rad": [s.theta_ref_rad for s in tel], "voltage_v": [s.voltage_v for s in tel],
+                   "current_a": [s.current_a for s in tel]}),
+        ("event", {"stream": "psd", "t_sample_s": [r.t_sample_s for r in rd],
+                   "t_arrival_s": [r.t_arrival_s for r in rd],
+                   "h_mm": [None if math.isnan(r.h_mm) else r.h_mm for r in rd],
+                   "v_mm": [None if math.isnan(r.v_mm) else r.v_mm for r in rd]}),
+        ("stop", {"exit_status": status, **result}),
+    ]
+
+
+@dataclass
+class PointOutcome:
+    values: dict
+    readings: list
+    status: str  # measured | failed
+    attempts: int
+    log: TraceLog
+    t0_s: float
+    failure_reason: str = ""  # NOT_FOUND, BEAM_BLOCKED, QUALITY_GATE
+    detail: str = ""
+    searches: int = 0
+    beam_waits_s: float = 0.0
+
+
+def _prior(w: Window) -> Prior:
+    return Prior(bearing_rad=w.bearing_rad, distance_m=w.distance_m, half_width_rad=w.half_width_rad,
+                 distance_tolerance_m=w.distance_tolerance_m, wide=w.wide)
+
+
+def _vanished(log: ArrivalLog, t_from_s: float, expected: int) -> bool:
+    """Readings sampled since ``t_from_s`` that were off the PSD, or too few of them arrived."""
+    rd = [r for r in log.readings if r.t_sample_s >= t_from_s]
+    return any(not r.on for r in rd) or sum(r.on for r in rd) < 0.8 * expected
+
+
+def wait_for_beam(log: ArrivalLog, cfg: LocalizeConfig, timeout_s: float):
+    """Laser on, head still: wait until three consecutive on-PSD readings sampled after now have
+    arrived, at most ``timeout_s``. Returns (back, waited_s); laser off at the end."""
+    t0 = yield m.Now()
+    yield m.Laser(True)
+    try:
+        while True:
+            yield from wait(log, BEAM_POLL_S)
+            t = log.now_s
+            rd = [r for r in log.readings if r.t_sample_s >= t0]
+            if len(rd) >= 3 and all(r.on for r in rd[-3:]):
+                return True, t - t0
+            if t - t0 >= timeout_s:
+                return False, t - t0
+    finally:
+        yield m.Laser(False)
+
+
+def point_procedure(point: PointPublic, tracker: PoseTracker, spec: JobCreate, cfg: LocalizeConfig,
+                    measure: bool = True):
+    """Locate and centre on one point, then (``measure``) measure it (module docstring).
+    Returns a ``PointOutcome``."""
+    log = TraceLog()
+    t0 = yield m.Now()
+    out = PointOutcome({"distance_m": None}, [], "failed", 0, log, t0)
+    window = tracker.window(point.x_mm, point.y_mm)
+    widened = False
+    prior = _prior(window)
+    q = spec.quality
+    last_reason, last_detail = QUALITY_GATE, "quality gate failed on every attempt"
+    while out.attempts < q.max_attempts:
+        out.attempts += 1
+        out.searches += 1
+        res = yield from recording(localize(prior, cfg), log)
+        if not res.found and math.isfinite(res.t_found_s):  # seen, then lost while centring: blocked
+            back, waited = yield from recording(wait_for_beam(log, cfg, spec.beam_block_timeout_s), log)
+            out.beam_waits_s += waited
+            last_reason, last_detail = BEAM_BLOCKED, f"{res.reason}; waited {waited:.1f} s"
+            continue
+        if not res.found and last_reason == BEAM_BLOCKED:  # seen before, the beam still blocked: no wider search
+            out.failure_reason, out.detail = BEAM_BLOCKED, f"{last_detail}; then {res.reason}"
+            return out
+        if not res.found:
+            if not widened:  # a second search in a widened window, not counted as a measuring attempt
+                widened, out.attempts = True, out.attempts - 1
+                prior = _prior(tracker.widened(window, point.x_mm, point.y_mm))
+                continue
+            out.failure_reason, out.detail = NOT_FOUND, res.reason
+            return out
+        narrow = Prior(bearing_rad=res.bearing_rad, distance_m=res.distance_m,
+                       half_width_rad=math.atan(max(spec.operator.placement_error_mm, 50.0) / 1000.0 / res.distance_m))
+        if not measure:
+            out.values = {"distance_m": res.distance_m, "bearing_rad": res.bearing_rad,
+                          "centring_residual_mm": abs(res.h_mm)}
+            out.status = "measured"
+            return out
+        n = max(3, int(round(q.window_s * cfg.spec.reading_rate_hz)))
+        yield m.Laser(True)
+        t_on = yield m.Now()
+        _theta, h, v = yield from hold_readings(log, cfg.spec, n)
+        yield m.Laser(False)
+        if _vanished(log, t_on + 0.01, n):
+            back, waited = yield from recording(wait_for_beam(log, cfg, spec.beam_block_timeout_s), log)
+            out.beam_waits_s += waited
+            last_reason, last_detail = BEAM_BLOCKED, (
+                f"readings vanished during the measurement; {'back' if back else 'still blocked'} after {waited:.1f} s")
+            prior = narrow
+            continue
+        spread = float(np.std(v, ddof=1))
+        residual = abs(float(np.mean(h)))
+        out.values = {"height_mm": height_from_v_mm(float(np.mean(v))), "spread_mm": spread,
+                      "centring_residual_mm": residual, "distance_m": res.distance_m, "bearing_rad": res.bearing_rad}
+        out.readings = [(float(i), float(hh), float(vv)) for i, (hh, vv) in enumerate(zip(h, v, strict=True))]
+        if spread <= q.max_spread_mm and residual <= q.max_centring_residual_mm:
+            out.status, out.failure_reason, out.detail = "measured", "", ""
+            return out
+        last_reason, last_detail = QUALITY_GATE, (
+            f"spread {spread:.3f} mm (gate {q.max_spread_mm}), "
+            f"centring residual {residual:.3f} mm (gate {q.max_centring_residual_mm})")
+        prior = narrow
+    out.failure_reason, out.detail = last_reason, last_detail
+    return out
