@@ -92,10 +92,12 @@ def sweep_pass(log: ArrivalLog, start_rad: float, end_rad: float, omega_abs_rad_
                stop_on_entry: bool, move_controller: str | None = None, sweep_controller: str | None = None):
     """Move to ``start``, sweep to ``end``; stop early at the first entry if asked. After the
     sweep (or the stop) wait for the exit and for anything still in flight (latency bound)."""
-    yield from move(log, start_rad, move_controller)
+    if not log.theta_rad:  # a fresh log: one telemetry sample tells in which turn the head is
+        yield from wait(log, 0.004)
     if log.theta_rad:  # the firmware moves the short way round: sweep in the turn the head is in
         turns = round((log.theta_rad[-1] - start_rad) / (2.0 * math.pi))
         start_rad, end_rad = start_rad + 2.0 * math.pi * turns, end_rad + 2.0 * math.pi * turns
+    yield from move(log, start_rad, move_controller)
     omega = omega_abs_rad_s if end_rad > start_rad else -omega_abs_rad_s
     if sweep_controller is not None:
         yield m.SetController(sweep_controller)
