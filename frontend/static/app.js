@@ -269,6 +269,7 @@ function renderRun() {
   const final = ["completed", "incomplete", "failed", "cancelled"].includes(job.state);
   const msg = { queued: "Waiting for the device…", running: "Measuring: keep clear of the beam.",
     paused: "Paused. Resume to go on from where the job stopped.", completed: "The job is complete.",
+    incomplete: `The job is incomplete: ${job.error || ""}`,
     failed: `The job failed: ${job.error || ""}`, cancelled: "The job was cancelled. The laser is off." };
   // a lost link: the prompt says which device and since when
   const linkLost = job.state === "waiting_for_device" && job.prompt ? job.prompt.text : null;
@@ -309,7 +310,7 @@ function renderWarnings() {
     bad.map((p) => h("li", {}, h("b", {}, p.label || String(p.index + 1)),
       ` failed after ${p.attempts} attempt(s): ${why(p)}.`)),
     retried.map((p) => h("li", {}, `${p.label || p.index + 1} needed ${p.attempts} attempts (re-measured automatically).`))),
-  bad.length && ["completed", "failed", "cancelled"].includes(state.job.state)
+  bad.length && ["completed", "incomplete", "failed", "cancelled"].includes(state.job.state)
     ? h("button", { id: "remeasure", class: "big primary" }, `Re-measure ${bad.length} failed point(s)`) : null);
   const rb = $("#remeasure");
   if (rb) {
