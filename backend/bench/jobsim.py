@@ -1,6 +1,6 @@
 """Run a job plan (backend/plans/jobs.py) on the simulated world in lockstep, without the service:
 the job-level messages (operator prompt, point records, results) are handled here, the device
-messages by ``backend.plans.world_runner.execute``. Used by ``laseralign bench setup`` and the
+messages by ``backend.plans.world_executor.execute``. Used by ``laseralign bench setup`` and the
 plan tests; the service runs the same plan through ``backend.jobs.runner`` and the drivers.
 """
 
@@ -14,7 +14,7 @@ from backend.jobs.devices import SimulatedOperator
 from backend.jobs.grids import grid_points
 from backend.plans import messages as m
 from backend.plans.jobs import job_plan
-from backend.plans.world_runner import execute
+from backend.plans.world_executor import execute
 from sim.world import World
 
 
