@@ -106,8 +106,6 @@ def test_garbled_frames_cost_no_point(tmp_path):
     assert faults["bad_checksum"] + faults["malformed"] + faults["truncated"] > 0  # garbling happened
 
 
-@pytest.mark.xfail(reason="honest final states (completed only when every point is measured) are issue 10 "
-                          "item 2, on branch i10a; remove this mark when it is merged", strict=False)
 def test_a_blocked_beam_ends_in_an_honest_state(tmp_path):
     with emulator(["beam-block:at=1,for=3"], tcp=True) as (_server, urls), service(both(urls), tmp_path) as c:
         job, points, _states, _health = run_job(c)
