@@ -276,8 +276,12 @@ class DetectorSim:
     """
 
     def __init__(self, detector: Detector, laser: LaserParams | None = None, seed: int = 0,
-                 modulation: Modulation | None = None) -> None:
+                 modulation: Modulation | None = None, disturbance=None) -> None:
         self.detector, self.laser = detector, laser or LaserParams()
+        # floor disturbance (sim/floor.py): ``apply(t_s, h_mm, v_mm) -> (h_mm, v_mm)`` on the sampled
+        # readings, before the PSD noise; beam events keep the undisturbed geometry (their timing is
+        # what matters, and the floor moves the spot by < 0.1 mm on the 20 mm PSD)
+        self.disturbance = disturbance
         self.modulation = modulation  # M1 (§5.1): frequency counted with every event when set
         self._freq_rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(7,)))
         self._ev_jitter, self._ev_noise, self._rd_jitter, self._rd_noise = _streams(seed)
@@ -364,6 +368,11 @@ class DetectorSim:
         self._reading_index = n_last + 1
         t_r = self._t_origin_s + n * period_s
         h_mm, v_mm, on = spot_on_psd(_theta_at(t_r, tt, thh), self.detector, self.laser)
+        if self.disturbance is not None:
+            h_mm, v_mm = self.disturbance.apply(t_r, h_mm, v_mm)
+            psd = self.detector.psd
+            with np.errstate(invalid="ignore"):
+                on = on & (np.abs(h_mm) <= psd.width_mm / 2) & (np.abs(v_mm) <= psd.height_mm / 2)
         h_mm, v_mm = _noisy(self._rd_noise, self.detector, h_mm, v_mm)
         h_mm, v_mm = np.where(on, h_mm, np.nan), np.where(on, v_mm, np.nan)
         jitter = _jitter_s(self._rd_jitter, self.detector, t_r.size)

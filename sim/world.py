@@ -20,6 +20,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from sim.firmware import Notice, TelemetrySample, TransmitterTwin
+from sim.floor import Floor, FloorSim
 from sim.optics import BeamEvent, Detector, DetectorSim, LaserParams, Modulation, PSDReading
 from sim.params import CONTROL_PERIOD_S
 from sim.plant import Plant
@@ -57,7 +58,8 @@ class World:
     def __init__(self, tx: TransmitterTwin, detector_template: Detector | None = None,
                  surface: Surface | None = None, laser: LaserParams | None = None,
                  tx_x_mm: float = 0.0, tx_y_mm: float = 0.0, laser_height_mm: float = 0.0, seed: int = 0,
-                 laser_drift_mm_per_s: float = 0.0, modulation: Modulation | None = None):
+                 laser_drift_mm_per_s: float = 0.0, modulation: Modulation | None = None,
+                 floor: Floor | None = None):
         self.tx = tx
         self.detector_template = detector_template or Detector(distance_m=10.0, bearing_rad=0.0)
         self.surface = surface or Surface(())
@@ -67,6 +69,8 @@ class World:
         self.laser_drift_mm_per_s = laser_drift_mm_per_s  # the laser plane rises linearly in time (thermal)
         self.modulation = modulation  # M1: the transmitter modulates the laser by head angle (§5.1)
         self.seed = seed
+        # the floor's disturbances (sim/floor.py): one drift for the job, one process per placement
+        self.floor_sim = FloorSim(floor, seed) if floor is not None and floor.parts else None
         self.placement: Placement | None = None
         self.detector: Detector | None = None
         self._detsim: DetectorSim | None = None
@@ -95,7 +99,9 @@ class World:
                                 centre_height_mm=h + MAST_MM - self.laser_height_mm)
         self._placements += 1
         self._detsim = DetectorSim(self.detector, replace(self.laser, heading_rad=0.0),
-                                   seed=self.seed * 100003 + self._placements, modulation=self.modulation)
+                                   seed=self.seed * 100003 + self._placements, modulation=self.modulation,
+                                   disturbance=None if self.floor_sim is None
+                                   else self.floor_sim.placement(distance_m, self._placements))
         self.placement = placement
 
     def remove_detector(self) -> None:
