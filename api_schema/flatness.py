@@ -42,6 +42,11 @@ class FlatnessDrift(BaseModel):
     corrected: bool = Field(description="whether the heights were corrected before evaluation")
 
 
+class FlatnessBudgetRow(BaseModel):
+    term: str
+    u_mm: float = Field(description="contribution to the standard uncertainty of the flatness")
+
+
 class FlatnessResult(BaseModel):
     reference: FlatnessReference
     flatness_mm: float = Field(description="peak-to-valley of deviations_mm")
@@ -61,10 +66,19 @@ class FlatnessResult(BaseModel):
     points_passed: list[bool] | None = Field(default=None, description="|deviation| <= point_tolerance_mm")
     passed: bool | None = Field(default=None, description="all requested checks passed")
     u_flatness_mm: float | None = Field(default=None, description="standard uncertainty of flatness_mm")
-    expanded_uncertainty_mm: float | None = Field(default=None, description="k * u_flatness_mm")
+    expanded_uncertainty_mm: float | None = Field(
+        default=None, description="k * u_flatness_mm; with a budget (Monte Carlo): the half-width about "
+        "flatness_mm that covers the 95 % coverage interval")
     coverage_factor: float = 2.0
     uncertainty_method: Literal["monte-carlo", "linear"] | None = None
     near_limit: bool | None = Field(
-        default=None, description="|flatness_mm - tolerance_mm| < k * u_flatness_mm: pass/fail is marginal"
+        default=None, description="pass/fail is marginal: the tolerance lies inside the coverage interval "
+        "(without a budget: |flatness_mm - tolerance_mm| < k * u_flatness_mm)"
     )
+    coverage_interval_mm: list[float] | None = Field(
+        default=None, description="95 % coverage interval of the true flatness (Monte Carlo, GUM-S1)")
+    bias_mm: float | None = Field(
+        default=None, description="Monte Carlo estimate of the upward bias of the evaluation under noise")
+    budget: list[FlatnessBudgetRow] | None = Field(
+        default=None, description="contribution of each uncertainty term to u_flatness_mm, largest first")
     drift: FlatnessDrift | None = None

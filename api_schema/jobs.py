@@ -92,7 +92,10 @@ class QualityGate(BaseModel):
     model_config = ConfigDict(extra="forbid")
     max_spread_mm: float = Field(default=0.05, gt=0, description="std of the PSD readings in the window")
     max_centring_residual_mm: float = Field(default=0.5, gt=0)
-    window_s: float = Field(default=0.5, gt=0, le=10)
+    window_s: float = Field(default=0.5, gt=0, le=10, description="shortest measuring window")
+    target_u_mm: float = Field(default=0.004, gt=0, description="average until the standard uncertainty of the "
+                               "point's mean (from the effective sample count) is this small ...")
+    max_window_s: float = Field(default=12.0, gt=0, le=120, description="... or this much time has passed")
     max_attempts: int = Field(default=3, ge=1, le=10)
 
 
@@ -108,6 +111,10 @@ class JobCreate(BaseModel):
     quality: QualityGate = Field(default_factory=QualityGate)
     drift_check: bool = Field(default=True, description="revisit the first point at the end (grid jobs)")
     drift_check_every: int | None = Field(default=None, ge=1, description="also revisit point 0 every k points")
+    drift_check_every_s: float | None = Field(default=None, gt=0,
+                                              description="also revisit point 0 when this much time has passed")
+    warmup_wait: bool = Field(default=False, description="at the first point, wait until the laser height has "
+                              "stopped creeping (warm-up); the job result gets ready: true/false")
     drift_correct: bool = Field(default=False, description="subtract the fitted laser drift from the heights")
     transmitter_x_mm: float = 0.0
     transmitter_y_mm: float = 0.0

@@ -89,7 +89,11 @@ class FlatnessReport:
     passed: bool | None = None  # all the checks that were asked for
     u_flatness_mm: float | None = None
     uncertainty_method: str | None = None
-    near_limit: bool | None = None  # |flatness - tolerance| < k*u, k = 2
+    near_limit: bool | None = None  # tolerance inside the coverage interval (else |flatness - tol| < k*u)
+    expanded_mm: float | None = None  # Monte Carlo with a budget: half-width covering the 95 % interval
+    coverage_interval_mm: tuple[float, float] | None = None
+    bias_mm: float | None = None  # mean of the Monte Carlo draws minus the flatness (max - min bias)
+    budget_mm: dict | None = None  # contribution of each term to u(flatness)
 
     @property
     def contact_points(self) -> tuple[int, ...]:
@@ -97,6 +101,8 @@ class FlatnessReport:
 
     @property
     def expanded_uncertainty_mm(self) -> float | None:
+        if self.expanded_mm is not None:
+            return self.expanded_mm
         return None if self.u_flatness_mm is None else COVERAGE_FACTOR * self.u_flatness_mm
 
 
@@ -296,6 +302,16 @@ def _projector(x: NDArray, y: NDArray, reference: str, ref_points: Sequence[int]
     return np.eye(n) - A @ _three_point_matrix(x, y, ref_points) @ S
 
 
+def flatness_sensitivity(x: NDArray, y: NDArray, h: NDArray, reference: str,
+                         ref_points: Sequence[int] | None) -> NDArray:
+    """g = d(flatness)/d(height_i): LP duals for the minimum zone, max-min rows otherwise."""
+    if reference == "minimum-zone":
+        return fit_minimum_zone(x, y, h).height_sensitivity
+    R = _projector(x, y, reference, ref_points)
+    d = R @ h
+    return R[int(np.argmax(d))] - R[int(np.argmin(d))]
+
+
 def flatness_uncertainty_mm(
     x_mm: ArrayLike,
     y_mm: ArrayLike,
@@ -315,12 +331,7 @@ def flatness_uncertainty_mm(
     if not np.any(u > 0):
         return 0.0
     if method == "linear":
-        if reference == "minimum-zone":
-            g = fit_minimum_zone(x, y, h).height_sensitivity
-        else:
-            R = _projector(x, y, reference, ref_points)
-            d = R @ h
-            g = R[int(np.argmax(d))] - R[int(np.argmin(d))]
+        g = flatness_sensitivity(x, y, h, reference, ref_points)
         return float(np.sqrt(np.sum((g * u) ** 2)))
     if method != "monte-carlo":
         raise ValueError(f"unknown uncertainty method {method!r}: use 'monte-carlo' or 'linear'")
@@ -361,8 +372,11 @@ def evaluate_flatness(
     n_samples: int = 1000,
     seed: int = 0,
     contact_tol_mm: float = DEFAULT_CONTACT_TOL_MM,
+    budget=None,
 ) -> FlatnessReport:
-    """Flatness about the chosen reference plane, with pass/fail and, given u_mm, its uncertainty."""
+    """Flatness about the chosen reference plane, with pass/fail and, given u_mm, its uncertainty.
+    Given a ``budget`` (backend.analysis.uncertainty.PointBudget) instead, the uncertainty is the
+    Monte Carlo of that module: coverage interval, bias and each term's contribution."""
     x, y, h = _points(x_mm, y_mm, height_mm)
     _check_layout(x, y)
     for name, t in (("tolerance_mm", tolerance_mm), ("point_tolerance_mm", point_tolerance_mm)):
@@ -377,7 +391,22 @@ def evaluate_flatness(
         pts_ok = tuple(bool(v) for v in np.abs(d) <= point_tolerance_mm + PASS_SLACK_MM)
     checks = [c for c in (flat_ok, None if pts_ok is None else all(pts_ok)) if c is not None]
     u_flat = near = None
-    if u_mm is not None:
+    extra: dict = {}
+    if budget is not None:
+        from backend.analysis.uncertainty import monte_carlo_flatness
+
+        def flatness_of(hk):
+            return float(np.ptp(_reference_fit(x, y, hk, reference, refs, 0.0)[1]))
+
+        mc = monte_carlo_flatness(flatness_of, h, budget, flatness_sensitivity(x, y, h, reference, refs),
+                                  n_samples=n_samples, seed=seed)
+        u_flat, uncertainty_method = mc.u_mm, "monte-carlo"
+        extra = {"expanded_mm": mc.expanded_mm, "coverage_interval_mm": mc.coverage_interval_mm,
+                 "bias_mm": mc.bias_mm, "budget_mm": mc.budget_mm}
+        if tolerance_mm is not None:
+            lo, hi = mc.coverage_interval_mm
+            near = bool(lo <= tolerance_mm <= hi)
+    elif u_mm is not None:
         u_flat = flatness_uncertainty_mm(
             x, y, h, u_mm, reference, refs, uncertainty_method, n_samples=n_samples, seed=seed
         )
@@ -397,8 +426,9 @@ def evaluate_flatness(
         points_passed=pts_ok,
         passed=all(checks) if checks else None,
         u_flatness_mm=u_flat,
-        uncertainty_method=None if u_mm is None else uncertainty_method,
+        uncertainty_method=None if u_mm is None and budget is None else uncertainty_method,
         near_limit=near,
+        **extra,
     )
 
 

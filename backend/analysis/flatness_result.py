@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from api_schema.flatness import FlatnessDrift, FlatnessPlane, FlatnessResult
+from api_schema.flatness import FlatnessBudgetRow, FlatnessDrift, FlatnessPlane, FlatnessResult
 from backend.analysis.flatness import DriftEstimate, FlatnessReport
 
 
@@ -35,6 +35,10 @@ def result_document(
         expanded_uncertainty_mm=report.expanded_uncertainty_mm,
         uncertainty_method=report.uncertainty_method,  # type: ignore[arg-type]
         near_limit=report.near_limit,
+        coverage_interval_mm=None if report.coverage_interval_mm is None else list(report.coverage_interval_mm),
+        bias_mm=report.bias_mm,
+        budget=None if report.budget_mm is None else [
+            FlatnessBudgetRow(term=k, u_mm=v) for k, v in sorted(report.budget_mm.items(), key=lambda kv: -kv[1])],
         drift=None if drift is None else FlatnessDrift(
             sequence_index=list(drift.sequence_index), height_mm=list(drift.height_mm),
             rate_mm_per_index=drift.rate_mm_per_index, drift_mm=drift.drift_mm, corrected=corrected),

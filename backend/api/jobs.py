@@ -75,7 +75,9 @@ def get_results(job_id: JobId, service: Service,
     tol = tolerance_mm if tolerance_mm is not None else job.spec.tolerance_mm
     revisits = (job.result or {}).get("drift_revisits")
     return {"job_id": job_id, "state": job.state, "tolerance_mm": tol,
-            **job_results(service.repo.points(job_id), tol, revisits=revisits, correct=job.spec.drift_correct)}
+            **job_results(service.repo.points(job_id), tol, revisits=revisits, correct=job.spec.drift_correct,
+                         point_stats=(job.result or {}).get("point_stats"),
+                         placement_radius_mm=job.spec.operator.placement_error_mm)}
 
 
 @router.get("/{job_id}/traces")
@@ -95,4 +97,5 @@ def export(job_id: JobId, service: Service, format: Literal["csv", "json"] = "js
     return {"job": job.model_dump(), "points": [p.model_dump() for p in points],
             "readings": service.repo.readings(job_id),
             "results": job_results(points, job.spec.tolerance_mm, revisits=(job.result or {}).get("drift_revisits"),
-                                   correct=job.spec.drift_correct)}
+                                   correct=job.spec.drift_correct, point_stats=(job.result or {}).get("point_stats"),
+                                   placement_radius_mm=job.spec.operator.placement_error_mm)}

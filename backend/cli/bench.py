@@ -62,6 +62,14 @@ def _api(args) -> int:
                                placement_error_mm=args.placement_error_mm, progress=progress(args)))
 
 
+def _accuracy(args) -> int:
+    from backend.bench import accuracy
+
+    return _emit(args, accuracy.run(floor=args.floor, jobs=args.jobs, seed=args.seed, workers=args.workers,
+                                    n_samples=args.mc_samples, placement_error_mm=args.placement_error_mm,
+                                    progress=progress(args)))
+
+
 def register(sub) -> None:
     p = sub.add_parser("bench", help="run a benchmark")
     bsub = p.add_subparsers(dest="what", required=True)
@@ -96,6 +104,16 @@ def register(sub) -> None:
     f.add_argument("--seed", type=int, default=5)
     add_output_flags(f)
     f.set_defaults(func=_feasibility)
+    ac = bsub.add_parser("accuracy", help="unattended grid jobs on a simulated floor: does U cover the error?")
+    ac.add_argument("--floor", choices=("clean", "workshop", "factory"), default="factory")
+    ac.add_argument("--jobs", type=int, default=50)
+    ac.add_argument("--seed", type=int, default=2026, help="job j uses seed * 100000 + j (tuning used --seed 1)")
+    ac.add_argument("--workers", type=int, default=1, help="worker processes for the jobs")
+    ac.add_argument("--placement-error-mm", type=float, default=5.0,
+                    help="the simulated operator's placement tolerance (uniform in a disc)")
+    ac.add_argument("--mc-samples", type=int, default=1000, help="Monte Carlo draws per flatness uncertainty")
+    add_output_flags(ac)
+    ac.set_defaults(func=_accuracy)
     a = bsub.add_parser("api", help="service p99 under load, telemetry fan-out, end-to-end flatness in sim")
     a.add_argument("--seconds", type=float, default=10.0, help="length of each load phase")
     a.add_argument("--rate-hz", type=float, default=100.0)

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from api_schema.jobs import PointPublic
-from backend.analysis.flatness import correct_drift, estimate_drift, evaluate_flatness, point_standard_uncertainty_mm
+from backend.analysis.flatness import correct_drift, estimate_drift, evaluate_flatness
 from backend.analysis.flatness_result import result_document
+from backend.analysis.uncertainty import InstrumentSpec, drift_uncertainty_mm, point_budget
 
 
 def default_ref_points(x: np.ndarray, y: np.ndarray) -> tuple[int, int, int] | None:
@@ -36,9 +39,43 @@ def drift_report(points: list[PointPublic], revisits: list) -> dict | None:
             "estimate": d}
 
 
+def point_inputs(measured: list[PointPublic], point_stats: dict | None) -> dict:
+    """Per-point measuring statistics (time, u of the mean from n_eff, mean v) recorded by the plan
+    in the job result under ``point_stats``; without them (older jobs): s / sqrt(n) and the
+    measuring sequence as the time axis."""
+    stats = point_stats or {}
+    rows = [stats.get(str(p.index)) or stats.get(p.index) for p in measured]
+    have = all(r is not None for r in rows)
+    t = [float(r["t_s"]) if have else float(p.sequence or i) for i, (p, r) in enumerate(zip(measured, rows,
+                                                                                             strict=True))]
+    u = [float(r["u_repeat_mm"]) if have else (p.spread_mm or 0.0) / np.sqrt(max(p.n_readings, 1))
+         for p, r in zip(measured, rows, strict=True)]
+    return {"t_s": np.array(t), "u_repeat_mm": np.array(u), "timed": have}
+
+
+def _drift_inputs(points: list[PointPublic], revisits: list, point_stats: dict | None, timed: bool):
+    """(times, heights, u) of the first point's reading and its revisits, on the time axis in use."""
+    first = points[0] if points else None
+    if not revisits or first is None or first.state != "measured":
+        return None
+    st = (point_stats or {}).get(str(first.index)) if timed else None
+    if timed and (st is None or any(len(r) < 4 for r in revisits)):
+        return None
+    if timed:
+        return ([float(st["t_s"])] + [float(r[2]) for r in revisits],
+                [first.height_mm] + [float(r[1]) for r in revisits],
+                [float(st["u_repeat_mm"])] + [float(r[3]) for r in revisits])
+    u0 = (first.spread_mm or 0.0) / np.sqrt(max(first.n_readings, 1))
+    return ([float(first.sequence or 0)] + [float(r[0]) for r in revisits],
+            [first.height_mm] + [float(r[1]) for r in revisits], [u0] * (len(revisits) + 1))
+
+
 def job_results(points: list[PointPublic], tolerance_mm: float | None,
                 ref_points: tuple[int, int, int] | None = None, revisits: list | None = None,
-                correct: bool = False) -> dict:
+                correct: bool = False, point_stats: dict | None = None, placement_radius_mm: float | None = None,
+                n_samples: int = 1000, seed: int = 0, instrument: InstrumentSpec | None = None) -> dict:
+    """Flatness by every reference with its Monte Carlo uncertainty and budget
+    (backend/analysis/uncertainty.py), the per-point budget and the drift."""
     measured = [p for p in points if p.state == "measured" and p.height_mm is not None]
     drift = drift_report(points, revisits or [])
     if len(measured) < 3:
@@ -46,10 +83,19 @@ def job_results(points: list[PointPublic], tolerance_mm: float | None,
     x = np.array([p.x_mm for p in measured])
     y = np.array([p.y_mm for p in measured])
     h = np.array([p.height_mm for p in measured])
-    if drift is not None and correct:
+    inputs = point_inputs(measured, point_stats)
+    d_in = _drift_inputs(points, revisits or [], point_stats, inputs["timed"])
+    u_drift = None
+    if d_in is not None:
+        d_at, u_drift = drift_uncertainty_mm(inputs["t_s"], *d_in, corrected=correct)
+        if correct:
+            h = h - d_at
+    elif drift is not None and correct:
         h = correct_drift(h, drift["estimate"], np.array([float(p.sequence) for p in measured]))
-    u = np.array([point_standard_uncertainty_mm(p.spread_mm or 0.0, p.centring_residual_mm or 0.0,
-                                                max(p.n_readings, 1)) for p in measured])
+    spec = instrument or InstrumentSpec()
+    if placement_radius_mm is not None:
+        spec = replace(spec, placement_radius_mm=placement_radius_mm)
+    budget = point_budget(x, y, h, inputs["u_repeat_mm"], u_drift_mm=u_drift, spec=spec)
     rows = [p.index for p in measured]
     if np.linalg.matrix_rank(np.column_stack([x - x.mean(), y - y.mean()])) < 2:
         return {"n_measured": len(measured), "references": {},
@@ -63,8 +109,11 @@ def job_results(points: list[PointPublic], tolerance_mm: float | None,
                 continue
             rp = refs
         rep = evaluate_flatness(x, y, h, reference=reference, ref_points=rp, tolerance_mm=tolerance_mm,
-                                u_mm=u, uncertainty_method="linear")
+                                budget=budget, n_samples=n_samples, seed=seed)
         out[reference] = result_document(rep, rows).model_dump()
     drift_out = None if drift is None else {k: v for k, v in drift.items() if k != "estimate"} | {
-        "corrected": bool(correct)}
-    return {"n_measured": len(measured), "references": out, "drift": drift_out}
+        "corrected": bool(correct), "by": "time" if d_in is not None and inputs["timed"] else "sequence"}
+    per_point = [{"index": i, "u_mm": float(u), "budget": b} for i, u, b in
+                 zip(rows, np.sqrt(budget.u_mm**2 + (np.abs(h - h.mean()) * budget.psd_scale_u) ** 2),
+                     budget.rows(h), strict=True)]
+    return {"n_measured": len(measured), "references": out, "drift": drift_out, "point_uncertainty": per_point}

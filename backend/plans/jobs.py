@@ -17,12 +17,14 @@ import math
 import numpy as np
 
 from api_schema.jobs import JobCreate, JobPublic, PointPublic
+from backend.analysis.averaging import revisit_due
 from backend.localization.geometry import window_half_width_rad
 from backend.localization.log import ArrivalLog
 from backend.localization.pose import Pose, register_pose
-from backend.localization.steps import THESIS_DETECTOR, hold_readings
+from backend.localization.steps import THESIS_DETECTOR
 from backend.plans import messages as m
 from backend.plans.localize import LocalizeConfig, Prior, localize
+from backend.plans.measuring import AveragingRule, WarmupRule, averaged_readings, wait_until_ready
 
 HEADING_SIGMA_RAD = 0.01  # operator-entered transmitter heading before registration (~0.6 deg)
 POSITION_SIGMA_MM = 20.0
@@ -84,7 +86,8 @@ def _prior_pose(spec: JobCreate) -> Pose:
     return Pose(spec.transmitter_x_mm, spec.transmitter_y_mm, spec.transmitter_heading_rad, cov)
 
 
-def point_procedure(point: PointPublic, pose: Pose, spec: JobCreate, cfg: LocalizeConfig, measure: bool = True):
+def point_procedure(point: PointPublic, pose: Pose, spec: JobCreate, cfg: LocalizeConfig, measure: bool = True,
+                    warmup: bool = False):
     """Locate and centre on one point, then (``measure``) measure it.
     Returns (values, readings, status, attempts, log, t0_s, reason)."""
     log = TraceLog()
@@ -105,8 +108,11 @@ def point_procedure(point: PointPublic, pose: Pose, spec: JobCreate, cfg: Locali
                       "centring_residual_mm": abs(res.h_mm)}
             return values, [], "measured", attempt, log, t0, ""
         yield m.Laser(True)
-        n = max(3, int(round(q.window_s * cfg.spec.reading_rate_hz)))
-        _theta, h, v = yield from hold_readings(log, cfg.spec, n)
+        rule = AveragingRule(q.target_u_mm, q.window_s, max(q.max_window_s, q.window_s))
+        if warmup:
+            ready, _checks = yield from wait_until_ready(log, cfg.spec, rule, WarmupRule())
+            yield m.UpdateResult({"ready": ready})
+        h, v, est, t_mid = yield from averaged_readings(log, cfg.spec, rule)
         yield m.Laser(False)
         if len(v) < 3:
             prior = Prior(bearing_rad=res.bearing_rad, distance_m=res.distance_m, half_width_rad=prior.half_width_rad)
@@ -114,7 +120,8 @@ def point_procedure(point: PointPublic, pose: Pose, spec: JobCreate, cfg: Locali
         spread = float(np.std(v, ddof=1))
         residual = abs(float(np.mean(h)))
         values = {"height_mm": height_from_v_mm(float(np.mean(v))), "spread_mm": spread,
-                  "centring_residual_mm": residual, "distance_m": res.distance_m, "bearing_rad": res.bearing_rad}
+                  "centring_residual_mm": residual, "distance_m": res.distance_m, "bearing_rad": res.bearing_rad,
+                  "stats": {"t_s": t_mid, "u_repeat_mm": est.u_mm, "n_eff": est.n_eff, "n": est.n}}
         readings = [(float(i), float(hh), float(vv)) for i, (hh, vv) in enumerate(zip(h, v, strict=True))]
         if spread <= q.max_spread_mm and residual <= q.max_centring_residual_mm:
             return values, readings, "measured", attempt, log, t0, ""
@@ -144,7 +151,8 @@ def drift_revisit(first: PointPublic, pose: Pose, spec: JobCreate, cfg: Localize
     yield m.Checkpoint()
     values, _readings, status, _attempts, _log, _t0, reason = yield from point_procedure(first, pose, spec, cfg)
     if status == "measured":
-        revisits.append([sequence_index, values["height_mm"]])
+        st = values["stats"]
+        revisits.append([sequence_index, values["height_mm"], st["t_s"], st["u_repeat_mm"]])
         yield m.UpdateResult({"drift_revisits": revisits})
     else:
         yield m.UpdateResult({"drift_check_failed": reason})
@@ -161,6 +169,9 @@ def flatness_grid(job: JobPublic, points: list[PointPublic], measure: bool = Tru
     measured = sum(p.state == "measured" for p in points)
     first_ok = bool(points) and points[0].state == "measured"
     failed = 0
+    point_stats = dict((job.result or {}).get("point_stats", {}))
+    warmup = measure and spec.warmup_wait and not (job.result or {}).get("ready")
+    t_revisit, since_revisit = (yield m.Now()), 0
     for p in points:
         if p.state == "measured":
             continue
@@ -168,10 +179,15 @@ def flatness_grid(job: JobPublic, points: list[PointPublic], measure: bool = Tru
         yield m.AskOperator(p.index, p.x_mm, p.y_mm,
                             f"Place the detector at {p.label or p.index + 1} (x {p.x_mm:.0f} mm, y {p.y_mm:.0f} mm)")
         yield m.Checkpoint()
-        values, readings, status, attempts, log, t0, reason = yield from point_procedure(p, pose, spec, cfg, measure)
-        result = {k: v for k, v in values.items() if v is not None}
+        values, readings, status, attempts, log, t0, reason = yield from point_procedure(p, pose, spec, cfg, measure,
+                                                                                         warmup)
+        warmup = warmup and status != "measured"
+        result = {k: v for k, v in values.items() if v is not None and k != "stats"}
         docs = trace_documents(log, p, t0, status, {**result, "reason": reason})
         yield m.RecordPoint(p.index, status, result, readings, docs, attempts)
+        if status == "measured" and "stats" in values:  # the budget's inputs (backend/jobs/results.py)
+            point_stats[str(p.index)] = values["stats"]
+            yield m.UpdateResult({"point_stats": point_stats})
         yield m.Checkpoint()
         sequence += 1
         if status == "measured":
@@ -181,9 +197,12 @@ def flatness_grid(job: JobPublic, points: list[PointPublic], measure: bool = Tru
             failed += 1
         if p.index == points[0].index:
             first_ok = status == "measured"
-        k = spec.drift_check_every
-        if measure and first_ok and k and status == "measured" and measured % k == 0 and p is not points[-1]:
+        since_revisit += status == "measured"
+        t_now = yield m.Now()
+        if measure and first_ok and status == "measured" and p is not points[-1] and revisit_due(
+                since_revisit, t_now - t_revisit, spec.drift_check_every, spec.drift_check_every_s):
             yield from drift_revisit(points[0], _register(located, spec, pose), spec, cfg, revisits, sequence + 0.5)
+            t_revisit, since_revisit = (yield m.Now()), 0
     if measure and first_ok and spec.drift_check and job.kind == "flatness_grid" and len(points) >= 2 and (
             not revisits or revisits[-1][0] < sequence):
         yield from drift_revisit(points[0], _register(located, spec, pose), spec, cfg, revisits, sequence + 0.5)

@@ -1,0 +1,134 @@
+"""Statistics of a measuring window: the uncertainty of a mean of autocorrelated readings, when to
+stop averaging, when the laser has warmed up, when a drift revisit is due. Pure functions.
+
+Beam wander (sim/floor.py, docs/measurement.md) is correlated over ~0.3 s; at 100 Hz the readings
+of a window are far from independent, and s / sqrt(n) would understate the uncertainty of their
+mean several times. The effective sample count (Zhang, "Calculation of the uncertainty of the mean
+of autocorrelated measurements", Metrologia 43 (2006) S276, eq. 6 and 11):
+
+    n_eff = n / (1 + 2 sum_{k=1}^{K} (1 - k/n) rho_k),      u(mean)^2 = s^2 / (n_eff - 1),
+
+rho_k the sample autocorrelation, summed up to the first lag K where it is no longer positive
+(the initial positive sequence), and s^2 / (n_eff - 1) corrects the downward bias of s^2 for
+correlated data (E[s^2] = sigma^2 (1 - 1/n_eff)).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+
+def autocorrelation(x: ArrayLike, max_lag: int) -> np.ndarray:
+    """Sample autocorrelation rho_0..rho_max_lag (biased estimator, via FFT)."""
+    v = np.asarray(x, float)
+    v = v - v.mean()
+    n = v.size
+    denom = float(np.dot(v, v))
+    if n < 2 or denom == 0.0:
+        return np.concatenate([[1.0], np.zeros(max(max_lag, 0))])
+    m = 1 << (2 * n - 1).bit_length()
+    f = np.fft.rfft(v, m)
+    acov = np.fft.irfft(f * np.conj(f), m)[: max_lag + 1]
+    return acov / denom
+
+
+def effective_sample_count(x: ArrayLike) -> float:
+    """n_eff of a series (module docstring), in [1, n]."""
+    v = np.asarray(x, float)
+    n = v.size
+    if n < 3:
+        return float(n)
+    rho = autocorrelation(v, n // 2)
+    k = np.arange(1, rho.size)
+    nonpos = np.flatnonzero(rho[1:] <= 0.0)
+    stop = int(nonpos[0]) if nonpos.size else rho.size - 1
+    tau = 1.0 + 2.0 * float(np.sum((1.0 - k[:stop] / n) * rho[1 : stop + 1]))
+    return float(min(max(n / max(tau, 1e-12), 1.0), n))
+
+
+@dataclass(frozen=True)
+class MeanEstimate:
+    mean_mm: float
+    spread_mm: float  # s of the readings
+    n: int
+    n_eff: float
+    u_mm: float  # standard uncertainty of the mean
+
+
+def mean_with_uncertainty(x: ArrayLike) -> MeanEstimate:
+    """Mean, s, n_eff and u(mean) = s / sqrt(n_eff - 1) (n_eff < 2: s, the single-reading value)."""
+    v = np.asarray(x, float)
+    if v.size < 2:
+        raise ValueError(f"need at least 2 readings for an uncertainty, got {v.size}")
+    s = float(np.std(v, ddof=1))
+    n_eff = effective_sample_count(v)
+    u = s / math.sqrt(n_eff - 1.0) if n_eff >= 2.0 else s
+    return MeanEstimate(float(v.mean()), s, int(v.size), n_eff, u)
+
+
+@dataclass(frozen=True)
+class AveragingRule:
+    """Average at least ``min_window_s``, then until u(mean) <= ``target_u_mm`` or ``max_window_s``."""
+
+    target_u_mm: float = 0.004
+    min_window_s: float = 0.5
+    max_window_s: float = 12.0
+    chunk_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (self.target_u_mm > 0 and 0 < self.min_window_s <= self.max_window_s and self.chunk_s > 0):
+            raise ValueError(f"invalid averaging rule: need target_u_mm > 0, 0 < min <= max window, chunk > 0; "
+                             f"got {self}")
+
+
+def averaging_done(v_mm: ArrayLike, elapsed_s: float, rule: AveragingRule) -> bool:
+    """True when the window may close: the target is reached (after the minimum) or time is up."""
+    if elapsed_s >= rule.max_window_s:
+        return True
+    if elapsed_s < rule.min_window_s or np.asarray(v_mm).size < 3:
+        return False
+    return mean_with_uncertainty(v_mm).u_mm <= rule.target_u_mm
+
+
+@dataclass(frozen=True)
+class WarmupRule:
+    """The laser is ready when the height of a fixed point changes less than ``max_rate_mm_per_s``
+    over the last ``windows`` checks (least-squares slope, and its 2-sigma bound below the limit)."""
+
+    max_rate_mm_per_s: float = 4e-3 / 60.0  # 4 um/min: twice the factory floor's steady creep
+    interval_s: float = 30.0
+    windows: int = 3
+    max_wait_s: float = 1800.0
+
+
+def warmup_rate_mm_per_s(t_s: ArrayLike, height_mm: ArrayLike, u_mm: ArrayLike) -> tuple[float, float]:
+    """Weighted least-squares slope of height over time and its standard uncertainty."""
+    t, h, u = (np.asarray(a, float) for a in (t_s, height_mm, u_mm))
+    w = 1.0 / np.maximum(u, 1e-9) ** 2
+    tm = np.sum(w * t) / np.sum(w)
+    sxx = float(np.sum(w * (t - tm) ** 2))
+    if sxx <= 0:
+        return math.nan, math.inf
+    slope = float(np.sum(w * (t - tm) * h) / sxx)
+    return slope, 1.0 / math.sqrt(sxx)
+
+
+def warmed_up(t_s: ArrayLike, height_mm: ArrayLike, u_mm: ArrayLike, rule: WarmupRule) -> bool:
+    t = np.asarray(t_s, float)
+    if t.size < rule.windows:
+        return False
+    sl = slice(-rule.windows, None)
+    slope, u_slope = warmup_rate_mm_per_s(t[sl], np.asarray(height_mm, float)[sl], np.asarray(u_mm, float)[sl])
+    return bool(abs(slope) + u_slope <= rule.max_rate_mm_per_s)
+
+
+def revisit_due(points_since: int, elapsed_since_s: float, every_points: int | None,
+                every_s: float | None) -> bool:
+    """A drift revisit is due after ``every_points`` points or ``every_s`` seconds since the last."""
+    by_count = bool(every_points) and points_since >= every_points
+    by_time = every_s is not None and points_since > 0 and elapsed_since_s >= every_s
+    return by_count or by_time

@@ -1,0 +1,181 @@
+"""Uncertainty budget of measured heights and of the flatness figure (GUM, JCGM 100:2008, and its
+Supplement 1, JCGM 101:2008: propagation of distributions by Monte Carlo).
+
+Per point i the height h_i = -mean(v) has these independent contributions (standard uncertainties):
+
+* ``repeatability``: s / sqrt(n_eff - 1) of the averaged readings, n_eff from their autocorrelation
+  (backend/analysis/averaging.py); beam wander and vibration end up here.
+* ``drift``: the laser-plane drift between the point's measuring time and the first point's, from
+  the revisits: if corrected, the uncertainty of the fitted line at t_i plus the scatter of the
+  revisits about it; if not, the fitted drift itself as a rectangular bound, |D(t_i)| / sqrt(3).
+* ``placement``: the operator puts the detector within a disc of radius R around the planned point
+  (uniform: R/2 per axis), so the height there differs by grad h . dx: u = |grad h| R / 2, with
+  grad h the local slope of a quadratic fitted to the measured heights.
+* ``psd_linearity``: the data sheet's non-linearity, bound NL (|v| / half height)^3 at the reading
+  v, rectangular: / sqrt(3).
+* ``detector_tilt``: the mast of length M tilted by beta (N(0, sigma) per axis, the levelling vial's
+  tolerance) lowers the PSD by M (1 - cos beta) ~ M beta^2 / 2: an exponential-like error of mean
+  and standard deviation M sigma^2; the mean is common to all points (no effect on flatness), the
+  spread counts.
+* ``psd_scale``: one relative scale error for the whole job, N(0, u_s): fully correlated, it
+  scales the deviations, h_i - mean(h) -> (1 + e)(h_i - mean(h)).
+
+The horizontal centring residual |mean h| is not a height error and is not counted.
+
+Flatness: the heights are resampled from these distributions (the scale error once per draw)
+and the very evaluation (minimum zone LP, least squares, three point) is repeated. The draws
+w_k scatter about the measured w = F(h) with the same bias a max - min has under noise (upward),
+so the coverage interval for the true flatness is the reflected ("basic") interval
+[2 w - q_97.5, 2 w - q_2.5] (clipped at 0); the bias estimate is mean(w_k) - w, the standard
+uncertainty std(w_k), and the expanded uncertainty U (k = 2 nominal) is the half-width that covers
+the interval symmetrically about w: U = max(w - lo, hi - w). The budget of the flatness lists each
+term's contribution as |g| . u_term with g the sensitivities (LP duals / max-min rows).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+TERMS = ("repeatability", "drift", "placement", "psd_linearity", "detector_tilt", "psd_scale")
+COVERAGE_PROBABILITY = 0.95
+
+
+@dataclass(frozen=True)
+class InstrumentSpec:
+    """What the budget may assume: the data sheet and the procedure, not the simulator's truth."""
+
+    psd_scale_u: float = 0.003  # relative standard uncertainty of the PSD's scale
+    psd_nonlinearity_at_edge_mm: float = 0.01  # bound at |v| = half the PSD height
+    psd_half_height_mm: float = 10.0
+    mast_mm: float = 1000.0
+    tilt_sigma_rad: float = 0.002  # levelling tolerance per axis
+    placement_radius_mm: float = 20.0  # the operator's placement tolerance (disc)
+
+
+@dataclass(frozen=True)
+class PointBudget:
+    """Standard uncertainties (mm) by term, one array entry per point; psd_scale is relative."""
+
+    terms: dict[str, NDArray[np.float64]]
+    psd_scale_u: float = 0.0
+
+    @property
+    def u_mm(self) -> NDArray[np.float64]:
+        """Per-point combined standard uncertainty of the independent terms."""
+        return np.sqrt(sum(v**2 for v in self.terms.values()))
+
+    def rows(self, heights_mm: ArrayLike) -> list[dict[str, float]]:
+        h = np.asarray(heights_mm, float)
+        dev = np.abs(h - h.mean()) * self.psd_scale_u
+        return [{**{k: float(v[i]) for k, v in self.terms.items()}, "psd_scale": float(dev[i])}
+                for i in range(h.size)]
+
+
+def local_slopes(x_mm: ArrayLike, y_mm: ArrayLike, height_mm: ArrayLike) -> tuple[NDArray, NDArray]:
+    """dh/dx, dh/dy (mm/mm) at the points: a least-squares quadratic (six terms) when there are at
+    least 8 points, else a plane."""
+    x, y, h = (np.asarray(a, float) for a in (x_mm, y_mm, height_mm))
+    mx, my = x.mean(), y.mean()
+    s = max(float(np.ptp(x)), float(np.ptp(y)), 1e-9)
+    xs, ys = (x - mx) / s, (y - my) / s
+    if x.size >= 8:
+        A = np.column_stack([np.ones_like(xs), xs, ys, xs**2, xs * ys, ys**2])
+        c, *_ = np.linalg.lstsq(A, h, rcond=None)
+        gx, gy = c[1] + 2 * c[3] * xs + c[4] * ys, c[2] + c[4] * xs + 2 * c[5] * ys
+    else:
+        A = np.column_stack([np.ones_like(xs), xs, ys])
+        c, *_ = np.linalg.lstsq(A, h, rcond=None)
+        gx, gy = np.full(x.size, c[1]), np.full(x.size, c[2])
+    return gx / s, gy / s
+
+
+def drift_uncertainty_mm(t_points_s: ArrayLike, drift_t_s: Sequence[float], drift_h_mm: Sequence[float],
+                         drift_u_mm: Sequence[float], corrected: bool) -> tuple[NDArray, NDArray]:
+    """(drift at the points relative to the first reading, its standard uncertainty), from the
+    first point's readings at ``drift_t_s`` (first reading, then revisits)."""
+    t = np.asarray(t_points_s, float)
+    ts, hs, us = (np.asarray(a, float) for a in (drift_t_s, drift_h_mm, drift_u_mm))
+    if ts.size < 2:
+        return np.zeros(t.size), np.zeros(t.size)
+    dt = ts - ts[0]
+    w = 1.0 / np.maximum(us, 1e-6) ** 2
+    A = np.column_stack([np.ones_like(dt), dt])
+    cov = np.linalg.inv(A.T @ (w[:, None] * A))
+    coef = cov @ (A.T @ (w * hs))
+    resid = hs - A @ coef
+    dof = ts.size - 2
+    scatter = math.sqrt(max(float(np.sum(resid**2)) / dof - float(np.mean(us**2)), 0.0)) if dof > 0 else 0.0
+    if dof > 0:  # the revisits scatter more than their repeatability says: inflate the line's covariance
+        cov = cov * max(1.0, float(np.sum(w * resid**2)) / dof)
+    tp = t - ts[0]
+    drift = coef[1] * tp
+    # line at tp minus line at 0 (the first reading is the reference): var of coef[1] * tp
+    var_line = cov[1, 1] * tp**2
+    if corrected:
+        return drift, np.sqrt(var_line + scatter**2)
+    return drift, np.sqrt(drift**2 / 3.0 + var_line)
+
+
+def point_budget(x_mm: ArrayLike, y_mm: ArrayLike, height_mm: ArrayLike, u_repeat_mm: ArrayLike,
+                 v_mm: ArrayLike | None = None, u_drift_mm: ArrayLike | None = None,
+                 spec: InstrumentSpec | None = None) -> PointBudget:
+    spec = spec or InstrumentSpec()
+    h = np.asarray(height_mm, float)
+    v = -h if v_mm is None else np.asarray(v_mm, float)
+    gx, gy = local_slopes(x_mm, y_mm, h)
+    nl = spec.psd_nonlinearity_at_edge_mm * (np.abs(v) / spec.psd_half_height_mm) ** 3 / math.sqrt(3.0)
+    terms = {
+        "repeatability": np.asarray(u_repeat_mm, float) * np.ones(h.size),
+        "drift": np.zeros(h.size) if u_drift_mm is None else np.asarray(u_drift_mm, float),
+        "placement": np.hypot(gx, gy) * spec.placement_radius_mm / 2.0,
+        "psd_linearity": nl,
+        "detector_tilt": np.full(h.size, spec.mast_mm * spec.tilt_sigma_rad**2),
+    }
+    return PointBudget(terms, spec.psd_scale_u)
+
+
+@dataclass(frozen=True)
+class FlatnessMC:
+    flatness_mm: float
+    u_mm: float
+    expanded_mm: float
+    coverage_interval_mm: tuple[float, float]
+    bias_mm: float
+    n_samples: int
+    budget_mm: dict[str, float] = field(default_factory=dict)
+
+
+def monte_carlo_flatness(evaluate: Callable[[NDArray], float], height_mm: ArrayLike, budget: PointBudget,
+                         sensitivity: NDArray | None = None, n_samples: int = 1000, seed: int = 0) -> FlatnessMC:
+    """GUM-S1 propagation through ``evaluate`` (heights -> flatness; the same evaluation that made
+    the result). See the module docstring for the interval and U."""
+    if n_samples < 20:
+        raise ValueError("n_samples must be >= 20 for a 95 % coverage interval")
+    h = np.asarray(height_mm, float)
+    w0 = float(evaluate(h))
+    u = budget.u_mm
+    rng = np.random.default_rng(seed)
+    centred = h - h.mean()
+    draws = np.empty(n_samples)
+    for k in range(n_samples):
+        hk = h + u * rng.standard_normal(h.size) + budget.psd_scale_u * rng.standard_normal() * centred
+        draws[k] = evaluate(hk)
+    q_lo, q_hi = np.quantile(draws, [(1 - COVERAGE_PROBABILITY) / 2, (1 + COVERAGE_PROBABILITY) / 2])
+    lo, hi = max(2 * w0 - q_hi, 0.0), 2 * w0 - q_lo
+    contrib = {}
+    if sensitivity is not None:
+        g = np.asarray(sensitivity, float)
+        contrib = {k: float(np.sqrt(np.sum((g * v) ** 2))) for k, v in budget.terms.items()}
+        contrib["psd_scale"] = abs(float(np.dot(g, centred))) * budget.psd_scale_u
+    return FlatnessMC(w0, float(np.std(draws, ddof=1)), float(max(w0 - lo, hi - w0)), (float(lo), float(hi)),
+                      float(draws.mean() - w0), n_samples, contrib)
+
+
+def ranked(budget_mm: dict[str, float]) -> list[dict[str, float | str]]:
+    """Budget rows, largest contribution first."""
+    return [{"term": k, "u_mm": v} for k, v in sorted(budget_mm.items(), key=lambda kv: -kv[1])]

@@ -1,0 +1,65 @@
+"""The measuring window as a plan step: hold the beam on the detector and average its readings
+until the statistics say the mean is good enough (backend/analysis/averaging.py), and the warm-up
+wait (the laser is "ready" when its height at a fixed point has stopped creeping)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from backend.analysis.averaging import (
+    AveragingRule,
+    MeanEstimate,
+    WarmupRule,
+    averaging_done,
+    mean_with_uncertainty,
+    warmed_up,
+)
+from backend.localization.log import ArrivalLog
+from backend.localization.steps import DetectorSpec, now, wait
+from backend.plans import messages as m
+
+SETTLE_S = 0.01
+
+
+def averaged_readings(log: ArrivalLog, spec: DetectorSpec, rule: AveragingRule):
+    """At standstill, laser on: readings sampled from now on, in chunks, until ``averaging_done``.
+    Only readings that surely arrived (sample time <= now - latency bound) are used, so the window
+    is contiguous. Returns (h_mm, v_mm, MeanEstimate of v or None, t_mid_s)."""
+    yield from wait(log, SETTLE_S)
+    t_mark = yield from now(log)
+    step_s = rule.min_window_s + spec.latency_max_s
+    while True:
+        yield from wait(log, step_s)
+        t_now = yield from now(log)
+        t_safe = t_now - spec.latency_max_s
+        _, h, v = log.on_readings(t_mark, t_safe, "sample", 0.0)
+        elapsed = t_safe - t_mark
+        if v.size < 3 and elapsed >= rule.min_window_s:  # the beam is off the detector
+            break
+        if averaging_done(v, elapsed, rule):
+            break
+        step_s = rule.chunk_s
+    est = mean_with_uncertainty(v) if v.size >= 3 else None
+    return h, v, est, 0.5 * (t_mark + t_safe)
+
+
+def wait_until_ready(log: ArrivalLog, spec: DetectorSpec, rule: AveragingRule, warmup: WarmupRule):
+    """Watch the height of the point the beam is on: one averaged window every ``interval_s``
+    until ``warmed_up`` or ``max_wait_s``. Emits the "ready" state. Returns (ready, checks)."""
+    t0 = yield from now(log)
+    checks: list[tuple[float, float, float]] = []
+    while True:
+        _h, v, est, t_mid = yield from averaged_readings(log, spec, rule)
+        if est is not None:
+            checks.append((t_mid, -est.mean_mm, est.u_mm))
+        arr = np.array(checks).reshape(-1, 3)
+        ready = warmed_up(arr[:, 0], arr[:, 1], arr[:, 2], warmup)
+        t = yield from now(log)
+        yield m.Emit({"type": "ready", "ready": ready, "checks": len(checks), "elapsed_s": t - t0})
+        if ready or t - t0 >= warmup.max_wait_s:
+            return ready, checks
+        yield m.Checkpoint()
+        yield from wait(log, max(warmup.interval_s - (t - t_mid), 0.0))
+
+
+__all__ = ["AveragingRule", "MeanEstimate", "WarmupRule", "averaged_readings", "wait_until_ready"]
