@@ -92,7 +92,8 @@ class QualityGate(BaseModel):
     model_config = ConfigDict(extra="forbid")
     max_spread_mm: float = Field(default=0.05, gt=0, description="std of the PSD readings in the window")
     max_centring_residual_mm: float = Field(default=0.5, gt=0)
-    window_s: float = Field(default=0.5, gt=0, le=10, description="shortest measuring window")
+    window_s: float = Field(default=3.0, gt=0, le=10, description="shortest measuring window: at least ~10 "
+                            "correlation times of the beam wander (0.3 s indoors), or its effect cannot be seen")
     target_u_mm: float = Field(default=0.004, gt=0, description="average until the standard uncertainty of the "
                                "point's mean (from the effective sample count) is this small ...")
     max_window_s: float = Field(default=12.0, gt=0, le=120, description="... or this much time has passed")

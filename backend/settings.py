@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Literal
 
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
@@ -25,3 +26,4 @@ class Settings(BaseSettings):
     sim_tx_heading_rad: float = 0.0
     webhook_retry_delays_s: list[float] = [1.0, 5.0, 30.0, 120.0, 600.0]  # backoff between delivery attempts
     webhook_timeout_s: float = 5.0
+    sim_floor: Literal["clean", "workshop", "factory"] = "clean"  # floor disturbances (sim/floor.py)

@@ -30,6 +30,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.signal import lfilter
 
 BEAM_RADIUS_M = 1.5e-3  # W0: half the 3 mm 1/e^2 spot diameter of sim.optics.Detector
 
@@ -213,11 +214,18 @@ class PlacementDisturbance:
         if turb is None:
             return out
         xi = self._rng.standard_normal((t_s.size, 2))
-        x, t_prev = self._state, self._t_last if self._t_last is not None else (t_s[0] if t_s.size else 0.0)
-        for k, t in enumerate(t_s):
-            x = ou_step(x, max(t - t_prev, 0.0), turb.correlation_time_s, self.sigma_axis_mm, xi[k])
-            out[k], t_prev = x, t
-        self._state = x
+        t_prev = self._t_last if self._t_last is not None else (t_s[0] if t_s.size else 0.0)
+        dt = np.maximum(np.diff(np.concatenate([[t_prev], t_s])), 0.0)
+        a = np.exp(-dt / turb.correlation_time_s)
+        if t_s.size > 1 and np.allclose(a, a[0], rtol=0, atol=1e-12):  # even steps: one linear filter
+            b = self.sigma_axis_mm * math.sqrt(1.0 - a[0] ** 2)
+            out, _ = lfilter([b], [1.0, -a[0]], xi, axis=0, zi=(a[0] * self._state)[None, :])
+        else:
+            x = self._state
+            for k in range(t_s.size):
+                x = ou_step(x, dt[k], turb.correlation_time_s, self.sigma_axis_mm, xi[k])
+                out[k] = x
+        self._state = out[-1].copy() if t_s.size else self._state
         return out
 
     def vibration_mm(self, t_s: np.ndarray) -> np.ndarray:

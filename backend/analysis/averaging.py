@@ -9,7 +9,9 @@ of autocorrelated measurements", Metrologia 43 (2006) S276, eq. 6 and 11):
     n_eff = n / (1 + 2 sum_{k=1}^{K} (1 - k/n) rho_k),      u(mean)^2 = s^2 / (n_eff - 1),
 
 rho_k the sample autocorrelation, summed up to the first lag K where it is no longer positive
-(the initial positive sequence), and s^2 / (n_eff - 1) corrects the downward bias of s^2 for
+(the initial positive sequence), or, if smaller, Sokal's automatic window (sum up to the first
+lag M >= 5 tau(M)) or the AR(1) count n (1 - r1) / (1 + r1) (short windows and white noise on slow
+wander, see ``effective_sample_count``), and s^2 / (n_eff - 1) corrects the downward bias of s^2 for
 correlated data (E[s^2] = sigma^2 (1 - 1/n_eff)).
 """
 
@@ -47,7 +49,17 @@ def effective_sample_count(x: ArrayLike) -> float:
     nonpos = np.flatnonzero(rho[1:] <= 0.0)
     stop = int(nonpos[0]) if nonpos.size else rho.size - 1
     tau = 1.0 + 2.0 * float(np.sum((1.0 - k[:stop] / n) * rho[1 : stop + 1]))
-    return float(min(max(n / max(tau, 1e-12), 1.0), n))
+    # short windows of a slowly correlated series: the sample autocorrelation is biased low and the
+    # sum stops too early; the AR(1) count with the bias-corrected lag-1 coefficient
+    # (rho + (1 + 3 rho) / n, Kendall 1954) is the safer of the two there
+    r1 = min(float(rho[1]) + (1.0 + 3.0 * float(rho[1])) / n, 0.999) if rho.size > 1 else 0.0
+    n_ar = n * (1.0 - r1) / (1.0 + r1) if r1 > 0 else float(n)
+    # white PSD noise on top of slow wander: small but long-lived rho_k that a first-negative cut
+    # drops; Sokal's window (sum up to the first M >= 5 tau(M)) keeps them
+    cum = 1.0 + 2.0 * np.cumsum((1.0 - k / n) * rho[1:])
+    ok = np.flatnonzero(k >= 5.0 * cum)
+    tau_sokal = float(cum[ok[0]]) if ok.size else float(cum[-1])
+    return float(min(max(min(n / max(tau, 1e-12), n / max(tau_sokal, 1e-12), n_ar), 1.0), n))
 
 
 @dataclass(frozen=True)
@@ -77,12 +89,40 @@ class AveragingRule:
     target_u_mm: float = 0.004
     min_window_s: float = 0.5
     max_window_s: float = 12.0
-    chunk_s: float = 1.0
+    chunk_s: float = 0.5
+    min_n_eff: float = 10.0  # the target may close the window only once n_eff is trustworthy
+    white_noise_mm: float = 0.01  # the PSD's own (white) noise, data sheet
+    assumed_correlation_s: float = 0.3  # correlation time assumed for what exceeds it (beam wander)
 
     def __post_init__(self) -> None:
         if not (self.target_u_mm > 0 and 0 < self.min_window_s <= self.max_window_s and self.chunk_s > 0):
             raise ValueError(f"invalid averaging rule: need target_u_mm > 0, 0 < min <= max window, chunk > 0; "
                              f"got {self}")
+
+
+def ou_mean_variance_factor(window_s: float, tau_s: float) -> float:
+    """Var(mean over T) / sigma^2 of an Ornstein-Uhlenbeck process (correlation time tau):
+    2 (tau/T) (1 - (tau/T)(1 - exp(-T/tau)))."""
+    r = tau_s / max(window_s, 1e-12)
+    return float(min(2.0 * r * (1.0 - r * (1.0 - math.exp(-1.0 / r))), 1.0))
+
+
+def window_uncertainty(v_mm: ArrayLike, window_s: float, rule: AveragingRule) -> MeanEstimate:
+    """The mean's estimate with u = max(Zhang's s / sqrt(n_eff - 1), a correlated-part bound).
+
+    A window of a few correlation times cannot show a slow wander in its autocorrelation (the
+    wander barely moves while the PSD's white noise dominates s). The bound takes everything in
+    s^2 beyond the data sheet's white noise as correlated with ``assumed_correlation_s``:
+    sigma_c^2 = max(s^2 - sigma_w^2, 0) / (1 - f), f the OU mean-variance factor (s^2 of a short
+    window misses the part f), u^2 = sigma_w^2 / n + sigma_c^2 f."""
+    est = mean_with_uncertainty(v_mm)
+    f = ou_mean_variance_factor(window_s, rule.assumed_correlation_s)
+    sigma_c2 = max(est.spread_mm**2 - rule.white_noise_mm**2, 0.0) / max(1.0 - f, 1e-3)
+    bound = math.sqrt(rule.white_noise_mm**2 / est.n + sigma_c2 * f)
+    if bound <= est.u_mm:
+        return est
+    n_eff = max(min(est.spread_mm**2 / bound**2 + 1.0, est.n_eff), 1.0)
+    return MeanEstimate(est.mean_mm, est.spread_mm, est.n, n_eff, bound)
 
 
 def averaging_done(v_mm: ArrayLike, elapsed_s: float, rule: AveragingRule) -> bool:
@@ -91,7 +131,8 @@ def averaging_done(v_mm: ArrayLike, elapsed_s: float, rule: AveragingRule) -> bo
         return True
     if elapsed_s < rule.min_window_s or np.asarray(v_mm).size < 3:
         return False
-    return mean_with_uncertainty(v_mm).u_mm <= rule.target_u_mm
+    est = window_uncertainty(v_mm, elapsed_s, rule)
+    return est.u_mm <= rule.target_u_mm and est.n_eff >= rule.min_n_eff
 
 
 @dataclass(frozen=True)

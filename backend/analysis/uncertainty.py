@@ -4,13 +4,16 @@ Supplement 1, JCGM 101:2008: propagation of distributions by Monte Carlo).
 Per point i the height h_i = -mean(v) has these independent contributions (standard uncertainties):
 
 * ``repeatability``: s / sqrt(n_eff - 1) of the averaged readings, n_eff from their autocorrelation
-  (backend/analysis/averaging.py); beam wander and vibration end up here.
+  (backend/analysis/averaging.py), widened by sqrt(nu / (nu - 2)), nu = n_eff - 1 (GUM-S1 6.4.9:
+  a mean of few effective readings is t-distributed); beam wander and vibration end up here.
 * ``drift``: the laser-plane drift between the point's measuring time and the first point's, from
   the revisits: if corrected, the uncertainty of the fitted line at t_i plus the scatter of the
   revisits about it; if not, the fitted drift itself as a rectangular bound, |D(t_i)| / sqrt(3).
 * ``placement``: the operator puts the detector within a disc of radius R around the planned point
   (uniform: R/2 per axis), so the height there differs by grad h . dx: u = |grad h| R / 2, with
-  grad h the local slope of a quadratic fitted to the measured heights.
+  |grad h|^2 = the slope of a quadratic fitted to the measured heights, squared, plus the prior
+  rms slope of the floor between the grid points (``local_slope_rms_mm_per_m``), which a grid fit
+  cannot see.
 * ``psd_linearity``: the data sheet's non-linearity, bound NL (|v| / half height)^3 at the reading
   v, rectangular: / sqrt(3).
 * ``detector_tilt``: the mast of length M tilted by beta (N(0, sigma) per axis, the levelling vial's
@@ -55,6 +58,10 @@ class InstrumentSpec:
     mast_mm: float = 1000.0
     tilt_sigma_rad: float = 0.002  # levelling tolerance per axis
     placement_radius_mm: float = 20.0  # the operator's placement tolerance (disc)
+    # rms slope of the floor between the grid points, which no grid fit can see (waviness, bumps):
+    # a prior of the floor class (DIN 18202-like limits are 1-4 mm per m for ordinary floors);
+    # replace it by a pilot measurement on a dense grid where it matters
+    local_slope_rms_mm_per_m: float = 1.5
 
 
 @dataclass(frozen=True)
@@ -121,10 +128,21 @@ def drift_uncertainty_mm(t_points_s: ArrayLike, drift_t_s: Sequence[float], drif
     return drift, np.sqrt(drift**2 / 3.0 + var_line)
 
 
+def t_inflation(dof: ArrayLike) -> NDArray[np.float64]:
+    """sqrt(nu / (nu - 2)): standard deviation of the scaled t distribution a Type A mean with nu
+    degrees of freedom is given in GUM-S1 (6.4.9); nu <= 3 is taken as 3."""
+    nu = np.maximum(np.asarray(dof, float), 3.0)
+    return np.sqrt(nu / (nu - 2.0))
+
+
 def point_budget(x_mm: ArrayLike, y_mm: ArrayLike, height_mm: ArrayLike, u_repeat_mm: ArrayLike,
                  v_mm: ArrayLike | None = None, u_drift_mm: ArrayLike | None = None,
-                 spec: InstrumentSpec | None = None) -> PointBudget:
+                 spec: InstrumentSpec | None = None, n_eff: ArrayLike | None = None) -> PointBudget:
+    """The per-point terms (module docstring); with ``n_eff`` the repeatability is widened to the
+    t distribution's standard deviation with n_eff - 1 degrees of freedom."""
     spec = spec or InstrumentSpec()
+    if n_eff is not None:
+        u_repeat_mm = np.asarray(u_repeat_mm, float) * t_inflation(np.asarray(n_eff, float) - 1.0)
     h = np.asarray(height_mm, float)
     v = -h if v_mm is None else np.asarray(v_mm, float)
     gx, gy = local_slopes(x_mm, y_mm, h)
@@ -132,7 +150,8 @@ def point_budget(x_mm: ArrayLike, y_mm: ArrayLike, height_mm: ArrayLike, u_repea
     terms = {
         "repeatability": np.asarray(u_repeat_mm, float) * np.ones(h.size),
         "drift": np.zeros(h.size) if u_drift_mm is None else np.asarray(u_drift_mm, float),
-        "placement": np.hypot(gx, gy) * spec.placement_radius_mm / 2.0,
+        "placement": np.sqrt(gx**2 + gy**2 + (spec.local_slope_rms_mm_per_m / 1000.0) ** 2)
+        * spec.placement_radius_mm / 2.0,
         "psd_linearity": nl,
         "detector_tilt": np.full(h.size, spec.mast_mm * spec.tilt_sigma_rad**2),
     }

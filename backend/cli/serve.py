@@ -24,7 +24,7 @@ def _serve(args) -> int:
     from backend.settings import Settings
 
     overrides = {k: v for k, v in {"host": args.host, "port": args.port, "device": args.device,
-                                   "db_url": args.db}.items() if v is not None}
+                                   "db_url": args.db, "sim_floor": args.sim_floor}.items() if v is not None}
     settings = Settings(**overrides)
     _log_to_stderr()
     print(f"laseralign API: http://{settings.host}:{settings.port}/api/v1/health", flush=True)
@@ -61,5 +61,7 @@ def register(sub) -> None:
     p.add_argument("--port", type=int, default=None)
     p.add_argument("--device", default=None, help="sim, or a serial URL")
     p.add_argument("--db", default=None, help="database URL (default sqlite:///var/laseralign.sqlite)")
+    p.add_argument("--sim-floor", default=None, choices=("clean", "workshop", "factory"),
+                   help="simulated floor disturbances (docs/measurement.md; env LASERALIGN_SIM_FLOOR)")
     p.add_argument("--no-viser", action="store_true", help="do not start the viser 3D view beside the API")
     p.set_defaults(func=_serve)

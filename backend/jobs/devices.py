@@ -17,19 +17,21 @@ import numpy as np
 from backend.factory import open_devices, parse_device_setting
 from backend.plans import messages as m
 from backend.settings import Settings
+from sim.floor import floor_preset
 from sim.optics import Detector, LaserParams
 from sim.surfaces import random_surface
 from sim.world import Placement, World, make_world
 
 
 def build_world(settings: Settings) -> World:
-    """The simulated floor: reference rig, `best` controller, seeded surface, thesis detector."""
+    """The simulated floor: reference rig, `best` controller, seeded surface, thesis detector, and
+    the floor's disturbances (``sim_floor`` preset, sim/floor.py)."""
     surface = random_surface(settings.sim_seed, kind=settings.sim_surface_kind, size_mm=settings.sim_surface_size_mm,
                              amplitude_mm=settings.sim_surface_amplitude_mm)
     detector = Detector(distance_m=10.0, bearing_rad=0.0, latency_jitter_s=0.010)
     return make_world(seed=settings.sim_seed, controller="best", detector_template=detector, surface=surface,
                       laser=LaserParams(heading_rad=settings.sim_tx_heading_rad), tx_x_mm=settings.sim_tx_x_mm,
-                      tx_y_mm=settings.sim_tx_y_mm)
+                      tx_y_mm=settings.sim_tx_y_mm, floor=floor_preset(settings.sim_floor))
 
 
 def device_setting(settings: Settings, device: str | None = None) -> str:

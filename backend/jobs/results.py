@@ -50,7 +50,9 @@ def point_inputs(measured: list[PointPublic], point_stats: dict | None) -> dict:
                                                                                              strict=True))]
     u = [float(r["u_repeat_mm"]) if have else (p.spread_mm or 0.0) / np.sqrt(max(p.n_readings, 1))
          for p, r in zip(measured, rows, strict=True)]
-    return {"t_s": np.array(t), "u_repeat_mm": np.array(u), "timed": have}
+    n_eff = [float(r.get("n_eff", max(p.n_readings, 1))) if have else float(max(p.n_readings, 1))
+             for p, r in zip(measured, rows, strict=True)]
+    return {"t_s": np.array(t), "u_repeat_mm": np.array(u), "n_eff": np.array(n_eff), "timed": have}
 
 
 def _drift_inputs(points: list[PointPublic], revisits: list, point_stats: dict | None, timed: bool):
@@ -95,7 +97,7 @@ def job_results(points: list[PointPublic], tolerance_mm: float | None,
     spec = instrument or InstrumentSpec()
     if placement_radius_mm is not None:
         spec = replace(spec, placement_radius_mm=placement_radius_mm)
-    budget = point_budget(x, y, h, inputs["u_repeat_mm"], u_drift_mm=u_drift, spec=spec)
+    budget = point_budget(x, y, h, inputs["u_repeat_mm"], u_drift_mm=u_drift, spec=spec, n_eff=inputs["n_eff"])
     rows = [p.index for p in measured]
     if np.linalg.matrix_rank(np.column_stack([x - x.mean(), y - y.mean()])) < 2:
         return {"n_measured": len(measured), "references": {},

@@ -108,7 +108,8 @@ def point_procedure(point: PointPublic, pose: Pose, spec: JobCreate, cfg: Locali
                       "centring_residual_mm": abs(res.h_mm)}
             return values, [], "measured", attempt, log, t0, ""
         yield m.Laser(True)
-        rule = AveragingRule(q.target_u_mm, q.window_s, max(q.max_window_s, q.window_s))
+        rule = AveragingRule(q.target_u_mm, q.window_s, max(q.max_window_s, q.window_s),
+                             white_noise_mm=cfg.spec.noise_h_mm)
         if warmup:
             ready, _checks = yield from wait_until_ready(log, cfg.spec, rule, WarmupRule())
             yield m.UpdateResult({"ready": ready})

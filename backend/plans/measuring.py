@@ -11,8 +11,8 @@ from backend.analysis.averaging import (
     MeanEstimate,
     WarmupRule,
     averaging_done,
-    mean_with_uncertainty,
     warmed_up,
+    window_uncertainty,
 )
 from backend.localization.log import ArrivalLog
 from backend.localization.steps import DetectorSpec, now, wait
@@ -27,10 +27,12 @@ def averaged_readings(log: ArrivalLog, spec: DetectorSpec, rule: AveragingRule):
     is contiguous. Returns (h_mm, v_mm, MeanEstimate of v or None, t_mid_s)."""
     yield from wait(log, SETTLE_S)
     t_mark = yield from now(log)
-    step_s = rule.min_window_s + spec.latency_max_s
+    t_first = t_mark + rule.min_window_s + spec.latency_max_s
     while True:
-        yield from wait(log, step_s)
+        yield from wait(log, rule.chunk_s)  # short waits: a driver may buffer only ~1 s of readings
         t_now = yield from now(log)
+        if t_now < t_first - 1e-9:
+            continue
         t_safe = t_now - spec.latency_max_s
         _, h, v = log.on_readings(t_mark, t_safe, "sample", 0.0)
         elapsed = t_safe - t_mark
@@ -38,8 +40,7 @@ def averaged_readings(log: ArrivalLog, spec: DetectorSpec, rule: AveragingRule):
             break
         if averaging_done(v, elapsed, rule):
             break
-        step_s = rule.chunk_s
-    est = mean_with_uncertainty(v) if v.size >= 3 else None
+    est = window_uncertainty(v, max(t_safe - t_mark, 1e-3), rule) if v.size >= 3 else None
     return h, v, est, 0.5 * (t_mark + t_safe)
 
 

@@ -111,7 +111,7 @@ function renderVerdict(res, refName) {
   }
   v.className = `verdict ${r.passed ? "pass" : "fail"}`;
   v.textContent = `${r.passed ? "PASS" : "FAIL"}: flatness ${units.height(r.flatness_mm)} against `
-    + `${units.height(res.tolerance_mm)} (${name})${r.near_limit ? " — marginal, within the uncertainty" : ""}`;
+    + `${units.height(res.tolerance_mm)} (${name})${r.near_limit ? " — marginal: the tolerance lies inside the coverage interval" : ""}`;
 }
 
 function render() {
@@ -132,6 +132,7 @@ function render() {
     h("div", { class: "muted" }, `U = ${units.height(r.expanded_uncertainty_mm)} (k = 2) · slope x `
       + `${units.slope(r.plane.slope_x_mm_per_m)}, y ${units.slope(r.plane.slope_y_mm_per_m)}`))));
   renderEvaluationNote();
+  renderBudget(job, refs["minimum-zone"]);
   // deviations from the least-squares plane, by point index
   const ls = refs["least-squares"];
   const dev = {};
@@ -205,3 +206,42 @@ async function copyTable() {
   }
   ctx.toast("Table copied: paste it into a spreadsheet");
 }
+
+// Uncertainty budget of the minimum-zone flatness (largest contributor first), its coverage
+// interval and the laser's warm-up "ready" state; DOM nodes with textContent only.
+const TERM_NAMES = { repeatability: "Repeatability (n_eff)", drift: "Laser drift", placement: "Placement × slope",
+  psd_linearity: "PSD linearity", psd_scale: "PSD scale", detector_tilt: "Detector tilt" };
+function renderBudget(job, mz) {
+  let box = document.getElementById("budget");
+  if (!box) {
+    box = document.createElement("div");
+    box.id = "budget";
+    box.className = "card";
+    $("#verdict").after(box);
+  }
+  box.replaceChildren();
+  const ready = job.result ? job.result.ready : undefined;
+  const readyLine = document.createElement("p");
+  readyLine.className = `ready ${ready === true ? "pass" : ready === false ? "fail" : ""}`;
+  readyLine.textContent = ready === true ? "Laser ready: warm-up complete"
+    : ready === false ? "Laser NOT ready: still warming up when measuring" : "Laser warm-up: not checked";
+  box.append(readyLine);
+  if (!mz || !mz.budget) return;
+  const head = document.createElement("h3");
+  const ci = mz.coverage_interval_mm;
+  head.textContent = `Uncertainty (minimum zone): U = ${units.height(mz.expanded_uncertainty_mm)}`
+    + (ci ? ` · 95 % interval ${units.height(ci[0])} – ${units.height(ci[1])}` : "")
+    + (mz.bias_mm != null ? ` · bias ${units.height(mz.bias_mm, true)}` : "");
+  const table = document.createElement("table");
+  for (const row of mz.budget) {
+    const tr = document.createElement("tr");
+    const name = document.createElement("td");
+    name.textContent = TERM_NAMES[row.term] || row.term;
+    const val = document.createElement("td");
+    val.textContent = units.height(row.u_mm);
+    tr.append(name, val);
+    table.append(tr);
+  }
+  box.append(head, table);
+}
+

@@ -1,0 +1,147 @@
+"""Averaging statistics, the uncertainty budget and the Monte Carlo flatness uncertainty."""
+
+import math
+
+import numpy as np
+import pytest
+
+from backend.analysis.averaging import (
+    AveragingRule,
+    WarmupRule,
+    averaging_done,
+    effective_sample_count,
+    mean_with_uncertainty,
+    revisit_due,
+    warmed_up,
+)
+from backend.analysis.flatness import evaluate_flatness, fit_minimum_zone
+from backend.analysis.uncertainty import InstrumentSpec, PointBudget, drift_uncertainty_mm, point_budget
+from sim.floor import Floor, FloorSim, Turbulence
+from sim.optics import Detector, DetectorSim
+
+
+def _ar1(rng, n, rho):
+    x = np.empty(n)
+    x[0] = rng.standard_normal()
+    e = rng.standard_normal(n) * math.sqrt(1 - rho**2)
+    for k in range(1, n):
+        x[k] = rho * x[k - 1] + e[k]
+    return x
+
+
+def test_effective_sample_count_white_and_correlated():
+    rng = np.random.default_rng(0)
+    assert effective_sample_count(rng.standard_normal(2000)) == pytest.approx(2000, rel=0.3)
+    rho = 0.9
+    n_eff = np.median([effective_sample_count(_ar1(rng, 2000, rho)) for _ in range(20)])
+    assert n_eff == pytest.approx(2000 * (1 - rho) / (1 + rho), rel=0.3)
+
+
+def test_uncertainty_of_a_correlated_mean_covers_at_95_percent():
+    rng = np.random.default_rng(1)
+    hits = [abs(e.mean_mm) <= 2 * e.u_mm for e in (mean_with_uncertainty(_ar1(rng, 600, 0.95)) for _ in range(300))]
+    naive = [abs(x.mean()) <= 2 * x.std(ddof=1) / math.sqrt(x.size) for x in (_ar1(rng, 600, 0.95) for _ in range(300))]
+    assert 0.88 <= np.mean(hits) <= 0.995
+    assert np.mean(naive) < 0.6  # s / sqrt(n) would claim far too much
+
+
+def test_averaging_stops_at_the_target_or_the_time_limit():
+    rule = AveragingRule(target_u_mm=0.004, min_window_s=0.5, max_window_s=10.0)
+    rng = np.random.default_rng(2)
+    quiet = 0.01 * rng.standard_normal(100)
+    assert not averaging_done(quiet, 0.3, rule)  # below the minimum window
+    assert averaging_done(quiet, 1.0, rule)  # 0.001 mm <= target
+    noisy = 0.05 * _ar1(rng, 100, 0.97)
+    assert not averaging_done(noisy, 1.0, rule)
+    assert averaging_done(noisy, 10.0, rule)
+    with pytest.raises(ValueError, match="invalid averaging rule"):
+        AveragingRule(target_u_mm=0.0)
+
+
+def test_warm_up_is_detected_when_the_creep_has_died_down():
+    rule = WarmupRule(max_rate_mm_per_s=4e-3 / 60, interval_s=30.0, windows=4)
+    t = np.arange(0, 1800, 30.0)
+    creep = 0.15 * (1 - np.exp(-t / 150.0))
+    u = np.full(t.size, 0.002)
+    ready_at = next(tk for k, tk in enumerate(t) if k >= 3 and warmed_up(t[: k + 1], creep[: k + 1], u[: k + 1], rule))
+    rate_there = 0.15 / 150 * math.exp(-ready_at / 150) * 60e3  # um/min
+    assert 300 < ready_at < 1200
+    assert rate_there < 4.0
+    assert not warmed_up(t[:4], creep[:4], u[:4], rule)
+
+
+def test_revisit_due_by_count_or_time():
+    assert revisit_due(4, 10.0, 4, None)
+    assert not revisit_due(3, 10.0, 4, None)
+    assert revisit_due(1, 130.0, None, 120.0)
+    assert not revisit_due(0, 500.0, None, 120.0)
+
+
+def test_drift_from_revisits_by_time():
+    rate = 3e-5
+    t_rev = [0.0, 100.0, 200.0, 300.0]
+    h_rev = [1.0 + rate * t for t in t_rev]
+    d, u = drift_uncertainty_mm([50.0, 250.0], t_rev, h_rev, [0.001] * 4, corrected=True)
+    assert d == pytest.approx([rate * 50, rate * 250], abs=1e-9)
+    assert u == pytest.approx(0.001 / math.sqrt(50_000) * np.array([50.0, 250.0]), rel=1e-6)  # se(slope) * t
+    _, u_raw = drift_uncertainty_mm([250.0], t_rev, h_rev, [0.001] * 4, corrected=False)
+    assert u_raw[0] >= rate * 250 / math.sqrt(3)
+
+
+def test_point_budget_terms_and_no_centring_residual():
+    x, y = np.meshgrid([0.0, 5000.0, 10000.0], [0.0, 5000.0, 10000.0])
+    x, y = x.ravel(), y.ravel()
+    h = x / 1000.0  # 1 mm/m slope
+    b = point_budget(x, y, h, u_repeat_mm=0.002, spec=InstrumentSpec(placement_radius_mm=20.0,
+                                                                     local_slope_rms_mm_per_m=0.0))
+    assert set(b.terms) == {"repeatability", "drift", "placement", "psd_linearity", "detector_tilt"}
+    assert b.terms["placement"] == pytest.approx(np.full(9, 0.001 * 10.0), rel=1e-6)  # slope * R / 2
+    assert b.terms["detector_tilt"][0] == pytest.approx(1000.0 * 0.002**2)
+    assert "centring" not in " ".join(b.terms)
+
+
+def test_marginal_only_when_the_tolerance_is_inside_the_coverage_interval():
+    rng = np.random.default_rng(4)
+    x, y = rng.uniform(0, 5000, 12), rng.uniform(0, 5000, 12)
+    h = 0.05 * rng.standard_normal(12)
+    budget = PointBudget({"repeatability": np.full(12, 0.003)}, 0.0)
+    rep = evaluate_flatness(x, y, h, "minimum-zone", budget=budget, n_samples=300, tolerance_mm=1.0)
+    lo, hi = rep.coverage_interval_mm
+    assert lo < rep.flatness_mm < hi and rep.near_limit is False
+    inside = evaluate_flatness(x, y, h, "minimum-zone", budget=budget, n_samples=300, tolerance_mm=(lo + hi) / 2)
+    assert inside.near_limit is True
+    assert rep.budget_mm["repeatability"] > 0 and rep.expanded_uncertainty_mm >= 1.5 * rep.u_flatness_mm
+
+
+def _measure_grid(heights, seed, window_s=10.0):
+    """One measurement of every point in sim: the detector's readings under a turbulent floor,
+    averaged over the window; returns heights and their u(mean)."""
+    fs = FloorSim(Floor(turbulence=Turbulence(1e-14)), seed)
+    out, u, n_eff = [], [], []
+    t = np.arange(0.0, window_s + 1.0, 0.01)
+    for i, h_true in enumerate(heights):
+        det = Detector(distance_m=10.0, bearing_rad=0.0, centre_height_mm=h_true, latency_jitter_s=0.0)
+        sim = DetectorSim(det, seed=seed * 1000 + i, disturbance=fs.placement(10.0, i))
+        v = np.array([r.v_mm for r in sim.step(t, np.zeros(t.size)).readings if r.on])
+        est = mean_with_uncertainty(v)
+        out.append(-est.mean_mm)
+        u.append(est.u_mm)
+        n_eff.append(est.n_eff)
+    return np.array(out), np.array(u), np.array(n_eff)
+
+
+def test_monte_carlo_flatness_agrees_with_repeated_measurement_in_sim():
+    rng = np.random.default_rng(5)
+    gx, gy = np.meshgrid([0.0, 4000.0, 8000.0], [0.0, 4000.0, 8000.0])
+    x, y = gx.ravel(), gy.ravel()
+    truth_h = 0.01 * rng.standard_normal(9)
+    true_mz = fit_minimum_zone(x, y, truth_h).width_mm
+    repeated = np.array([fit_minimum_zone(x, y, _measure_grid(truth_h, s)[0]).width_mm for s in range(40)])
+    h0, u0, n_eff = _measure_grid(truth_h, 1000)
+    budget = point_budget(x, y, h0, u0, spec=InstrumentSpec(0.0, 0.0, tilt_sigma_rad=0.0, placement_radius_mm=0.0),
+                          n_eff=n_eff)
+    rep = evaluate_flatness(x, y, h0, "minimum-zone", budget=budget, n_samples=600)
+    assert rep.u_flatness_mm == pytest.approx(np.std(repeated, ddof=1), rel=0.35)
+    brute_bias = float(np.mean(repeated) - true_mz)
+    assert brute_bias > 0 and rep.bias_mm > 0  # max - min is biased upward under noise
+    assert rep.bias_mm == pytest.approx(brute_bias, rel=0.6)
