@@ -22,7 +22,7 @@ def test_brute_force_truth_equals_the_minimum_zone_lp(seed):
 def test_wilson_interval():
     lo, hi = accuracy.wilson_interval(48, 50)
     assert lo < 0.96 < hi and 0.85 < lo < 0.9
-    assert accuracy.wilson_interval(50, 50)[1] == 1.0
+    assert accuracy.wilson_interval(50, 50)[1] == pytest.approx(1.0)
 
 
 def test_a_few_unattended_jobs_report_coverage_against_the_surface_truth():
