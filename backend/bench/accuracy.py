@@ -1,7 +1,7 @@
 """``laseralign bench accuracy``: does the reported flatness uncertainty tell the truth?
 
 Each job is an unattended ``flatness_grid`` job: the service's plan (backend/plans/jobs.py) run in
-lockstep on a simulated world (``world_runner.execute``) with a floor preset (sim/floor.py), the
+lockstep on a simulated world (``world_executor.execute``) with a floor preset (sim/floor.py), the
 simulated operator placing the detector as in the service (backend/jobs/devices.py), and the
 service's result code (backend/jobs/results.py: drift correction, budget, Monte Carlo).
 
@@ -29,7 +29,7 @@ from backend.jobs.grids import grid_points
 from backend.jobs.results import job_results
 from backend.plans import messages as m
 from backend.plans.jobs import job_plan
-from backend.plans.world_runner import execute
+from backend.plans.world_executor import execute
 from sim.floor import FLOOR_NAMES, Floor, floor_preset
 from sim.optics import Detector, LaserParams
 from sim.surfaces import random_surface
