@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ipaddress
 from pathlib import Path
+from typing import Literal
 
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
@@ -31,6 +32,8 @@ class Settings(BaseSettings):
     tls_key: str | None = None
     insecure_lan: bool = False  # allow plain HTTP beyond loopback (a network one trusts)
     session_ttl_s: float = 12 * 3600.0  # a browser session opened by the login link
+
+    sim_floor: Literal["clean", "workshop", "factory"] = "clean"  # floor disturbances (sim/floor.py)
 
     @property
     def beyond_loopback(self) -> bool:

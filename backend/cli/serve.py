@@ -44,7 +44,8 @@ def _serve(args) -> int:
     from backend.settings import Settings
 
     overrides = {k: v for k, v in {"host": args.host, "port": args.port, "device": args.device,
-                                   "db_url": args.db, "tls_cert": args.tls_cert, "tls_key": args.tls_key}.items()
+                                   "db_url": args.db, "tls_cert": args.tls_cert, "tls_key": args.tls_key,
+                                   "sim_floor": args.sim_floor}.items()
                  if v is not None}
     if args.insecure_lan:
         overrides["insecure_lan"] = True
@@ -118,5 +119,7 @@ def register(sub) -> None:
     p.add_argument("--tls-key", default=None, metavar="FILE", help="PEM private key of --tls-cert")
     p.add_argument("--insecure-lan", action="store_true",
                    help="allow plain HTTP beyond loopback (tokens and cookies travel in clear)")
+    p.add_argument("--sim-floor", default=None, choices=("clean", "workshop", "factory"),
+                   help="simulated floor disturbances (docs/measurement.md; env LASERALIGN_SIM_FLOOR)")
     p.add_argument("--no-viser", action="store_true", help="do not start the viser 3D view beside the API")
     p.set_defaults(func=_serve)

@@ -17,6 +17,7 @@ point to check the pose and the laser height before the job goes on (backend/pla
 from __future__ import annotations
 
 from api_schema.jobs import JobCreate, JobPublic, PointPublic
+from backend.analysis.averaging import revisit_due
 from backend.localization.setup import EnteredPose, PoseTracker
 from backend.localization.steps import THESIS_DETECTOR
 from backend.plans import messages as m
@@ -53,7 +54,9 @@ def drift_revisit(first: PointPublic, tracker: PoseTracker, spec: JobCreate, cfg
     yield m.Checkpoint()
     out = yield from point_procedure(first, tracker, spec, cfg)
     if out.status == "measured":
-        revisits.append([sequence_index, out.values["height_mm"]])
+        st = out.values.get("stats") or {}
+        # [sequence, height, time, standard uncertainty]: the budget's drift term (backend/jobs/results.py)
+        revisits.append([sequence_index, out.values["height_mm"], st.get("t_s"), st.get("u_repeat_mm")])
         yield m.UpdateResult({"drift_revisits": revisits})
     else:
         yield m.UpdateResult({"drift_check_failed": f"{out.failure_reason}: {out.detail}"})
@@ -81,6 +84,8 @@ class _Job:
         self.checks = list(result.get("reboot_checks", []))
         self.sequence = max([p.sequence or 0 for p in points], default=0)
         self.failed = 0
+        self.point_stats = dict(result.get("point_stats", {}))
+        self.warmup = measure and job.spec.warmup_wait and not result.get("ready")
 
     def guarded(self, make_step):
         """Run the step ``make_step()``; a RecheckPose thrown into it runs the restart check and
@@ -110,19 +115,23 @@ class _Job:
         yield m.AskOperator(p.index, p.x_mm, p.y_mm,
                             f"Place the detector at {p.label or p.index + 1} (x {p.x_mm:.0f} mm, y {p.y_mm:.0f} mm)")
         yield m.Checkpoint()
-        out = yield from point_procedure(p, self.tracker, self.spec, self.cfg, self.measure)
+        out = yield from point_procedure(p, self.tracker, self.spec, self.cfg, self.measure, self.warmup)
         return out
 
     def record(self, p: PointPublic, out):
-        result = {k: v for k, v in out.values.items() if v is not None}
+        result = {k: v for k, v in out.values.items() if v is not None and k != "stats"}
         if out.status != "measured":
             result["failure_reason"] = out.failure_reason
         docs = trace_documents(out.log, p, out.t0_s, out.status,
                                {**result, "reason": out.detail, "searches": out.searches,
                                 "beam_waits_s": out.beam_waits_s})
         yield m.RecordPoint(p.index, out.status, result, out.readings, docs, out.attempts)
+        if out.status == "measured" and out.values.get("stats"):  # the budget's inputs (backend/jobs/results.py)
+            self.point_stats[str(p.index)] = out.values["stats"]
+            yield m.UpdateResult({"point_stats": self.point_stats})
         self.sequence += 1
         if out.status == "measured":
+            self.warmup = False
             self.stored[p.index] = {**p.model_dump(), **result, "state": "measured"}
             self.tracker.add(p.x_mm, p.y_mm, out.values["distance_m"], out.values["bearing_rad"])
         else:
@@ -134,17 +143,20 @@ def flatness_grid(job: JobPublic, points: list[PointPublic], measure: bool = Tru
     j = _Job(job, points, measure)
     spec = j.spec
     first = points[0] if points else None
+    t_revisit, since_revisit = (yield m.Now()), 0
     for p in points:
         if p.state == "measured":
             continue
         out = yield from j.guarded(lambda p=p: j.point(p))
         yield from j.record(p, out)
         first_ok = first is not None and first.index in j.stored
-        k = spec.drift_check_every
-        measured = len(j.stored)
-        if measure and first_ok and k and out.status == "measured" and measured % k == 0 and p is not points[-1]:
+        since_revisit += out.status == "measured"
+        t_now = yield m.Now()
+        if measure and first_ok and out.status == "measured" and p is not points[-1] and revisit_due(
+                since_revisit, t_now - t_revisit, spec.drift_check_every, spec.drift_check_every_s):
             seq = j.sequence + 0.5
             yield from j.guarded(lambda seq=seq: drift_revisit(first, j.tracker, spec, j.cfg, j.revisits, seq))
+            t_revisit, since_revisit = (yield m.Now()), 0
     first_ok = first is not None and first.index in j.stored
     if measure and first_ok and spec.drift_check and job.kind == "flatness_grid" and len(points) >= 2 and (
             not j.revisits or j.revisits[-1][0] < j.sequence):

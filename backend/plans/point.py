@@ -27,9 +27,10 @@ import numpy as np
 from api_schema.jobs import JobCreate, PointPublic
 from backend.localization.log import ArrivalLog
 from backend.localization.setup import PoseTracker, Window
-from backend.localization.steps import hold_readings, wait
+from backend.localization.steps import wait
 from backend.plans import messages as m
 from backend.plans.localize import LocalizeConfig, Prior, localize
+from backend.plans.measuring import AveragingRule, WarmupRule, averaged_readings, wait_until_ready
 
 NOT_FOUND = "not found in window"
 BEAM_BLOCKED = "beam blocked"
@@ -114,10 +115,16 @@ def _prior(w: Window) -> Prior:
                  distance_tolerance_m=w.distance_tolerance_m, wide=w.wide)
 
 
+VANISHED_GAP_S = 0.25  # no reading for this long while the beam should be on the PSD: it was blocked
+
+
 def _vanished(log: ArrivalLog, t_from_s: float, expected: int) -> bool:
     """Readings sampled since ``t_from_s`` that were off the PSD, or too few of them arrived."""
     rd = [r for r in log.readings if r.t_sample_s >= t_from_s]
-    return any(not r.on for r in rd) or sum(r.on for r in rd) < 0.8 * expected
+    t_on = [r.t_sample_s for r in rd if r.on]
+    # a stretch without readings inside the window (a person walking through a long adaptive window)
+    gap = max((b - a for a, b in zip(t_on[:-1], t_on[1:], strict=True)), default=0.0) > VANISHED_GAP_S
+    return any(not r.on for r in rd) or sum(r.on for r in rd) < 0.8 * expected or gap
 
 
 def wait_for_beam(log: ArrivalLog, cfg: LocalizeConfig, timeout_s: float):
@@ -139,7 +146,7 @@ def wait_for_beam(log: ArrivalLog, cfg: LocalizeConfig, timeout_s: float):
 
 
 def point_procedure(point: PointPublic, tracker: PoseTracker, spec: JobCreate, cfg: LocalizeConfig,
-                    measure: bool = True):
+                    measure: bool = True, warmup: bool = False):
     """Locate and centre on one point, then (``measure``) measure it (module docstring).
     Returns a ``PointOutcome``."""
     log = TraceLog()
@@ -176,12 +183,19 @@ def point_procedure(point: PointPublic, tracker: PoseTracker, spec: JobCreate, c
                           "centring_residual_mm": abs(res.h_mm)}
             out.status = "measured"
             return out
-        n = max(3, int(round(q.window_s * cfg.spec.reading_rate_hz)))
+        # the averaging window follows the statistics (backend/plans/measuring.py, issue 11)
+        rule = AveragingRule(q.target_u_mm, q.window_s, max(q.max_window_s, q.window_s),
+                             white_noise_mm=cfg.spec.noise_h_mm)
         yield m.Laser(True)
+        if warmup:  # the first point: wait until the laser height is stable (the "ready" state)
+            ready, _checks = yield from wait_until_ready(log, cfg.spec, rule, WarmupRule())
+            yield m.UpdateResult({"ready": ready})
+            warmup = False
         t_on = yield m.Now()
-        _theta, h, v = yield from hold_readings(log, cfg.spec, n)
+        h, v, est, t_mid = yield from averaged_readings(log, cfg.spec, rule)
         yield m.Laser(False)
-        if _vanished(log, t_on + 0.01, n):
+        n = max(3, int(round(2.0 * max(t_mid - t_on, 0.0) * cfg.spec.reading_rate_hz)))
+        if v.size < 3 or _vanished(log, t_on + 0.01, n):
             back, waited = yield from recording(wait_for_beam(log, cfg, spec.beam_block_timeout_s), log)
             out.beam_waits_s += waited
             last_reason, last_detail = BEAM_BLOCKED, (
@@ -192,6 +206,8 @@ def point_procedure(point: PointPublic, tracker: PoseTracker, spec: JobCreate, c
         residual = abs(float(np.mean(h)))
         out.values = {"height_mm": height_from_v_mm(float(np.mean(v))), "spread_mm": spread,
                       "centring_residual_mm": residual, "distance_m": res.distance_m, "bearing_rad": res.bearing_rad}
+        if est is not None:
+            out.values["stats"] = {"t_s": t_mid, "u_repeat_mm": est.u_mm, "n_eff": est.n_eff, "n": est.n}
         out.readings = [(float(i), float(hh), float(vv)) for i, (hh, vv) in enumerate(zip(h, v, strict=True))]
         if spread <= q.max_spread_mm and residual <= q.max_centring_residual_mm:
             out.status, out.failure_reason, out.detail = "measured", "", ""

@@ -67,6 +67,7 @@ from backend.bench.jobsim import run_job  # noqa: E402
 from backend.jobs.devices import build_world  # noqa: E402
 from backend.plans import messages as m  # noqa: E402
 from backend.plans.jobs import RecheckPose  # noqa: E402
+from backend.plans.measuring import SETTLE_S  # noqa: E402
 
 ENTERED = (-1500.0, -1500.0)  # the operator enters the service's default pose, heading 0
 
@@ -124,8 +125,8 @@ def test_null_heading_searches_the_full_turn_and_finds_the_first_detector():
 
 
 class AtMeasurement:
-    """A hook that acts once, when the first measuring window of a point begins (the long Wait of
-    ``hold_readings``), on the chosen point."""
+    """A hook that acts once, when the first measuring window of a point begins (the settling Wait
+    that opens ``averaged_readings``), on the chosen point."""
 
     def __init__(self, act, point_xy=None):
         self.act, self.point_xy, self.done = act, point_xy, False
@@ -133,7 +134,7 @@ class AtMeasurement:
     def __call__(self, world, msg):
         near = self.point_xy is None or (world.placement is not None and math.hypot(
             world.placement.x_mm - self.point_xy[0], world.placement.y_mm - self.point_xy[1]) < 200)
-        if not self.done and near and isinstance(msg, m.Wait) and msg.dt_s >= 0.6:
+        if not self.done and near and isinstance(msg, m.Wait) and msg.dt_s == SETTLE_S:
             self.done = True
             self.act(world)
 

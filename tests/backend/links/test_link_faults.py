@@ -84,9 +84,10 @@ def test_a_link_cut_from_outside_is_survived(tmp_path):
 
 
 def test_a_reboot_restores_the_transmitter_and_rechecks_a_measured_point(tmp_path):
-    # emulator time 6 s: after the first point (about 4 s of job time in this world)
+    # emulator time 6 s: after the first point (about 4 s of job time in this world with a fixed
+    # 0.5 s measuring window; the adaptive window would make the point's timing depend on the noise)
     with emulator(["reboot:at=6"], tcp=False) as (_server, urls), service(both(urls), tmp_path) as c:
-        job, points, states, health = run_job(c)
+        job, points, states, health = run_job(c, {"quality": {"window_s": 0.5, "max_window_s": 0.5}})
         assert_measured_once(c, job, points)
         tx_health = health[-1]["devices"]["default"]["transmitter"]
         tx = c.app.state.service.devices["default"].devices.transmitter
