@@ -51,8 +51,8 @@ class UnionJackGrid(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
     kind: Literal["union_jack"] = "union_jack"
-    length_x_mm: float = Field(gt=0, le=1e5)
-    width_y_mm: float = Field(gt=0, le=1e5)
+    length_x_mm: float = Field(ge=1.0, le=1e5, description="at least 1 mm")
+    width_y_mm: float = Field(ge=1.0, le=1e5, description="at least 1 mm")
     segments: int = Field(default=4, ge=2, le=100, multiple_of=2, description="steps along every line (even)")
     origin_x_mm: float = 0.0
     origin_y_mm: float = 0.0
