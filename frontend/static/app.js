@@ -251,10 +251,11 @@ function renderRun() {
   fill(title, `Job ${job.id} `, h("span", { class: `state ${job.state}`, id: "job-state" }, STATE_TEXT[job.state] || job.state));
   const frac = job.points_total ? job.points_done / job.points_total : 0;
   $("#progress-bar").style.width = `${(frac * 100).toFixed(1)}%`;
-  const k = Math.min(job.points_done + (job.state === "completed" ? 0 : 1), job.points_total);
+  const ended = ["completed", "incomplete", "failed"].includes(job.state);
+  const k = Math.min(job.points_done + (ended ? 0 : 1), job.points_total);
   const failed = state.points.filter((p) => p.state === "failed").length;
-  $("#progress-text").textContent = job.state === "completed"
-    ? (failed ? `${job.points_done} of ${job.points_total} points measured, ${failed} failed`
+  $("#progress-text").textContent = ended
+    ? (failed ? `${state.points.filter((p) => p.state === "measured").length} of ${job.points_total} points measured, ${failed} failed`
       : `All ${job.points_total} points done`)
     : job.points_done >= job.points_total ? `All ${job.points_total} points measured · final check`
       : `Point ${k} of ${job.points_total}${timeLeft(job)}`;

@@ -181,7 +181,7 @@ def test_quality_gate_failures_are_shown_and_re_measured(browser_page: Page, ser
     page.fill("#job-form [name=max_spread_mm]", "0.001")  # far below the PSD's noise: every point fails
     page.fill("#job-form [name=max_attempts]", "1")
     page.click("#start-job")
-    expect(page.locator("#job-state")).to_have_text("Completed")
+    expect(page.locator("#job-state")).to_have_text("Failed")  # no point measured: an honest "failed"
     expect(page.locator("#warnings")).to_contain_text("over the gate 0.001 mm")
     expect(page.locator("#progress-text")).to_have_text("0 of 3 points measured, 3 failed")
     expect(page.locator("#remeasure")).to_have_text("Re-measure 3 failed point(s)")
@@ -189,5 +189,5 @@ def test_quality_gate_failures_are_shown_and_re_measured(browser_page: Page, ser
     first = page.locator("#run-title").inner_text()
     page.click("#remeasure")
     expect(page.locator("#run-title")).not_to_have_text(first)
-    expect(page.locator("#job-state")).to_have_text("Completed")
+    expect(page.locator("#job-state")).to_have_text("Failed")  # the gate is still far below the noise
     assert page.js_errors == []

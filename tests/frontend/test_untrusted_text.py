@@ -16,15 +16,15 @@ EVIL = "<img src=x onerror=window.__xss=1>"
 EVIL_B = "<b onmouseover=window.__xss=2>B</b>"
 
 
-def run_job(server, spec: dict) -> int:
+def run_job(server, spec: dict, expect_state: str = "completed") -> int:
     h = {"Authorization": f"Bearer {server.token}"}
     r = httpx.post(f"{server.url}/api/v1/jobs", json=spec, headers=h)
     assert r.status_code == 201, r.text
     job_id = r.json()["id"]
     for _ in range(3000):
         j = httpx.get(f"{server.url}/api/v1/jobs/{job_id}").json()
-        if j["state"] in ("completed", "failed", "cancelled"):
-            assert j["state"] == "completed", j
+        if j["state"] in ("completed", "incomplete", "failed", "cancelled"):
+            assert j["state"] == expect_state, j
             return job_id
         time.sleep(0.05)
     pytest.fail(f"job {job_id} did not finish")
@@ -68,7 +68,8 @@ def test_markup_in_labels_renders_as_visible_inert_text(browser_page: Page, serv
 def test_failed_points_with_markup_labels_stay_text_in_the_quality_gate(browser_page: Page, server, artifacts):
     page = browser_page
     page.set_default_timeout(TIMEOUT_MS)
-    job_id = run_job(server, free_job([EVIL, EVIL_B, "C"], quality={"max_spread_mm": 0.001, "max_attempts": 1}))
+    job_id = run_job(server, free_job([EVIL, EVIL_B, "C"], quality={"max_spread_mm": 0.001, "max_attempts": 1}),
+                     expect_state="failed")  # every point fails the gate: an honest "failed"
     open_console(page, server, job_id)
     page.click("nav [data-screen=run]")
     box = page.locator("#warnings")
