@@ -17,13 +17,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from itertools import combinations
 
 import numpy as np
 
 from api_schema.jobs import JobCreate, JobPublic, PointPublic, QualityGate, RectangularGrid, SimOperator
 from backend.analysis.uncertainty import InstrumentSpec
+from backend.bench.parallel import map_cases
 from backend.jobs.devices import simulated_placement
 from backend.jobs.grids import grid_points
 from backend.jobs.results import job_results
@@ -207,17 +207,6 @@ def run(floor: str = "factory", jobs: int = 50, seed: int = 1, workers: int = 1,
     if jobs < 1:
         raise ValueError("--jobs must be >= 1")
     args = [(floor, seed * 100_000 + i, n_samples, placement_error_mm) for i in range(jobs)]
-    rows: list[dict] = []
-    if workers > 1:
-        with ProcessPoolExecutor(workers) as pool:
-            for r in pool.map(run_job, args):
-                rows.append(r)
-                progress(f"  job {len(rows)}/{jobs}: error {r.get('error_mm', math.nan):+.4f} mm, "
-                         f"U {r.get('expanded_mm', math.nan):.4f} mm")
-    else:
-        for a in args:
-            rows.append(run_job(a))
-            r = rows[-1]
-            progress(f"  job {len(rows)}/{jobs}: error {r.get('error_mm', math.nan):+.4f} mm, "
-                     f"U {r.get('expanded_mm', math.nan):.4f} mm")
+    rows = map_cases(run_job, args, workers, lambda k, r: progress(
+        f"  job {k}/{jobs}: error {r.get('error_mm', math.nan):+.4f} mm, U {r.get('expanded_mm', math.nan):.4f} mm"))
     return summarize(rows, floor, seed)

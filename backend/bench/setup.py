@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 from scipy.stats import beta
@@ -34,6 +33,7 @@ from scipy.stats import beta
 from api_schema.jobs import JobCreate, RectangularGrid, SimOperator
 from backend.bench.jobsim import run_job
 from backend.bench.localize import detector_template
+from backend.bench.parallel import map_cases
 from backend.jobs.grids import grid_points
 from backend.localization.geometry import dwell_limited_speed_rad_s
 from backend.localization.steps import THESIS_DETECTOR
@@ -130,19 +130,9 @@ def run(seeds: int = 50, first_seed: int = 1000, rows: int = 8, columns: int = 5
     if seeds < 1 or rows * columns < 2:
         raise ValueError("bench setup needs --seeds >= 1 and a grid of at least 2 points")
     args = [(first_seed + i, rows, columns, floor_mm, heading_error_rad, position_error_mm) for i in range(seeds)]
-    rows_out = []
-    if workers > 1:
-        with ProcessPoolExecutor(workers) as pool:
-            for r in pool.map(run_case, args):
-                rows_out.append(r)
-                progress(f"  case {len(rows_out)}/{seeds}: seed {r['seed']} rough {r['rough']['measured']}/"
-                         f"{r['rough']['points']} ratio {r['extra_time_ratio']:.2f}")
-    else:
-        for a in args:
-            rows_out.append(run_case(a))
-            r = rows_out[-1]
-            progress(f"  case {len(rows_out)}/{seeds}: seed {r['seed']} rough {r['rough']['measured']}/"
-                     f"{r['rough']['points']} ratio {r['extra_time_ratio']:.2f}")
+    rows_out = map_cases(run_case, args, workers, lambda k, r: progress(
+        f"  case {k}/{seeds}: seed {r['seed']} rough {r['rough']['measured']}/{r['rough']['points']} "
+        f"ratio {r['extra_time_ratio']:.2f}"))
     all_ok = sum(r["rough"]["measured"] == r["rough"]["points"] for r in rows_out)
     known_ok = sum(r["known"]["measured"] == r["known"]["points"] for r in rows_out)
     ratio = np.array([r["extra_time_ratio"] for r in rows_out])
