@@ -42,14 +42,19 @@ class Broadcaster:
             return
         doc = Doc(doc)
         for q in list(self._clients):
+            if q.types is not None and doc.get("type") not in q.types:
+                continue
             if q.full():
                 with contextlib.suppress(asyncio.QueueEmpty):
                     q.get_nowait()
                 q.dropped = getattr(q, "dropped", 0) + 1
             q.put_nowait(doc)
 
-    def subscribe(self) -> asyncio.Queue:
+    def subscribe(self, types: frozenset[str] | None = None) -> asyncio.Queue:
+        """A queue of every published document, or only of those whose ``type`` is in ``types``
+        (a listener that wants job events need not be woken by 500 Hz telemetry)."""
         q: asyncio.Queue = asyncio.Queue(self.maxsize)
+        q.types = types
         self._clients.add(q)
         return q
 

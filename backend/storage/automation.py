@@ -93,8 +93,7 @@ class WebhookStore:
         """(id, url, secret) of every active webhook subscribed to ``event`` (or to ``*``)."""
         with self.sessions() as s:
             rows = s.scalars(select(WebhookRow).where(WebhookRow.active))
-            return [(r.id, r.url, r.secret) for r in rows
-                    if event in json.loads(r.events_json) or "*" in json.loads(r.events_json)]
+            return [(r.id, r.url, r.secret) for r in rows if {event, "*"} & set(json.loads(r.events_json))]
 
     def log_attempt(self, webhook_id: int, delivery_id: str, event: str, attempt: int, *, status_code: int | None,
                     ok: bool, error: str | None, duration_s: float, next_retry_s: float | None) -> None:

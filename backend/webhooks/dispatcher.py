@@ -24,6 +24,7 @@ from api_schema.automation import EventDocument
 from backend.webhooks.signing import DELIVERY_HEADER, EVENT_HEADER, SIGNATURE_HEADER, sign
 
 log = logging.getLogger("laseralign.webhooks")
+EVENT_DOC_TYPES = frozenset({"job", "health"})  # the live documents that can start an event
 
 
 def event_of(doc: dict, last: dict) -> tuple[str, dict] | None:
@@ -62,7 +63,7 @@ class WebhookDispatcher:
     async def start(self) -> None:
         self._client = httpx.AsyncClient(timeout=self.timeout_s, transport=self._transport,
                                          headers={"User-Agent": "laseralign-webhooks"})
-        self._queue = self.broadcaster.subscribe()
+        self._queue = self.broadcaster.subscribe(types=EVENT_DOC_TYPES)
         self._pump_task = asyncio.create_task(self._pump(), name="webhook-pump")
 
     async def stop(self, flush_s: float = 2.0) -> None:

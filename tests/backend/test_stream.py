@@ -42,3 +42,14 @@ def test_a_slow_subscriber_loses_its_oldest_documents_and_is_told_how_many():
 
     kept, dropped = asyncio.run(main())
     assert kept == [2, 3, 4] and dropped == 2
+
+
+def test_a_typed_subscriber_gets_only_its_types():
+    from backend.api.stream import Broadcaster
+
+    b = Broadcaster()
+    everything, jobs_only = b.subscribe(), b.subscribe(types=frozenset({"job"}))
+    for doc in ({"type": "telemetry", "t_s": [0.0]}, {"type": "job", "job_id": 1, "state": "running"}):
+        b.publish(doc)
+    assert everything.qsize() == 2
+    assert jobs_only.qsize() == 1 and jobs_only.get_nowait()["type"] == "job"
