@@ -6,7 +6,10 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-JobKind = Literal["localize", "align", "measure", "flatness_grid"]
+from api_schema.live import MAX_DETECTORS, LiveFoot
+from api_schema.shims import ShimReference
+
+JobKind = Literal["localize", "align", "measure", "flatness_grid", "live"]
 JobState = Literal["queued", "running", "waiting_for_operator", "waiting_for_device", "paused",
                    "completed", "incomplete", "failed", "cancelled"]
 ACTIVE_STATES = ("queued", "running", "waiting_for_operator", "waiting_for_device", "paused")
@@ -132,6 +135,27 @@ class JobCreate(BaseModel):
     asset_id: int | None = Field(default=None, ge=1, le=2**62, description=(
         "the asset (machine bed, surface plate, floor) this job measures: POST /api/v1/assets"))
     operator_name: str | None = Field(default=None, max_length=200, description="who measured (on the report)")
+    # ---- live levelling (kind "live"; docs/levelling.md) ----
+    feet: list[LiveFoot] | None = Field(default=None, min_length=3, max_length=MAX_DETECTORS, description=(
+        "live jobs: the machine's feet, one detector each"))
+    reference: ShimReference = Field(default="minimum-shim", description="live jobs: the plane the feet are "
+                                     "levelled to (as laseralign shims --reference)")
+    shim_set_mm: list[float] | None = Field(default=None, min_length=1, max_length=20, description=(
+        "live jobs: available shim thicknesses; each foot's shim is made of them"))
+    duration_s: float | None = Field(default=None, gt=0, le=86400, description=(
+        "live jobs: stop after this long; null: until stopped (POST /jobs/{id}/stop)"))
+
+    @model_validator(mode="after")
+    def _live_needs_feet(self):
+        if self.kind == "live":
+            if not self.feet:
+                raise ValueError("a live job needs feet: [{x_mm, y_mm, label}, ...] (3 to 8)")
+            labels = [f.label for f in self.feet]
+            if len(set(labels)) != len(labels):
+                raise ValueError(f"feet labels must be unique, got {labels}")
+        elif self.feet is not None:
+            raise ValueError(f"feet are for live jobs only (kind {self.kind!r})")
+        return self
 
 
 class PointPublic(BaseModel):
