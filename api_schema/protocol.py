@@ -1,5 +1,5 @@
-"""Wire protocol between the service (host) and the two devices: the transmitter (motor, encoder,
-current sensor, laser) and the detector (PSD). docs/protocol.md describes the framing; this
+"""Wire protocol between the service (host) and the devices: the transmitter (motor, encoder,
+current sensor, laser) and up to 8 detectors (PSD), each on its own link. docs/protocol.md describes the framing; this
 module holds the one pydantic model per message type (the frame's ``<type>`` field selects it).
 
 A frame is one ASCII line::
@@ -17,8 +17,27 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
+from api_schema.live import MAX_DETECTORS
+
 PROTOCOL_VERSION = 1
-SENDERS = ("host", "tx", "det")  # who wrote the frame: the service, the transmitter, the detector
+# detectors 0..MAX_DETECTORS-1: links and frame senders "det" (detector 0), "det1" .. "det7"
+DETECTOR_NAMES = ("det", *(f"det{i}" for i in range(1, MAX_DETECTORS)))
+SENDERS = ("host", "tx", *DETECTOR_NAMES)  # who wrote the frame: the service, the transmitter, a detector
+
+
+def detector_name(index: int) -> str:
+    """The link and frame sender of detector ``index``: "det" for 0 (as with one detector), "det<i>" after."""
+    if not isinstance(index, int) or not 0 <= index < MAX_DETECTORS:
+        raise ValueError(f"detector index {index!r}: detectors are numbered 0..{MAX_DETECTORS - 1}")
+    return DETECTOR_NAMES[index]
+
+
+def detector_index(name: str) -> int:
+    """Inverse of ``detector_name``: "det" -> 0, "det3" -> 3; ValueError for any other name."""
+    try:
+        return DETECTOR_NAMES.index(name)
+    except ValueError:
+        raise ValueError(f"{name!r} is not a detector link; one of {', '.join(DETECTOR_NAMES)}") from None
 TELEMETRY_BATCH = 25  # samples per telemetry frame at 500 Hz: 20 frames/s
 
 

@@ -20,16 +20,23 @@ class LinkHealth(BaseModel):
     reconnects: int = 0
     reboots: int = Field(default=0, description="sessions the device started anew (new boot id, numbering restarted)")
     last_reboot: str | None = None
+    name: str | None = Field(default=None, description="a detector's link and frame sender: det, det1, ... "
+                                                       "(null for the transmitter)")
+    label: str | None = Field(default=None, description="how messages name this detector: 'detector' (detector 0), "
+                                                        "'detector 1 (det1)', ...")
 
 
 class DeviceHealth(BaseModel):
-    connected: bool = Field(description="both links connected")
+    connected: bool = Field(description="every link (the transmitter's and each detector's) connected")
     transmitter: LinkHealth
-    detector: LinkHealth
+    detector: LinkHealth = Field(description="detector 0 (link det)")
+    detectors: list[LinkHealth] = Field(default_factory=list, description="every detector, by index 0..N-1 "
+                                                                          "(link det, det1, ...)")
 
 
 class HealthPublic(BaseModel):
-    status: Literal["ok", "degraded"] = Field(description="degraded while any device link is down or stalled")
+    status: Literal["ok", "degraded"] = Field(description="degraded while any device link (the transmitter's or "
+                                                           "any detector's) is down or stalled")
     device: str
     version: str
     reason: str | None = Field(default=None, description="why degraded, in words; null when ok")

@@ -6,6 +6,7 @@ import ipaddress
 from pathlib import Path
 from typing import Literal
 
+from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -34,6 +35,7 @@ class Settings(BaseSettings):
     session_ttl_s: float = 12 * 3600.0  # a browser session opened by the login link
 
     sim_floor: Literal["clean", "workshop", "factory"] = "clean"  # floor disturbances (sim/floor.py)
+    sim_detectors: int = Field(default=1, ge=1, le=8)  # detectors of the served simulator (links det, det1, ...)
 
     @property
     def beyond_loopback(self) -> bool:

@@ -103,6 +103,7 @@ class BeamEvent:
     h_mm: float
     v_mm: float
     f_hz: float = math.nan  # M1: modulation frequency the detector counted at t_detector (nan: not measured)
+    detector: int = 0  # which of the world's detectors (sim.world slot index) saw it
 
 
 @dataclass(frozen=True)
@@ -114,6 +115,7 @@ class PSDReading:
     h_mm: float
     v_mm: float
     on: bool
+    detector: int = 0  # which of the world's detectors (sim.world slot index) sampled it
 
 
 # ---------------------------------------------------------------------------------------- geometry

@@ -32,9 +32,11 @@ def health_of(service, device_setting: str) -> HealthPublic:
         if link_health is None:
             continue
         h = link_health()
-        devices[name] = DeviceHealth(connected=h["connected"], transmitter=h["transmitter"], detector=h["detector"])
-        reasons += [_why(name, which, h[which]) for which in ("transmitter", "detector")
-                    if h[which]["state"] != "connected"]
+        dets = h.get("detectors") or [h["detector"]]
+        devices[name] = DeviceHealth(connected=h["connected"], transmitter=h["transmitter"], detector=h["detector"],
+                                     detectors=dets)
+        links = [("transmitter", h["transmitter"])] + [(d.get("label") or "detector", d) for d in dets]
+        reasons += [_why(name, which, link) for which, link in links if link["state"] != "connected"]
     return HealthPublic(status="degraded" if reasons else "ok", device=device_setting, version="0.1.0",
                         reason="; ".join(reasons) or None, devices=devices)
 

@@ -45,11 +45,15 @@ def _serve(args) -> int:
 
     overrides = {k: v for k, v in {"host": args.host, "port": args.port, "device": args.device,
                                    "db_url": args.db, "tls_cert": args.tls_cert, "tls_key": args.tls_key,
-                                   "sim_floor": args.sim_floor}.items()
+                                   "sim_floor": args.sim_floor, "sim_detectors": args.sim_detectors}.items()
                  if v is not None}
     if args.insecure_lan:
         overrides["insecure_lan"] = True
-    settings = Settings(**overrides)
+    try:
+        settings = Settings(**overrides)
+    except ValueError as exc:  # pydantic's ValidationError, e.g. LASERALIGN_SIM_DETECTORS=9
+        print(f"laseralign serve: error: {exc}", file=sys.stderr)
+        return 2
     problem = check_transport(settings)
     if problem:
         print(f"laseralign serve: error: {problem}", file=sys.stderr)
@@ -121,5 +125,7 @@ def register(sub) -> None:
                    help="allow plain HTTP beyond loopback (tokens and cookies travel in clear)")
     p.add_argument("--sim-floor", default=None, choices=("clean", "workshop", "factory"),
                    help="simulated floor disturbances (docs/measurement.md; env LASERALIGN_SIM_FLOOR)")
+    p.add_argument("--sim-detectors", type=int, default=None, metavar="N",
+                   help="detectors of the simulator, 1..8 (default 1; env LASERALIGN_SIM_DETECTORS)")
     p.add_argument("--no-viser", action="store_true", help="do not start the viser 3D view beside the API")
     p.set_defaults(func=_serve)

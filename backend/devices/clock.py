@@ -2,7 +2,7 @@
 
 * ``RealTimeClock``: the monotonic wall clock; ``sleep`` really waits (and wakes early when told).
 * ``LockstepClock``: simulator only. Time passes only when the host says so: ``sleep(dt)`` sends
-  ``sim_advance(dt)`` to the emulator, waits for the transmitter's ack and the detector's
+  ``sim_advance(dt)`` to the emulator, waits for the transmitter's ack and every detector's
   ``sim_sync``, and sets the host time to the device time. Deterministic and as fast as the
   simulation; the factory picks it (never chosen anywhere else).
 """
@@ -43,10 +43,12 @@ class LockstepClock:
 
     def __init__(self) -> None:
         self._t_s = 0.0
-        self._tx = self._det = None
+        self._tx = None
+        self._dets: tuple = ()
 
-    def attach(self, transmitter, detector) -> None:
-        self._tx, self._det = transmitter, detector
+    def attach(self, transmitter, *detectors) -> None:
+        """The transmitter (it takes ``sim_advance``) and every detector driver (each sends ``sim_sync``)."""
+        self._tx, self._dets = transmitter, detectors
 
     def now(self) -> float:
         return self._t_s
@@ -59,7 +61,7 @@ class LockstepClock:
         if self._tx is None:
             raise RuntimeError("LockstepClock: attach(transmitter, detector) before syncing")
         self._t_s = await self._tx.sim_advance(0.0)
-        for link in (self._tx, self._det):
+        for link in (self._tx, *self._dets):
             await link.resync_clock()
 
     async def sleep(self, dt_s: float, wake: asyncio.Event | None = None) -> None:
@@ -69,5 +71,6 @@ class LockstepClock:
             raise RuntimeError("LockstepClock: attach(transmitter, detector) before sleeping")
         self._t_s += dt_s  # frames that arrive during the advance are received at its end
         t_device_s = await self._tx.sim_advance(dt_s)
-        await self._det.wait_synced(int(round(t_device_s * 1e6)))
+        for det in self._dets:  # every detector's frames for this advance are in
+            await det.wait_synced(int(round(t_device_s * 1e6)))
         self._t_s = t_device_s

@@ -4,6 +4,11 @@ Besides the link latency of every frame it records the age of each event on arri
 ``event_age:<kind>`` = host receive time - the detector's decision time, and ``psd_age`` for
 readings: the detector-to-host latency the service owns now that it replaces the tablet console's
 relay (thesis §5.3).
+
+Several detectors (issue 13): one driver per detector link. ``index`` numbers them 0..N-1, ``name``
+is the link's frame sender ("det", "det1", ...); every event and reading is tagged with ``index``.
+Detector 0 calls itself "detector" in its messages (as with one detector), the others
+"detector i (det<i>)", so a lost link or a stall names which detector.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ import math
 from dataclasses import replace
 
 from api_schema import protocol as p
+from api_schema.protocol import detector_name
 from backend.devices.link import DeviceDisconnected, DeviceLink, DeviceTimeout
 from backend.devices.records import BeamEvent, DetectorStatus, PSDReading
 from backend.wire.codec import Frame
@@ -21,8 +27,11 @@ from backend.wire.codec import Frame
 class DetectorDriver(DeviceLink):
     device_name = "detector"
 
-    def __init__(self, transport, now, timeout_s: float | None = None):
+    def __init__(self, transport, now, timeout_s: float | None = None, index: int = 0):
         super().__init__(transport, now, **({} if timeout_s is None else {"timeout_s": timeout_s}))
+        self.index, self.name = index, detector_name(index)
+        if index:
+            self.device_name = f"detector {index} ({self.name})"
         self._status = DetectorStatus()
         self._events: list[BeamEvent] = []
         self._readings: list[PSDReading] = []
@@ -91,7 +100,7 @@ class DetectorDriver(DeviceLink):
         elif isinstance(msg, p.Beam):
             t_det = self.to_host_s(msg.t_detector_us)
             self._events.append(BeamEvent(msg.kind, None, t_det, self.to_host_s(frame.t_us), msg.h_mm, msg.v_mm,
-                                          rx_s))
+                                          rx_s, self.index))
             if self.clock_synced:
                 self.latency.record(f"event_age:{msg.kind}", rx_s - t_det)
             self._notify()
@@ -100,7 +109,8 @@ class DetectorDriver(DeviceLink):
             for t_us, h, v in zip(msg.t_sample_us, msg.h_mm, msg.v_mm, strict=True):
                 on = h is not None and v is not None
                 t_s = self.to_host_s(t_us)
-                self._readings.append(PSDReading(t_s, t_arr, h if on else math.nan, v if on else math.nan, on))
+                self._readings.append(PSDReading(t_s, t_arr, h if on else math.nan, v if on else math.nan, on,
+                                                 self.index))
                 if self.clock_synced:
                     self.latency.record("psd_age", rx_s - t_s)
         elif isinstance(msg, p.Battery):

@@ -10,6 +10,11 @@ during a message, a link that is down, or a watchdog that sees no transmitter te
 detector frame) for ``STALL_S`` of wall-clock time while a job runs. The job runner then waits
 with ``wait_ready`` and, before the plan goes on, ``restore`` brings the devices back to a known
 state (after a reboot: the controller settings and the head angle).
+
+Several detectors: the executor reads every detector driver; ``Arrivals.events/readings`` merge
+their records (each tagged with its ``detector`` index, in arrival order), ``WaitFor(detector=i)``
+matches only detector i's beam events, and a lost or stalled detector link is named
+("detector 1 (det1)"; detector 0 is "detector", as with one).
 """
 
 from __future__ import annotations
@@ -33,12 +38,16 @@ REHOME_TIMEOUT_S = 10.0
 
 
 class DeviceExecutor:
-    def __init__(self, transmitter_driver: TransmitterDriver, detector_driver: DetectorDriver, clock: Clock,
-                 chunk_s: float = 0.01):
-        self.tx, self.det, self.clock, self.chunk_s = transmitter_driver, detector_driver, clock, chunk_s
+    def __init__(self, transmitter_driver: TransmitterDriver,
+                 detector_driver: DetectorDriver | list[DetectorDriver], clock: Clock, chunk_s: float = 0.01):
+        dets = list(detector_driver) if isinstance(detector_driver, list | tuple) else [detector_driver]
+        if not dets:
+            raise ValueError("DeviceExecutor needs at least one detector driver")
+        self.tx, self.dets, self.clock, self.chunk_s = transmitter_driver, dets, clock, chunk_s
+        self.det = dets[0]
         self._arrived = asyncio.Event()
-        self.tx.add_listener(self._arrived)
-        self.det.add_listener(self._arrived)
+        for d in (self.tx, *self.dets):
+            d.add_listener(self._arrived)
         self._streak_mono = 0.0
         self._last_end_mono = -1e9
         self._reboots_seen = 0
@@ -47,7 +56,8 @@ class DeviceExecutor:
     # ---- conditions ---------------------------------------------------------------------------------
     @property
     def drivers(self) -> dict:
-        return {"transmitter": self.tx, "detector": self.det}
+        """Every driver by the name conditions use: "transmitter", "detector", "detector 1 (det1)", ..."""
+        return {"transmitter": self.tx, **{d.device_name: d for d in self.dets}}
 
     def _lost(self) -> m.DeviceUnavailable | None:
         for name, d in self.drivers.items():
@@ -61,8 +71,9 @@ class DeviceExecutor:
         if lost is not None:
             raise lost
         now = time.monotonic()
-        for name, d, what in (("transmitter", self.tx, "telemetry"), ("detector", self.det, "frame")):
-            if name == "transmitter" and not self.tx.telemetry_wanted:
+        for name, d in self.drivers.items():
+            what = "telemetry" if d is self.tx else "frame"
+            if d is self.tx and not self.tx.telemetry_wanted:
                 continue
             quiet_s = now - max(d.heartbeat_mono or 0.0, self._streak_mono)
             if quiet_s > STALL_S:
@@ -75,16 +86,24 @@ class DeviceExecutor:
         lost = self._lost()
         if lost is not None:
             return lost
-        name = "detector" if str(exc).startswith("detector") else "transmitter"
-        return m.DeviceUnavailable(name, str(exc), time.time())
+        text = str(exc)
+        name = next((n for n in sorted(self.drivers, key=len, reverse=True) if text.startswith(n)), "transmitter")
+        return m.DeviceUnavailable(name, text, time.time())
 
     def reboots(self) -> int:
-        return self.tx.reboots + self.det.reboots
+        return self.tx.reboots + sum(d.reboots for d in self.dets)
 
     # ---- execution ------------------------------------------------------------------------------------
     def _collect(self) -> m.Arrivals:
         telemetry, notices = self.tx.drain()
         events, readings = self.det.drain()
+        if len(self.dets) > 1:  # every detector's records, in the order they reached the host
+            for d in self.dets[1:]:
+                ev, rd = d.drain()
+                events += ev
+                readings += rd
+            events.sort(key=lambda e: e.t_received_s)
+            readings.sort(key=lambda r: r.t_arrival_s)
         return m.Arrivals(t_s=self.clock.now(), telemetry=telemetry, notices=notices, events=events,
                           readings=readings)
 
@@ -106,7 +125,7 @@ class DeviceExecutor:
         while True:
             self._arrived.clear()
             acc.extend(self._collect())
-            hit = next((x for x in acc.notices + acc.events if x.kind in msg.kinds), None)
+            hit = next((x for x in acc.notices + acc.events if m.matches(msg, x)), None)
             if hit is not None:
                 acc.matched = hit
                 return acc
@@ -174,10 +193,10 @@ class DeviceExecutor:
                 except DeviceError:
                     pass
                 fresh = ((not self.tx.telemetry_wanted or (self.tx.heartbeat_mono or 0) > t0)
-                         and (self.det.heartbeat_mono or 0) > t0)
+                         and all((d.heartbeat_mono or 0) > t0 for d in self.dets))
                 if fresh and self._lost() is None:
-                    self.tx.mark_stalled(None)
-                    self.det.mark_stalled(None)
+                    for d in (self.tx, *self.dets):
+                        d.mark_stalled(None)
                     self._drain_stale()
                     return self.reboots() > self._reboots_seen
             if time.monotonic() >= deadline_mono:
@@ -191,8 +210,8 @@ class DeviceExecutor:
 
     def _drain_stale(self) -> None:
         """What arrived while the job was suspended belongs to no measurement."""
-        self.tx.drain()
-        self.det.drain()
+        for d in (self.tx, *self.dets):
+            d.drain()
 
     async def restore(self) -> dict:
         """Bring the transmitter back to a known state before the plan goes on; returns

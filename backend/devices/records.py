@@ -4,7 +4,8 @@ Field names match the simulator's records (sim.firmware.TelemetrySample/Notice, 
 PSDReading), so plans read the answers of ``world_executor`` and ``DeviceExecutor`` alike. A real
 detector does not know when the beam truly crossed its edge: ``BeamEvent.t_true_s`` is None here.
 ``t_arrival_s`` is the device's send time converted to the host clock, ``t_received_s`` the host's
-receive time.
+receive time. ``detector``: which detector sent the event or reading (0..N-1; the link "det" is 0,
+"det1" is 1, ...), as the simulator's records carry the world's slot index.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ class BeamEvent:
     h_mm: float
     v_mm: float
     t_received_s: float = 0.0
+    detector: int = 0  # which detector (0..N-1; link "det", "det1", ...) sent it
 
 
 @dataclass(frozen=True)
@@ -51,6 +53,7 @@ class PSDReading:
     h_mm: float
     v_mm: float
     on: bool
+    detector: int = 0  # which detector (0..N-1) sent it
 
 
 @dataclass

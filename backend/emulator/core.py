@@ -1,14 +1,16 @@
-"""The device emulator's core: both devices' firmware, as the host sees them over their links,
+"""The device emulator's core: the devices' firmware, as the host sees them over their links,
 on one shared simulated world (sim.world). Bytes in, bytes out, time passed in: no I/O, no clock.
 
-``feed(link, data)`` takes the host's bytes for the ``"tx"`` or ``"det"`` link and returns the
-devices' answers per link; ``advance(dt_s)`` moves the world on and returns what the devices send
-meanwhile. Runners move the bytes (backend/emulator/server.py: ptys, TCP; the factory: in-process)
-and decide how time advances:
+Links (``core.links``): ``"tx"`` (the transmitter) and one per detector of the world, ``"det"``
+for detector 0 and ``"det1"``, ``"det2"``, ... after it (api_schema.protocol.detector_name); each
+detector's frames carry its link name as their sender. ``feed(link, data)`` takes the host's bytes
+for one link and returns the devices' answers per link; ``advance(dt_s)`` moves the world on and
+returns what the devices send meanwhile. Runners move the bytes (backend/emulator/server.py: ptys,
+TCP; the factory: in-process) and decide how time advances:
 
 * lockstep: the world advances only on the host's ``sim_advance`` command, so a run is
   deterministic and as fast as the simulation; partial telemetry batches are flushed at the end
-  of each advance, and the detector link gets a ``sim_sync`` after its frames.
+  of each advance, and every detector link gets a ``sim_sync`` after its frames.
 * real time: the runner calls ``advance`` with the wall-clock time elapsed; ``sim_advance`` is
   refused.
 
@@ -28,6 +30,7 @@ take effect at their exact emulator time (to the 2 ms period).
 from __future__ import annotations
 
 from api_schema import protocol as p
+from api_schema.protocol import DETECTOR_NAMES, detector_index
 from backend.emulator.faults import FaultPlan
 from backend.wire.codec import Frame, FrameDecoder, FrameFault, SequenceCounter, encode_frame
 from sim.firmware import FirmwareError
@@ -35,7 +38,6 @@ from sim.world import Placement, World
 
 FIRMWARE = "laseralign-emulator 0.1"
 PERIOD_S = 0.002
-LINKS = ("tx", "det")
 _NAK_KINDS = ("bad_payload", "unknown_type", "bad_version")
 _SILENT_KINDS = ("noise", "sequence_gap", "out_of_order")
 
@@ -51,17 +53,22 @@ class EmulatorCore:
         self.world, self.lockstep = world, lockstep
         self.faults = faults or FaultPlan()
         self.boot_prefix = boot_prefix
-        self._boots = {link: 1 for link in LINKS}
+        self.links = ("tx", *DETECTOR_NAMES[:world.n_detectors])
+        self._boots = {link: 1 for link in self.links}
         self._announce: dict[str, bool] = {}  # links whose device rebooted and has not yet announced it
         self._power_on_controller = world.tx.controller_name
         self.telemetry_batch, self.battery_period_s, self.battery_low_pct = (telemetry_batch, battery_period_s,
                                                                              battery_low_pct)
-        self._decoders = {link: FrameDecoder() for link in LINKS}
-        self._seq = {link: SequenceCounter() for link in LINKS}
-        self._out = {link: bytearray() for link in LINKS}
+        self._decoders = {link: FrameDecoder() for link in self.links}
+        self._seq = {link: SequenceCounter() for link in self.links}
+        self._out = {link: bytearray() for link in self.links}
         self._pending_tel: list = []
         self._next_battery_s = 0.0
-        self._battery_low_sent = False
+        self._battery_low_sent: set[str] = set()
+
+    @property
+    def detector_links(self) -> tuple[str, ...]:
+        return self.links[1:]
 
     @property
     def t_s(self) -> float:
@@ -80,7 +87,7 @@ class EmulatorCore:
             elif link == "tx":
                 self._on_tx_command(item)
             else:
-                self._on_det_command(item)
+                self._on_det_command(link, item)
         return self._take()
 
     def advance(self, dt_s: float) -> dict[str, bytes]:
@@ -97,8 +104,7 @@ class EmulatorCore:
     def _send(self, link: str, msg: p._Msg, t_us: int | None = None) -> None:
         if self.faults and self.faults.link_down(link, self.t_s):
             return  # nothing leaves a cut link or a rebooting device
-        sender = "tx" if link == "tx" else "det"
-        frame = encode_frame(msg, self._seq[link].take(), us(self.t_s) if t_us is None else t_us, sender)
+        frame = encode_frame(msg, self._seq[link].take(), us(self.t_s) if t_us is None else t_us, link)
         self._out[link] += self.faults.garble(frame) if self.faults else frame
 
     def boot_id(self, link: str) -> str:
@@ -120,7 +126,7 @@ class EmulatorCore:
         for link in list(self._announce):
             if not self.faults.link_down(link, self.t_s):
                 del self._announce[link]
-                self._send(link, self._tx_status(None) if link == "tx" else self._det_status(None))
+                self._send(link, self._tx_status(None) if link == "tx" else self._det_status(link, None))
 
     def _reboot(self, link: str) -> None:
         """The device on ``link`` power-cycles: RAM state, numbering and partial input are gone."""
@@ -147,9 +153,10 @@ class EmulatorCore:
                           theta_rad=tx.theta_rad, theta_ref_rad=tx.theta_ref_rad, controller=tx.controller_name,
                           fault=tx.fault, telemetry_on=tx.telemetry_on, moving=tx.moving, boot_id=self.boot_id("tx"))
 
-    def _det_status(self, ack_seq: int | None) -> p.DetStatus:
-        return p.DetStatus(ack_seq=ack_seq, firmware=FIRMWARE, placed=self.world.placement is not None,
-                           battery_pct=self.world.battery_pct, boot_id=self.boot_id("det"))
+    def _det_status(self, link: str, ack_seq: int | None) -> p.DetStatus:
+        placed = self.world.detectors[detector_index(link)].placement is not None
+        return p.DetStatus(ack_seq=ack_seq, firmware=FIRMWARE, placed=placed, battery_pct=self.world.battery_pct,
+                           boot_id=self.boot_id(link))
 
     def _on_tx_command(self, frame: Frame) -> None:
         tx, msg = self.world.tx, frame.msg
@@ -172,7 +179,8 @@ class EmulatorCore:
                 self._send("tx", p.Nak(ack_seq=frame.seq, error="sim_advance: the emulator runs in real time"))
                 return
             self._advance(msg.dt_s)
-            self._send("det", p.SimSync())
+            for link in self.detector_links:
+                self._send(link, p.SimSync())
             self._send("tx", p.Ack(ack_seq=frame.seq))
             return
         action = actions.get(type(msg))
@@ -186,18 +194,19 @@ class EmulatorCore:
             return
         self._send("tx", p.Ack(ack_seq=frame.seq))  # an e_stop's fault notice goes out with the next period
 
-    def _on_det_command(self, frame: Frame) -> None:
+    def _on_det_command(self, link: str, frame: Frame) -> None:
         if isinstance(frame.msg, p.Hello | p.GetStatus):
-            self._send("det", self._det_status(frame.seq))
+            self._send(link, self._det_status(link, frame.seq))
         elif isinstance(frame.msg, p.SimPlace):
             try:
-                self.world.place_detector(Placement(frame.msg.x_mm, frame.msg.y_mm, frame.msg.yaw_rad))
+                self.world.place_detector(Placement(frame.msg.x_mm, frame.msg.y_mm, frame.msg.yaw_rad),
+                                          index=detector_index(link))
             except ValueError as exc:
-                self._send("det", p.Nak(ack_seq=frame.seq, error=f"sim_place: {exc}"))
+                self._send(link, p.Nak(ack_seq=frame.seq, error=f"sim_place: {exc}"))
                 return
-            self._send("det", p.Ack(ack_seq=frame.seq))
+            self._send(link, p.Ack(ack_seq=frame.seq))
         else:
-            self._send("det", p.Nak(ack_seq=frame.seq, error=f"the detector does not accept {frame.msg.type}"))
+            self._send(link, p.Nak(ack_seq=frame.seq, error=f"the detector does not accept {frame.msg.type}"))
 
     # ---- time ------------------------------------------------------------------------------------
     def _advance(self, dt_s: float) -> None:
@@ -228,13 +237,15 @@ class EmulatorCore:
         for t_us, msg in sorted(frames, key=lambda f: f[0]):
             self._send("tx", msg, t_us)
         for e in out.events:
-            self._send("det", p.Beam(kind=e.kind, t_detector_us=us(e.t_detector_s), h_mm=e.h_mm, v_mm=e.v_mm),
+            self._send(DETECTOR_NAMES[e.detector],
+                       p.Beam(kind=e.kind, t_detector_us=us(e.t_detector_s), h_mm=e.h_mm, v_mm=e.v_mm),
                        us(e.t_arrival_s))
-        if out.readings:
-            r = out.readings
-            self._send("det", p.PsdBatch(t_sample_us=[us(x.t_sample_s) for x in r],
-                                         h_mm=[x.h_mm if x.on else None for x in r],
-                                         v_mm=[x.v_mm if x.on else None for x in r]), us(r[-1].t_arrival_s))
+        for i, link in enumerate(self.detector_links):
+            r = [x for x in out.readings if x.detector == i]
+            if r:
+                self._send(link, p.PsdBatch(t_sample_us=[us(x.t_sample_s) for x in r],
+                                            h_mm=[x.h_mm if x.on else None for x in r],
+                                            v_mm=[x.v_mm if x.on else None for x in r]), us(r[-1].t_arrival_s))
         self._battery()
 
     def _telemetry_frame(self) -> tuple[int, p.TelemetryBatch]:
@@ -255,7 +266,11 @@ class EmulatorCore:
         pct = self.world.battery_pct
         if self.t_s + 1e-9 >= self._next_battery_s:
             self._next_battery_s = self.t_s + self.battery_period_s
-            self._send("det", p.Battery(pct=pct))
-        if pct < self.battery_low_pct and not self._battery_low_sent:
-            self._battery_low_sent = True
-            self._send("det", p.Fault(code="battery_low", detail=f"battery at {pct:.0f} %", t_event_us=us(self.t_s)))
+            for link in self.detector_links:
+                self._send(link, p.Battery(pct=pct))
+        if pct < self.battery_low_pct:
+            for link in self.detector_links:
+                if link not in self._battery_low_sent:
+                    self._battery_low_sent.add(link)
+                    self._send(link, p.Fault(code="battery_low", detail=f"battery at {pct:.0f} %",
+                                             t_event_us=us(self.t_s)))

@@ -1,13 +1,16 @@
 """Fault injection for the emulator (``laseralign emulate --fault ...``), in emulator time.
 
-    link-drop:at=T,for=D[,device=transmitter|detector]   the link(s) carry nothing from T to T+D
-                                                          (default: both links)
-    reboot:at=T[,device=transmitter|detector]            the device power-cycles at T (default: the
+    link-drop:at=T,for=D[,device=DEVICE]                 the link(s) carry nothing from T to T+D
+                                                          (default: every link)
+    reboot:at=T[,device=DEVICE]                          the device power-cycles at T (default: the
                                                           transmitter): silent for REBOOT_S, then a new
                                                           boot id, sequence numbers from 0, state lost
     beam-block:at=T,for=D                                 something stands in the beam from T to T+D
     garble:rate=R                                         each frame a device sends is corrupted with
                                                           probability R (one bit flipped; seeded)
+
+DEVICE: ``transmitter``, ``detector`` (detector 0, link "det") or ``detector1`` .. ``detector7``
+(link "det1" .. "det7"; ``detector0`` = ``detector``).
 
 T and D are seconds of emulator time (the world's clock: wall-clock time in real time, the host's
 ``sim_advance`` in lockstep; while a link is down in lockstep the server advances the world itself,
@@ -20,10 +23,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from api_schema.protocol import DETECTOR_NAMES
+
 REBOOT_S = 0.5  # a rebooting device is silent this long, then announces its new session
-FORMS = ("link-drop:at=T,for=D[,device=transmitter|detector]", "reboot:at=T[,device=transmitter|detector]",
-         "beam-block:at=T,for=D", "garble:rate=R")
-_LINK_OF = {"transmitter": "tx", "detector": "det"}
+FORMS = ("link-drop:at=T,for=D[,device=transmitter|detector|detector1..detector7]",
+         "reboot:at=T[,device=transmitter|detector|detector1..detector7]", "beam-block:at=T,for=D", "garble:rate=R")
+_LINK_OF = {"transmitter": "tx", "detector": "det",
+            **{f"detector{i}": name for i, name in enumerate(DETECTOR_NAMES)}}
 _KEYS = {"link-drop": ({"at", "for"}, {"device"}), "reboot": ({"at"}, {"device"}),
          "beam-block": ({"at", "for"}, set()), "garble": ({"rate"}, set())}
 
@@ -35,6 +41,10 @@ class Fault:
     for_s: float = 0.0
     links: tuple[str, ...] = ("tx", "det")
     rate: float = 0.0
+    every_link: bool = False  # a link-drop without ``device``: every link (the transmitter's, each detector's)
+
+    def hits(self, link: str) -> bool:
+        return self.every_link or link in self.links
 
     @property
     def end_s(self) -> float:
@@ -65,9 +75,11 @@ def parse_fault(text: str) -> Fault:
         raise ValueError(f"--fault {text!r}: at and for must be >= 0 s, rate within 0..1")
     device = fields.get("device")
     if device is not None and device not in _LINK_OF:
-        raise ValueError(f"--fault {text!r}: device must be transmitter or detector, not {device!r}")
+        raise ValueError(f"--fault {text!r}: device must be transmitter or detector (with several: detector1.."
+                         f"detector7; detector = detector0), not {device!r}")
     links = (_LINK_OF[device],) if device else (("tx",) if kind == "reboot" else ("tx", "det"))
-    return Fault(kind, num.get("at", 0.0), num.get("for", 0.0), links, num.get("rate", 0.0))
+    every = device is None and kind == "link-drop"
+    return Fault(kind, num.get("at", 0.0), num.get("for", 0.0), links, num.get("rate", 0.0), every)
 
 
 class FaultPlan:
@@ -87,14 +99,14 @@ class FaultPlan:
 
     def _active(self, kind: str, t_s: float, link: str | None = None):
         return [f for f in self.faults if f.kind == kind and f.at_s <= t_s < f.end_s
-                and (link is None or link in f.links)]
+                and (link is None or f.hits(link))]
 
     def link_down(self, link: str, t_s: float) -> bool:
         """Nothing passes on ``link`` at ``t_s`` (dropped, or the device is rebooting)."""
         return bool(self._active("link-drop", t_s, link) or self._active("reboot", t_s, link))
 
     def any_link_down(self, t_s: float) -> bool:
-        return self.link_down("tx", t_s) or self.link_down("det", t_s)
+        return bool(self._active("link-drop", t_s) or self._active("reboot", t_s))
 
     def beam_blocked(self, t_s: float) -> bool:
         return bool(self._active("beam-block", t_s))

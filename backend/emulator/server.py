@@ -1,4 +1,4 @@
-"""Serve an EmulatorCore over real byte streams: two ptys or two TCP ports, one select loop.
+"""Serve an EmulatorCore over real byte streams: one pty or TCP port per link, one select loop.
 
 ``laseralign emulate`` uses it; the tests run it on a thread. Real-time pacing lives here (never
 in sim/): each loop turn advances the world by the whole 2 ms periods of wall-clock time elapsed.
@@ -6,7 +6,7 @@ In lockstep mode the loop only moves bytes; time passes on the host's ``sim_adva
 
 Ptys: the emulator holds the master and keeps the slave open (so the line survives the host
 closing and reopening it); the host opens the slave's path like any serial device. TCP: the
-transmitter listens on PORT and the detector on PORT+1 (docs/protocol.md); one client per link,
+transmitter listens on PORT and detector i on PORT+1+i (docs/protocol.md); one client per link,
 a new client replaces the old one.
 
 Faults (backend.emulator.faults): while the core says a link is cut, a TCP link's client is
@@ -25,7 +25,7 @@ import threading
 import time
 import tty
 
-from backend.emulator.core import LINKS, EmulatorCore
+from backend.emulator.core import EmulatorCore
 
 PERIOD_S = 0.002
 MAX_BACKLOG_BYTES = 1 << 20  # output held for a link nobody reads; beyond this it is dropped
@@ -130,7 +130,7 @@ class EmulatorServer:
     def __init__(self, core: EmulatorCore, realtime: bool):
         self.core, self.realtime = core, realtime
         self.ends: dict = {}
-        self._out = {link: bytearray() for link in LINKS}
+        self._out = {link: bytearray() for link in core.links}
         self._lock = threading.Lock()
         self._injected: list[tuple[str, bytes]] = []
         self._wake_r, self._wake_w = os.pipe()
@@ -139,16 +139,17 @@ class EmulatorServer:
 
     # ---- endpoints ---------------------------------------------------------------------------------
     def open_ptys(self) -> dict[str, str]:
-        """Two ptys; returns the slave path per link ({"tx": "/dev/pts/N", "det": ...})."""
-        self.ends = {link: _PtyEnd() for link in LINKS}
+        """One pty per link; returns the slave path per link ({"tx": "/dev/pts/N", "det": ..., "det1": ...})."""
+        self.ends = {link: _PtyEnd() for link in self.core.links}
         return {link: end.path for link, end in self.ends.items()}
 
     def listen_tcp(self, host: str = "127.0.0.1", port: int = 0, det_port: int | None = None) -> dict[str, int]:
-        """Transmitter on ``port``, detector on ``port + 1`` or ``det_port`` (port 0: two free ports)."""
-        tx = _TcpEnd(host, port)
-        det = _TcpEnd(host, det_port if det_port is not None else (port + 1 if port else 0))
-        self.ends = {"tx": tx, "det": det}
-        return {"tx": tx.port, "det": det.port}
+        """Transmitter on ``port``, detector i on ``port + 1 + i`` (or ``det_port + i``); port 0: free ports."""
+        first = det_port if det_port is not None else (port + 1 if port else 0)
+        self.ends = {"tx": _TcpEnd(host, port)}
+        for i, link in enumerate(self.core.detector_links):
+            self.ends[link] = _TcpEnd(host, first + i if first else 0)
+        return {link: end.port for link, end in self.ends.items()}
 
     # ---- control (any thread) -----------------------------------------------------------------------
     def inject(self, link: str, data: bytes, wait: bool = False) -> None:

@@ -2,7 +2,7 @@
 devices (``open_devices``), and the in-process simulator that wires the device side (backend.emulator)
 to the host-side drivers (backend.devices) through in-memory transports.
 
-    devices        parse_device_setting, open_devices, Devices (two drivers and a clock)
+    devices        parse_device_setting, open_devices, build_devices, Devices (drivers and a clock)
     inprocess      InProcessEmulator: an EmulatorCore behind InProcessTransports
     latency_probe  ``python -m backend.factory.latency_probe --device SETTING``
 
@@ -14,7 +14,14 @@ Layers (import-linter contracts in pyproject.toml, docs/protocol.md "Code layout
 """
 
 from backend.emulator.worlds import DEFAULT_DETECTOR_AT_MM, sim_world
-from backend.factory.devices import LOCKSTEP_SUFFIX, Devices, DeviceSetting, open_devices, parse_device_setting
+from backend.factory.devices import (
+    LOCKSTEP_SUFFIX,
+    Devices,
+    DeviceSetting,
+    build_devices,
+    open_devices,
+    parse_device_setting,
+)
 
-__all__ = ["DEFAULT_DETECTOR_AT_MM", "LOCKSTEP_SUFFIX", "DeviceSetting", "Devices", "open_devices",
+__all__ = ["DEFAULT_DETECTOR_AT_MM", "LOCKSTEP_SUFFIX", "DeviceSetting", "Devices", "build_devices", "open_devices",
            "parse_device_setting", "sim_world"]

@@ -21,7 +21,7 @@ class InProcessEmulator:
     def __init__(self, core: EmulatorCore, tick_s: float = 0.01):
         self.core, self.tick_s = core, tick_s
         self.transports = {link: InProcessTransport(f"sim:{link}", lambda data, link=link: self._feed(link, data))
-                           for link in ("tx", "det")}
+                           for link in core.links}
         self._pacer: asyncio.Task | None = None
 
     def _deliver(self, outs: dict[str, bytes]) -> None:

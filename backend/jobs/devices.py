@@ -1,10 +1,11 @@
-"""What the job runner and the routes see of one device pair: plan messages carried out over the
-drivers (backend/devices), the safe state, status, the live telemetry stream; and, on the
-simulator, the world behind the emulator (truth) and the simulated operator's hands.
+"""What the job runner and the routes see of one device set (a transmitter and its detectors): plan
+messages carried out over the drivers (backend/devices), the safe state, status, the live telemetry
+stream; and, on the simulator, the world behind the emulator (truth) and the simulated operator's hands.
 
 The choice sim / serial is made once, in ``backend.factory.open_devices``; here the
 device setting is only completed: with ``sim_realtime`` off the simulator runs in lockstep (as
-fast as possible) and the world gets the service's surface, pose and detector.
+fast as possible) and the world gets the service's surface, pose, detector and its
+``sim_detectors`` detector slots.
 """
 
 from __future__ import annotations
@@ -32,7 +33,8 @@ def build_world(settings: Settings) -> World:
     detector = Detector(distance_m=10.0, bearing_rad=0.0, latency_jitter_s=0.010)
     return make_world(seed=settings.sim_seed, controller="best", detector_template=detector, surface=surface,
                       laser=LaserParams(heading_rad=settings.sim_tx_heading_rad), tx_x_mm=settings.sim_tx_x_mm,
-                      tx_y_mm=settings.sim_tx_y_mm, floor=floor_preset(settings.sim_floor))
+                      tx_y_mm=settings.sim_tx_y_mm, floor=floor_preset(settings.sim_floor),
+                      n_detectors=settings.sim_detectors)
 
 
 def device_setting(settings: Settings, device: str | None = None) -> str:
@@ -73,6 +75,11 @@ class DeviceNode:
         self.publish = publish
         self.executor = devices.executor()
         self.placements: dict[int, Placement] = {}  # sim: where the detector really stood, by point
+        self.detector_placements: dict[int, Placement] = {}  # sim: where each detector stands now, by index
+
+    @property
+    def detectors(self) -> list:
+        return self.devices.detectors
 
     async def execute(self, msg):
         answer = await self.executor.execute(msg)
@@ -83,10 +90,11 @@ class DeviceNode:
                           "theta_ref_rad": [s.theta_ref_rad for s in tel], "voltage_v": [s.voltage_v for s in tel],
                           "current_a": [s.current_a for s in tel]})
         if isinstance(answer, m.Arrivals) and answer.readings:
-            rd = answer.readings
-            self.publish({"type": "psd", "t_sample_s": [r.t_sample_s for r in rd],
-                          "h_mm": [r.h_mm if r.on else None for r in rd],
-                          "v_mm": [r.v_mm if r.on else None for r in rd]})
+            for index in sorted({r.detector for r in answer.readings}):  # one document per detector
+                rd = [r for r in answer.readings if r.detector == index]
+                self.publish({"type": "psd", "detector": index, "t_sample_s": [r.t_sample_s for r in rd],
+                              "h_mm": [r.h_mm if r.on else None for r in rd],
+                              "v_mm": [r.v_mm if r.on else None for r in rd]})
         return answer
 
     async def safe_state(self) -> None:
@@ -106,33 +114,45 @@ class DeviceNode:
         return await self.executor.restore()
 
     def link_health(self) -> dict:
-        """Per device link: connected, state (connected/reconnecting/stalled/disconnected), since, reason."""
-        tx, det = self.devices.transmitter.health(), self.devices.detector.health()
-        ok = tx["state"] == "connected" and det["state"] == "connected"
-        return {"connected": tx["connected"] and det["connected"], "ok": ok, "transmitter": tx, "detector": det}
+        """Per device link: connected, state (connected/reconnecting/stalled/disconnected), since, reason.
+        ``detectors``: every detector's link in index order (``detector`` is detector 0's)."""
+        tx = self.devices.transmitter.health()
+        dets = [{**d.health(), "name": d.name, "label": d.device_name} for d in self.detectors]
+        links = [tx, *dets]
+        return {"connected": all(h["connected"] for h in links), "ok": all(h["state"] == "connected" for h in links),
+                "transmitter": tx, "detector": dets[0], "detectors": dets}
 
     @property
     def simulated(self) -> bool:
         """The far end is the simulator (known once the detector has answered hello)."""
         return self.devices.detector.simulated
 
-    async def operator_place(self, x_mm: float, y_mm: float, operator, point_index: int) -> None:
-        """Simulator only: the simulated operator's hands put the detector (over the protocol too)."""
+    async def operator_place(self, x_mm: float, y_mm: float, operator, point_index: int, detector: int = 0) -> None:
+        """Simulator only: the simulated operator's hands put detector ``detector`` (over the protocol too)."""
+        if not 0 <= detector < len(self.detectors):
+            raise ValueError(f"detector {detector}: this device set has {len(self.detectors)} detector(s), "
+                             f"0..{len(self.detectors) - 1}")
         placement = simulated_placement(x_mm, y_mm, operator, point_index)
         try:
-            await self.devices.detector.sim_place(placement.x_mm, placement.y_mm, placement.yaw_rad)
+            await self.detectors[detector].sim_place(placement.x_mm, placement.y_mm, placement.yaw_rad)
         except (DeviceDisconnected, DeviceTimeout) as exc:
             raise self.executor._as_condition(exc) from exc
         self.placements[point_index] = placement
+        self.detector_placements[detector] = placement
 
     def status(self) -> dict:
-        """A flat summary (what the console and the 3D view show) plus both drivers' details."""
+        """A flat summary (what the console and the 3D view show) plus every driver's details:
+        ``detector`` is detector 0's, ``detectors`` lists each (index, name, link, status, latency)."""
         tx, det = self.devices.transmitter.status, self.devices.detector.status
-        return {"kind": "sim" if self.devices.detector.simulated else "serial", "device": self.devices.description,
-                "simulated": self.devices.detector.simulated, "connected": tx.connected and det.connected,
+        dets = [(d, d.status) for d in self.detectors]
+        return {"kind": "sim" if self.simulated else "serial", "device": self.devices.description,
+                "simulated": self.simulated, "connected": tx.connected and all(s.connected for _, s in dets),
                 "laser_on": tx.laser_on, "mode": tx.mode, "theta_rad": tx.theta_rad, "controller": tx.controller,
-                "fault": tx.fault or det.fault, "detector_placed": det.placed, "battery_pct": det.battery_pct,
+                "fault": tx.fault or next((s.fault for _, s in dets if s.fault), None),
+                "detector_placed": det.placed, "battery_pct": det.battery_pct,
                 "transmitter": asdict(tx), "detector": asdict(det),
+                "detectors": [{"index": d.index, "name": d.name, "label": d.device_name, "link": d.transport.name,
+                               **asdict(s), "latency_ms": d.latency.summaries()} for d, s in dets],
                 "latency_ms": self.devices.transmitter.latency.summaries() | self.devices.detector.latency.summaries()}
 
     async def close(self) -> None:
@@ -148,7 +168,7 @@ async def open_node(settings: Settings, publish, device: str | None = None, keep
     degraded) instead of an error; a malformed setting is always an error (ValueError)."""
     setting = device_setting(settings, device)
     world = build_world(settings) if parse_device_setting(setting).kind == "sim" else None
-    devices = open_devices(setting, world=world, seed=settings.sim_seed)
+    devices = open_devices(setting, world=world, seed=settings.sim_seed, sim_detectors=settings.sim_detectors)
     devices.transmitter.telemetry_wanted = True  # switched on in every session (_after_connect)
     await devices.connect(keep_trying=keep_trying)
     return DeviceNode(devices, world, publish)

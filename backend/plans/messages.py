@@ -8,12 +8,14 @@ Each message is a small frozen dataclass; ``yield msg`` returns the runner's ans
 | Sweep(omega_rad_s, end_rad) | None (``sweep_done`` arrives when the end is reached) |
 | Stop() / Laser(on) / SetController(name, gains) / EStop() | None |
 | Wait(dt_s) | Arrivals: everything that reached the host during the wait |
-| WaitFor(kinds, timeout_s) | Arrivals up to and including the first item of one of ``kinds`` (or the timeout) |
+| WaitFor(kinds, timeout_s, detector=None) | Arrivals up to and including the first item of one of ``kinds`` |
+|  | (or the timeout); ``detector=i``: only detector i's beam events match (notices always) |
 | Now() | float: the runner's clock in s |
 | Checkpoint() | None; raises Cancelled in the plan when the job is being cancelled |
 
 Kinds are notice kinds (``move_done``, ``sweep_done``, ``fault``) and detector event kinds
-(``entry``, ``exit``).
+(``entry``, ``exit``). With several detectors, beam events and PSD readings carry ``detector``
+(0..N-1); ``Arrivals`` holds every detector's, and plans filter by ``r.detector``.
 """
 
 from __future__ import annotations
@@ -86,6 +88,14 @@ class Wait:
 class WaitFor:
     kinds: tuple[str, ...]
     timeout_s: float
+    detector: int | None = None  # only this detector's beam events match (None: any); notices always match
+
+
+def matches(msg: WaitFor, item) -> bool:
+    """Does ``item`` (a notice or a beam event) end ``msg``? Both executors ask this."""
+    if item.kind not in msg.kinds:
+        return False
+    return msg.detector is None or getattr(item, "detector", msg.detector) == msg.detector  # notices: no detector
 
 
 @dataclass(frozen=True)
@@ -103,7 +113,7 @@ class Arrivals:
     """What arrived at the host during a wait. Items are the sim/driver records:
     telemetry samples (t_s, theta_rad, theta_ref_rad, voltage_v, current_a, mode), notices
     (kind, t_s, theta_rad, detail), beam events (kind, t_true_s, t_detector_s, t_arrival_s,
-    h_mm, v_mm) and PSD readings (t_sample_s, t_arrival_s, h_mm, v_mm, on)."""
+    h_mm, v_mm, detector) and PSD readings (t_sample_s, t_arrival_s, h_mm, v_mm, on, detector)."""
 
     t_s: float
     telemetry: list = field(default_factory=list)

@@ -29,7 +29,7 @@ def _wait_for(world: World, msg: m.WaitFor, chunk_s: float) -> m.Arrivals:
         step = min(chunk_s, t_end - world.tx.t_s)
         got = _arrivals(world, max(step, CONTROL_PERIOD_S))
         acc.extend(got)
-        hit = next((x for x in got.notices + got.events if x.kind in msg.kinds), None)
+        hit = next((x for x in got.notices + got.events if m.matches(msg, x)), None)
         if hit is not None:
             acc.matched = hit
             break

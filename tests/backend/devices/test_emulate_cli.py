@@ -62,3 +62,34 @@ def test_emulate_prints_two_links_that_the_drivers_open():
             proc.terminate()
             proc.wait(10)
     assert [proc.returncode for proc in procs.values()] == [0, 0]
+
+
+async def open_and_list(setting):
+    async with open_devices(setting, timeout_s=10.0) as devices:
+        return [d.status for d in devices.detectors], [d.name for d in devices.detectors]
+
+
+def test_emulate_with_three_detectors_prints_every_link_and_the_device_setting():
+    procs = {"pty": start("--pty", "--detectors", "3"), "tcp": start("--tcp", "0", "--detectors", "3")}
+    try:
+        for where, proc in procs.items():
+            lines = read_lines(proc, 5)
+            names = [line.split(": ", 1)[0] for line in lines]
+            assert names == ["transmitter", "detector", "detector 1", "detector 2", "device"], lines
+            urls = [line.split(": ", 1)[1] for line in lines[:4]]
+            assert lines[4] == "device: " + ",".join(urls) and len(set(urls)) == 4
+
+            statuses, names = asyncio.run(open_and_list(lines[4].split(": ", 1)[1]))
+            assert names == ["det", "det1", "det2"]
+            assert [s.connected and s.placed for s in statuses] == [True, True, True], where
+    finally:
+        for proc in procs.values():
+            proc.terminate()
+            proc.wait(10)
+
+
+def test_emulate_refuses_a_bad_detector_count(capsys):
+    from backend.cli import main
+
+    assert main(["emulate", "--detectors", "9"]) == 2
+    assert "--detectors must be 1..8" in capsys.readouterr().err

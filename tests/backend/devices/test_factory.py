@@ -21,15 +21,27 @@ from tests.backend.devices.harness import make_world
     ("socket://127.0.0.1:7000", DeviceSetting("serial", False, ("socket://127.0.0.1:7000",
                                                                 "socket://127.0.0.1:7001"))),
     ("socket://h:1,socket://h:9#lockstep", DeviceSetting("serial", True, ("socket://h:1", "socket://h:9"))),
+    ("/dev/pts/3, /dev/pts/4,/dev/pts/5", DeviceSetting("serial", False, ("/dev/pts/3", "/dev/pts/4", "/dev/pts/5"))),
+    ("socket://127.0.0.1:7000?detectors=3#lockstep", DeviceSetting("serial", True, (
+        "socket://127.0.0.1:7000", "socket://127.0.0.1:7001", "socket://127.0.0.1:7002", "socket://127.0.0.1:7003"))),
 ])
 def test_device_settings_are_parsed(setting, expected):
     assert parse_device_setting(setting) == expected
 
 
-@pytest.mark.parametrize("setting", ["/dev/ttyUSB0", "", "a,b,c", "socket://host"])
+@pytest.mark.parametrize("setting", ["/dev/ttyUSB0", "", "a,,c", "socket://host", ",".join("abcdefghij"),
+                                     "socket://h:7000?detectors=9", "socket://h:7000?detectors=0",
+                                     "socket://h:7000?dets=2"])
 def test_a_setting_without_two_links_is_refused(setting):
     with pytest.raises(ValueError, match="device setting"):
         parse_device_setting(setting)
+
+
+def test_three_links_give_a_transmitter_and_two_detectors():
+    devices = open_devices("loop://,loop://,loop://")
+    assert [d.name for d in devices.detectors] == ["det", "det1"] and devices.detector is devices.detectors[0]
+    assert [d.index for d in devices.detectors] == [0, 1]
+    assert devices.detectors[1].device_name == "detector 1 (det1)"
 
 
 def test_the_factory_picks_transports_and_clock():

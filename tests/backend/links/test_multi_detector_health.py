@@ -1,0 +1,44 @@
+"""Health with several detectors (issue 13 item 1): the service on a three-detector emulator over
+TCP lists every detector link, goes degraded naming detector 1 while the fault plan cuts its link,
+and back to ok when the link returns; the device card lists each detector."""
+
+from __future__ import annotations
+
+import contextlib
+
+from backend.emulator.core import EmulatorCore
+from backend.emulator.faults import FaultPlan
+from backend.emulator.server import EmulatorServer
+from backend.emulator.worlds import sim_world
+from tests.backend.links.helpers import service, wait_health
+
+
+@contextlib.contextmanager
+def three_detector_emulator(faults: list[str]):
+    core = EmulatorCore(sim_world(0, detector_at_mm=None, n_detectors=3), lockstep=True,
+                        faults=FaultPlan.parse(faults))
+    server = EmulatorServer(core, realtime=False)
+    urls = {k: f"socket://127.0.0.1:{v}" for k, v in server.listen_tcp("127.0.0.1", 0).items()}
+    server.start()
+    try:
+        yield ",".join(urls[link] for link in ("tx", "det", "det1", "det2"))
+    finally:
+        server.close()
+
+
+def test_health_lists_three_detectors_and_is_degraded_while_detector_1_is_cut(tmp_path):
+    with three_detector_emulator(["link-drop:at=0,for=4,device=detector1"]) as device, \
+            service(device, tmp_path) as c:
+        degraded = c.get("/api/v1/health").json()
+        ok = wait_health(c, "ok")
+        cards = c.get("/api/v1/devices").json()["devices"]["default"]
+    assert degraded["status"] == "degraded", degraded
+    assert "default detector 1 (det1) reconnecting" in degraded["reason"]
+    assert "transmitter" not in degraded["reason"] and "detector (" not in degraded["reason"]
+    links = degraded["devices"]["default"]
+    assert [d["name"] for d in links["detectors"]] == ["det", "det1", "det2"]
+    assert [d["state"] for d in links["detectors"]] == ["connected", "reconnecting", "connected"]
+    assert links["detector"]["state"] == "connected" and not links["connected"]
+    assert ok["status"] == "ok" and [d["state"] for d in ok["devices"]["default"]["detectors"]] == ["connected"] * 3
+    assert [d["name"] for d in cards["detectors"]] == ["det", "det1", "det2"]
+    assert [d["connected"] for d in cards["detectors"]] == [True, True, True]
