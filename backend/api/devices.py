@@ -14,7 +14,8 @@ router = APIRouter(prefix="/api/v1/devices", tags=["devices"])
 
 class DeviceConnect(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    device: str = Field(min_length=1, max_length=500, description="'sim', 'URL_TX,URL_DET' or 'socket://host:PORT'",
+    device: str = Field(min_length=1, max_length=500, description="'sim', 'URL_TX,URL_DET[,URL_DET1,...]' or "
+                                                                  "'socket://host:PORT[?detectors=N]'",
                         examples=["sim", "/dev/ttyUSB0,/dev/ttyUSB1", "socket://127.0.0.1:7000"])
     name: str = Field(default="default", pattern=r"^[A-Za-z0-9_-]{1,32}$")
 

@@ -49,10 +49,13 @@ def _serve(args) -> int:
                  if v is not None}
     if args.insecure_lan:
         overrides["insecure_lan"] = True
+    from pydantic import ValidationError
+
     try:
         settings = Settings(**overrides)
-    except ValueError as exc:  # pydantic's ValidationError, e.g. LASERALIGN_SIM_DETECTORS=9
-        print(f"laseralign serve: error: {exc}", file=sys.stderr)
+    except ValidationError as exc:  # e.g. --sim-detectors 9, LASERALIGN_SIM_DETECTORS=0: one line naming it
+        problems = "; ".join(f"{'.'.join(str(x) for x in e['loc'])}: {e['msg']}" for e in exc.errors())
+        print(f"laseralign serve: error: {problems}", file=sys.stderr)
         return 2
     problem = check_transport(settings)
     if problem:

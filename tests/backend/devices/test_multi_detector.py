@@ -215,3 +215,16 @@ def test_the_served_simulator_has_sim_detectors_detectors(monkeypatch):
     assert n == 4 and [h["name"] for h in health["detectors"]] == ["det", "det1", "det2", "det3"] and health["ok"]
     with pytest.raises(ValidationError, match="sim_detectors"):
         Settings(sim_detectors=9)
+
+
+def test_faults_name_any_detector_and_a_plain_link_drop_cuts_every_link():
+    from backend.emulator.faults import FaultPlan, parse_fault
+
+    assert parse_fault("link-drop:at=1,for=2,device=detector1").links == ("det1",)
+    assert parse_fault("reboot:at=1,device=detector7").links == ("det7",)
+    assert parse_fault("link-drop:at=1,for=2,device=detector0").links == ("det",)
+    plan = FaultPlan.parse(["link-drop:at=1,for=2"])
+    assert all(plan.link_down(link, 1.5) for link in ("tx", "det", "det1", "det7"))
+    assert not plan.link_down("det3", 3.5)
+    one = FaultPlan.parse(["link-drop:at=1,for=2,device=detector2"])
+    assert one.link_down("det2", 1.5) and not one.link_down("det", 1.5) and one.any_link_down(1.5)
