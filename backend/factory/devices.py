@@ -96,6 +96,12 @@ class Devices:
     description: str
     emulator: InProcessEmulator | None = None
 
+    def __post_init__(self) -> None:
+        if isinstance(self.detectors, DetectorDriver):  # Devices(tx, det, clock, ...) as with one detector
+            self.detectors = [self.detectors]
+        if not self.detectors:
+            raise ValueError("Devices needs at least one detector driver")
+
     @property
     def detector(self) -> DetectorDriver:
         """Detector 0 (the only one in a one-detector setup)."""

@@ -55,15 +55,16 @@ def simulated_placement(x_mm: float, y_mm: float, operator, point_index: int) ->
 
 
 class SimulatedOperator:
-    """Places the detector in a world directly and remembers where it really stood."""
+    """Places a detector (``detector``: its index, default 0) in a world directly and remembers where it
+    really stood, by point."""
 
     def __init__(self, world: World):
         self.world = world
         self.placements: dict[int, Placement] = {}
 
-    def place(self, x_mm: float, y_mm: float, operator, point_index: int) -> Placement:
+    def place(self, x_mm: float, y_mm: float, operator, point_index: int, detector: int = 0) -> Placement:
         placement = simulated_placement(x_mm, y_mm, operator, point_index)
-        self.world.place_detector(placement)
+        self.world.place_detector(placement, index=detector)
         self.placements[point_index] = placement
         return placement
 

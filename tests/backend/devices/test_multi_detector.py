@@ -228,3 +228,12 @@ def test_faults_name_any_detector_and_a_plain_link_drop_cuts_every_link():
     assert not plan.link_down("det3", 3.5)
     one = FaultPlan.parse(["link-drop:at=1,for=2,device=detector2"])
     assert one.link_down("det2", 1.5) and not one.link_down("det", 1.5) and one.any_link_down(1.5)
+
+
+def test_devices_built_with_one_detector_driver_as_before_still_work():
+    from backend.devices.clock import RealTimeClock
+    from backend.factory import Devices
+
+    one = open_devices("loop://,loop://")
+    devices = Devices(one.transmitter, one.detector, RealTimeClock(), "loop://,loop://")
+    assert devices.detectors == [one.detector] and devices.detector is one.detector
