@@ -42,3 +42,25 @@ def test_health_lists_three_detectors_and_is_degraded_while_detector_1_is_cut(tm
     assert ok["status"] == "ok" and [d["state"] for d in ok["devices"]["default"]["detectors"]] == ["connected"] * 3
     assert [d["name"] for d in cards["detectors"]] == ["det", "det1", "det2"]
     assert [d["connected"] for d in cards["detectors"]] == [True, True, True]
+
+
+def test_a_grid_job_with_three_simulated_detectors_measures_what_it_measures_with_one(tmp_path):
+    """Detector 0 is the one-detector world bit for bit: the extra (unplaced) detectors and their
+    links change nothing of a grid job's heights (sim_detectors, lockstep)."""
+    from fastapi.testclient import TestClient
+
+    from backend.app import create_app
+    from backend.settings import Settings
+    from tests.backend.links.helpers import run_job
+
+    heights = {}
+    for n in (1, 3):
+        settings = Settings(device="sim", db_url=f"sqlite:///{tmp_path / f'n{n}.sqlite'}", sim_realtime=False,
+                            sim_tx_x_mm=0.0, sim_tx_y_mm=0.0, sim_detectors=n)
+        with TestClient(create_app(settings)) as c:
+            c.headers["Authorization"] = f"Bearer {c.app.state.service.repo.create_token('t')}"
+            job, points, _, _ = run_job(c)
+            assert job["state"] == "completed", job
+            assert len(c.get("/api/v1/health").json()["devices"]["default"]["detectors"]) == n
+            heights[n] = [p["height_mm"] for p in points]
+    assert heights[3] == heights[1] and len(heights[1]) == 2
