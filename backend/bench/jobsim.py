@@ -13,7 +13,7 @@ from api_schema.jobs import JobCreate, JobPublic, PointPublic
 from backend.jobs.devices import SimulatedOperator
 from backend.jobs.grids import grid_points
 from backend.plans import messages as m
-from backend.plans.jobs import job_plan
+from backend.plans.jobs import GridOptions, job_plan
 from backend.plans.world_executor import execute
 from sim.world import World
 
@@ -41,19 +41,20 @@ def new_job(spec: JobCreate, job_id: int = 1) -> JobPublic:
 
 
 def run_job(world: World, spec: JobCreate, on_message: Callable[[World, object], Exception | None] | None = None,
-            points: list[PointPublic] | None = None) -> JobRun:
+            points: list[PointPublic] | None = None, options: GridOptions | None = None) -> JobRun:
     """Drive the job's plan to its end on ``world``; the simulated operator places the detector
     where each prompt asks. ``on_message(world, msg)`` is called before each device message
     (a test's hook to block the beam or bump the detector at a given time); if it returns an
     exception, that is thrown into the plan instead of carrying the message out (as the service's
-    runner throws ``RecheckPose`` when a device restarted)."""
+    runner throws ``RecheckPose`` when a device restarted). ``options``: the grid plan's
+    ``GridOptions`` (default: the service's)."""
     operator = SimulatedOperator(world)
     points = points if points is not None else job_points(spec)
     by_index = {p.index: p for p in points}
     result: dict = {}
     prompts: list[str] = []
     t0 = world.tx.t_s
-    plan = job_plan(new_job(spec), points)
+    plan = job_plan(new_job(spec), points, options)
     answer, thrown = None, None
     try:
         while True:

@@ -36,6 +36,7 @@ MIN_SIGMA_MM = 1.0  # a tolerance of 0 (pose known) still needs a finite prior
 MIN_SIGMA_RAD = 1e-4
 N_SIGMA = 3.0
 WIDEN_FACTOR = 3.0
+DISTANCE_SIGMA_M = 0.002  # a measured distance (slope method), as register_pose's default
 
 
 @dataclass(frozen=True)
@@ -101,8 +102,11 @@ class PoseTracker:
     def registered(self) -> bool:
         return bool(self.located)
 
-    def add(self, x_mm: float, y_mm: float, distance_m: float, bearing_rad: float) -> Pose:
-        self.located.append((x_mm, y_mm, distance_m, bearing_rad))
+    def add(self, x_mm: float, y_mm: float, distance_m: float, bearing_rad: float,
+            sigma_distance_m: float = DISTANCE_SIGMA_M) -> Pose:
+        """A located point; ``sigma_distance_m`` large for a distance that was only predicted (the
+        grid's known-detector fast path, backend/plans/fastpath.py)."""
+        self.located.append((x_mm, y_mm, distance_m, bearing_rad, sigma_distance_m))
         return self.register()
 
     def register(self) -> Pose:
@@ -111,6 +115,7 @@ class PoseTracker:
             return self.pose
         xy = np.array([r[:2] for r in self.located])
         self.pose = register_pose(xy, [r[2] for r in self.located], [r[3] for r in self.located],
+                                  sigma_distance_m=np.array([r[4] for r in self.located]),
                                   placement_sigma_mm=max(self.placement_mm, 1.0) / 2,
                                   guess=self.pose if self.registered and len(self.located) > 1 else None,
                                   prior=self.entered.pose(), prior_sigma=self.entered.prior_sigma())

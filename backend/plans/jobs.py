@@ -16,13 +16,17 @@ point to check the pose and the laser height before the job goes on (backend/pla
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from api_schema.jobs import JobCreate, JobPublic, PointPublic
-from backend.analysis.averaging import revisit_due
+from backend.analysis.averaging import AveragingRule, revisit_due
+from backend.analysis.wander import WanderEvidence
 from backend.localization.setup import EnteredPose, PoseTracker
 from backend.localization.steps import THESIS_DETECTOR
 from backend.plans import messages as m
 from backend.plans.localize import LocalizeConfig
 from backend.plans.point import (  # noqa: F401 - re-exported for the runner and older callers
+    PHASES,
     TraceLog,
     height_from_v_mm,
     point_procedure,
@@ -31,7 +35,23 @@ from backend.plans.point import (  # noqa: F401 - re-exported for the runner and
 )
 from backend.plans.recheck import RecheckPose, reboot_check, reference_point
 
-__all__ = ["RecheckPose", "job_plan", "flatness_grid", "single_point", "tracker_for"]
+__all__ = ["GridOptions", "RecheckPose", "job_plan", "flatness_grid", "single_point", "tracker_for"]
+
+
+@dataclass(frozen=True)
+class GridOptions:
+    """How a grid job spends its machine time (issue 13). ``fast_path``: once the pose is
+    registered, try each point at its predicted bearing before searching (backend/plans/fastpath.py).
+    ``adaptive_window``: the shortest measuring window follows the wander the job has seen
+    (backend/analysis/wander.py) instead of the quality gate's fixed ``window_s``. Both off is the
+    procedure before issue 13 (the baseline of ``laseralign bench grid``)."""
+
+    fast_path: bool = True
+    adaptive_window: bool = True
+
+
+BASELINE = GridOptions(fast_path=False, adaptive_window=False)
+EVIDENCE_WINDOW_FACTOR = 2.0  # a window that gathers wander evidence is twice the gate's window_s
 
 
 def _localize_config(spec: JobCreate) -> LocalizeConfig:
@@ -45,14 +65,16 @@ def tracker_for(spec: JobCreate) -> PoseTracker:
 
 
 def drift_revisit(first: PointPublic, tracker: PoseTracker, spec: JobCreate, cfg: LocalizeConfig, revisits: list,
-                  sequence_index: float):
+                  sequence_index: float, options: GridOptions = GridOptions(), rule_for=None):
     """Measure the first point again; the (sequence index, height) pair is stored at once."""
     label = first.label or first.index + 1
+    t0 = yield m.Now()
     yield m.AskOperator(first.index, first.x_mm, first.y_mm,
                         f"Drift check: place the detector back at {label} "
                         f"(x {first.x_mm:.0f} mm, y {first.y_mm:.0f} mm)")
     yield m.Checkpoint()
-    out = yield from point_procedure(first, tracker, spec, cfg)
+    out = yield from point_procedure(first, tracker, spec, cfg, fast_path=options.fast_path, rule_for=rule_for)
+    out.elapsed_s = (yield m.Now()) - t0
     if out.status == "measured":
         st = out.values.get("stats") or {}
         # [sequence, height, time, standard uncertainty]: the budget's drift term (backend/jobs/results.py)
@@ -60,13 +82,14 @@ def drift_revisit(first: PointPublic, tracker: PoseTracker, spec: JobCreate, cfg
         yield m.UpdateResult({"drift_revisits": revisits})
     else:
         yield m.UpdateResult({"drift_check_failed": f"{out.failure_reason}: {out.detail}"})
+    return out
 
 
 class _Job:
     """The grid plan's state across points (so that a restart check can be run between any two)."""
 
-    def __init__(self, job: JobPublic, points: list[PointPublic], measure: bool):
-        self.spec, self.points, self.measure = job.spec, points, measure
+    def __init__(self, job: JobPublic, points: list[PointPublic], measure: bool, options: GridOptions):
+        self.spec, self.points, self.measure, self.options = job.spec, points, measure, options
         self.cfg = _localize_config(job.spec)
         self.tracker = tracker_for(job.spec)
         self.stored = {p.index: p.model_dump() for p in points if p.state == "measured"}
@@ -86,6 +109,40 @@ class _Job:
         self.failed = 0
         self.point_stats = dict(result.get("point_stats", {}))
         self.warmup = measure and job.spec.warmup_wait and not result.get("ready")
+        self.phases = dict.fromkeys((*PHASES, "drift_revisits"), 0.0)  # machine time by phase (bench grid)
+        self.fast = {"hit": 0, "miss": 0, "searches": 0}
+        self.evidence = WanderEvidence(self.cfg.spec.noise_h_mm, self.cfg.spec.reading_rate_hz)
+        self.rules = self.rule_for if options.adaptive_window else None
+
+    def count(self, out, revisit: bool = False) -> None:
+        """Add a point's (or a revisit's) machine time by phase to the job's totals, and its
+        measuring window to the wander evidence."""
+        if out.status == "measured" and out.readings:
+            self.evidence.add_window([r[2] for r in out.readings], out.values["distance_m"])
+        if revisit:
+            self.phases["drift_revisits"] += out.elapsed_s
+            return
+        for k, v in out.phases.items():
+            self.phases[k] += v
+        if out.fast_path:
+            self.fast[out.fast_path] += 1
+        self.fast["searches"] += out.searches
+
+    def rule_for(self, distance_m: float) -> AveragingRule:
+        """The averaging rule at ``distance_m`` from the wander seen so far (backend/analysis/wander.py):
+        without evidence (or after a change) a long window that gathers it; then the shortest window
+        the evidence allows, never longer than the gate's window_s, the evidence's wander variance
+        counted in the window's uncertainty."""
+        q, spec = self.spec.quality, self.cfg.spec
+        longest = max(q.max_window_s, q.window_s)
+        var_c = self.evidence.correlated_var_mm2(distance_m)
+        if var_c is None:
+            return AveragingRule(q.target_u_mm, min(EVIDENCE_WINDOW_FACTOR * q.window_s, longest), longest,
+                                 white_noise_mm=spec.noise_h_mm)
+        t = self.evidence.window_s(distance_m, q.target_u_mm, q.window_s)
+        return AveragingRule(q.target_u_mm, t, longest, white_noise_mm=spec.noise_h_mm,
+                             assumed_correlation_s=self.evidence.tau_s, correlated_var_mm2=var_c,
+                             min_n_eff=2.0 if t < q.window_s else AveragingRule.min_n_eff)
 
     def guarded(self, make_step):
         """Run the step ``make_step()``; a RecheckPose thrown into it runs the restart check and
@@ -115,7 +172,8 @@ class _Job:
         yield m.AskOperator(p.index, p.x_mm, p.y_mm,
                             f"Place the detector at {p.label or p.index + 1} (x {p.x_mm:.0f} mm, y {p.y_mm:.0f} mm)")
         yield m.Checkpoint()
-        out = yield from point_procedure(p, self.tracker, self.spec, self.cfg, self.measure, self.warmup)
+        out = yield from point_procedure(p, self.tracker, self.spec, self.cfg, self.measure, self.warmup,
+                                         fast_path=self.options.fast_path, rule_for=self.rules)
         return out
 
     def record(self, p: PointPublic, out):
@@ -124,7 +182,8 @@ class _Job:
             result["failure_reason"] = out.failure_reason
         docs = trace_documents(out.log, p, out.t0_s, out.status,
                                {**result, "reason": out.detail, "searches": out.searches,
-                                "beam_waits_s": out.beam_waits_s})
+                                "beam_waits_s": out.beam_waits_s, "fast_path": out.fast_path,
+                                "phases_s": out.phases})
         yield m.RecordPoint(p.index, out.status, result, out.readings, docs, out.attempts)
         if out.status == "measured" and out.values.get("stats"):  # the budget's inputs (backend/jobs/results.py)
             self.point_stats[str(p.index)] = out.values["stats"]
@@ -133,14 +192,16 @@ class _Job:
         if out.status == "measured":
             self.warmup = False
             self.stored[p.index] = {**p.model_dump(), **result, "state": "measured"}
-            self.tracker.add(p.x_mm, p.y_mm, out.values["distance_m"], out.values["bearing_rad"])
+            sigma = {} if out.sigma_distance_m is None else {"sigma_distance_m": out.sigma_distance_m}
+            self.tracker.add(p.x_mm, p.y_mm, out.values["distance_m"], out.values["bearing_rad"], **sigma)
         else:
             self.failed += 1
         yield m.Checkpoint()
 
 
-def flatness_grid(job: JobPublic, points: list[PointPublic], measure: bool = True):
-    j = _Job(job, points, measure)
+def flatness_grid(job: JobPublic, points: list[PointPublic], measure: bool = True,
+                  options: GridOptions = GridOptions()):
+    j = _Job(job, points, measure, options)
     spec = j.spec
     first = points[0] if points else None
     t_revisit, since_revisit = (yield m.Now()), 0
@@ -148,6 +209,7 @@ def flatness_grid(job: JobPublic, points: list[PointPublic], measure: bool = Tru
         if p.state == "measured":
             continue
         out = yield from j.guarded(lambda p=p: j.point(p))
+        j.count(out)
         yield from j.record(p, out)
         first_ok = first is not None and first.index in j.stored
         since_revisit += out.status == "measured"
@@ -155,16 +217,21 @@ def flatness_grid(job: JobPublic, points: list[PointPublic], measure: bool = Tru
         if measure and first_ok and out.status == "measured" and p is not points[-1] and revisit_due(
                 since_revisit, t_now - t_revisit, spec.drift_check_every, spec.drift_check_every_s):
             seq = j.sequence + 0.5
-            yield from j.guarded(lambda seq=seq: drift_revisit(first, j.tracker, spec, j.cfg, j.revisits, seq))
+            out = yield from j.guarded(lambda seq=seq: drift_revisit(first, j.tracker, spec, j.cfg, j.revisits, seq,
+                                                                     options, j.rules))
+            j.count(out, revisit=True)
             t_revisit, since_revisit = (yield m.Now()), 0
     first_ok = first is not None and first.index in j.stored
     if measure and first_ok and spec.drift_check and job.kind == "flatness_grid" and len(points) >= 2 and (
             not j.revisits or j.revisits[-1][0] < j.sequence):
         seq = j.sequence + 0.5
-        yield from j.guarded(lambda: drift_revisit(first, j.tracker, spec, j.cfg, j.revisits, seq))
+        out = yield from j.guarded(lambda: drift_revisit(first, j.tracker, spec, j.cfg, j.revisits, seq, options,
+                                                         j.rules))
+        j.count(out, revisit=True)
     pose = j.tracker.pose
     return {"points_failed": j.failed,
-            "pose": {"x_mm": pose.x_mm, "y_mm": pose.y_mm, "heading_rad": pose.heading_rad}}
+            "pose": {"x_mm": pose.x_mm, "y_mm": pose.y_mm, "heading_rad": pose.heading_rad},
+            "phases_s": j.phases, "fast_path": j.fast}
 
 
 def single_point(job: JobPublic, points: list[PointPublic]):
@@ -176,5 +243,7 @@ def single_point(job: JobPublic, points: list[PointPublic]):
 PLANS = {"flatness_grid": flatness_grid, "localize": single_point, "align": single_point, "measure": single_point}
 
 
-def job_plan(job: JobPublic, points: list[PointPublic]):
+def job_plan(job: JobPublic, points: list[PointPublic], options: GridOptions | None = None):
+    if options is not None and job.kind == "flatness_grid":
+        return flatness_grid(job, points, options=options)
     return PLANS[job.kind](job, points)

@@ -21,15 +21,18 @@ from backend.plans import messages as m
 SETTLE_S = 0.01
 
 
-def averaged_readings(log: ArrivalLog, spec: DetectorSpec, rule: AveragingRule):
+def averaged_readings(log: ArrivalLog, spec: DetectorSpec, rule: AveragingRule, aligned: bool = False):
     """At standstill, laser on: readings sampled from now on, in chunks, until ``averaging_done``.
     Only readings that surely arrived (sample time <= now - latency bound) are used, so the window
-    is contiguous. Returns (h_mm, v_mm, MeanEstimate of v or None, t_mid_s)."""
+    is contiguous. ``aligned``: the first check falls exactly at the end of the shortest window
+    (else at the next whole chunk). Returns (h_mm, v_mm, MeanEstimate of v or None, t_mid_s)."""
     yield from wait(log, SETTLE_S)
     t_mark = yield from now(log)
     t_first = t_mark + rule.min_window_s + spec.latency_max_s
+    t_now = t_mark
     while True:
-        yield from wait(log, rule.chunk_s)  # short waits: a driver may buffer only ~1 s of readings
+        dt = min(rule.chunk_s, t_first - t_now) if aligned and t_now < t_first - 1e-9 else rule.chunk_s
+        yield from wait(log, dt)  # short waits: a driver may buffer only ~1 s of readings
         t_now = yield from now(log)
         if t_now < t_first - 1e-9:
             continue

@@ -20,7 +20,7 @@ Faults are conditions, not exceptions (STYLE.md 11):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -29,7 +29,8 @@ from backend.localization.log import ArrivalLog
 from backend.localization.setup import PoseTracker, Window
 from backend.localization.steps import wait
 from backend.plans import messages as m
-from backend.plans.localize import LocalizeConfig, Prior, localize
+from backend.plans.fastpath import PREDICTED_SIGMA_DISTANCE_M, fast_path_allowed, known_bearing
+from backend.plans.localize import LocalizeConfig, LocalizeResult, Prior, localize
 from backend.plans.measuring import AveragingRule, WarmupRule, averaged_readings, wait_until_ready
 
 NOT_FOUND = "not found in window"
@@ -96,6 +97,9 @@ def trace_documents(log: TraceLog, point: PointPublic, t0_s: float, status: str,
     ]
 
 
+PHASES = ("search", "moves", "settle", "averaging", "beam_waits")
+
+
 @dataclass
 class PointOutcome:
     values: dict
@@ -108,6 +112,10 @@ class PointOutcome:
     detail: str = ""
     searches: int = 0
     beam_waits_s: float = 0.0
+    fast_path: str = ""  # "" not tried, "hit" (on the PSD at the predicted bearing), "miss" (searched)
+    phases: dict = field(default_factory=lambda: dict.fromkeys(PHASES, 0.0))  # machine time by phase, s
+    sigma_distance_m: float | None = None  # set when the distance is the pose's prediction (fast path)
+    elapsed_s: float = 0.0  # drift revisits: the whole revisit, prompt included
 
 
 def _prior(w: Window) -> Prior:
@@ -145,9 +153,31 @@ def wait_for_beam(log: ArrivalLog, cfg: LocalizeConfig, timeout_s: float):
         yield m.Laser(False)
 
 
+def _fast_path(point: PointPublic, tracker: PoseTracker, cfg: LocalizeConfig, log: TraceLog, out: PointOutcome):
+    """The known-detector fast path (backend/plans/fastpath.py) when the registered pose allows it.
+    Returns a found ``LocalizeResult`` (distance = the prediction) or None (not tried, or missed)."""
+    distance_m, bearing_rad, sigma_b = tracker.pose.predict(point.x_mm, point.y_mm)
+    if not fast_path_allowed(distance_m, sigma_b, len(tracker.located), cfg.spec.width_mm):
+        return None
+    fp = yield from recording(known_bearing(log, bearing_rad, distance_m, cfg), log)
+    out.phases["moves"] += fp.moves_s
+    out.phases["settle"] += fp.reading_s
+    if not fp.on_psd:
+        out.fast_path = "miss"
+        yield m.Laser(False)
+        return None
+    out.fast_path, out.sigma_distance_m = "hit", PREDICTED_SIGMA_DISTANCE_M
+    return LocalizeResult(found=True, bearing_rad=fp.bearing_rad, distance_m=distance_m, distance_method="pose",
+                          h_mm=fp.h_mm, t_start_s=fp.t_start_s, t_found_s=fp.t_end_s, t_end_s=fp.t_end_s)
+
+
 def point_procedure(point: PointPublic, tracker: PoseTracker, spec: JobCreate, cfg: LocalizeConfig,
-                    measure: bool = True, warmup: bool = False):
-    """Locate and centre on one point, then (``measure``) measure it (module docstring).
+                    measure: bool = True, warmup: bool = False, fast_path: bool = True,
+                    rule_for=None):
+    """Locate and centre on one point, then (``measure``) measure it (module docstring). With
+    ``fast_path`` and a registered pose, the point is first tried at its predicted bearing
+    (backend/plans/fastpath.py); the window search runs only if the spot is not on the PSD.
+    ``rule_for(distance_m)`` gives the averaging rule (default: the quality gate's).
     Returns a ``PointOutcome``."""
     log = TraceLog()
     t0 = yield m.Now()
@@ -157,10 +187,16 @@ def point_procedure(point: PointPublic, tracker: PoseTracker, spec: JobCreate, c
     prior = _prior(window)
     q = spec.quality
     last_reason, last_detail = QUALITY_GATE, "quality gate failed on every attempt"
+    found_fast = (yield from _fast_path(point, tracker, cfg, log, out)) if fast_path and measure else None
     while out.attempts < q.max_attempts:
         out.attempts += 1
-        out.searches += 1
-        res = yield from recording(localize(prior, cfg), log)
+        if found_fast is not None:
+            res, found_fast = found_fast, None
+        else:
+            out.searches += 1
+            t_s = yield m.Now()
+            res = yield from recording(localize(prior, cfg), log)
+            out.phases["search"] += (yield m.Now()) - t_s
         if not res.found and math.isfinite(res.t_found_s):  # seen, then lost while centring: blocked
             back, waited = yield from recording(wait_for_beam(log, cfg, spec.beam_block_timeout_s), log)
             out.beam_waits_s += waited
@@ -184,19 +220,25 @@ def point_procedure(point: PointPublic, tracker: PoseTracker, spec: JobCreate, c
             out.status = "measured"
             return out
         # the averaging window follows the statistics (backend/plans/measuring.py, issue 11)
-        rule = AveragingRule(q.target_u_mm, q.window_s, max(q.max_window_s, q.window_s),
-                             white_noise_mm=cfg.spec.noise_h_mm)
+        rule = rule_for(res.distance_m) if rule_for is not None else None
+        if rule is None:
+            rule = AveragingRule(q.target_u_mm, q.window_s, max(q.max_window_s, q.window_s),
+                                 white_noise_mm=cfg.spec.noise_h_mm)
         yield m.Laser(True)
         if warmup:  # the first point: wait until the laser height is stable (the "ready" state)
             ready, _checks = yield from wait_until_ready(log, cfg.spec, rule, WarmupRule())
             yield m.UpdateResult({"ready": ready})
             warmup = False
         t_on = yield m.Now()
-        h, v, est, t_mid = yield from averaged_readings(log, cfg.spec, rule)
+        h, v, est, t_mid = yield from averaged_readings(log, cfg.spec, rule, aligned=rule_for is not None)
         yield m.Laser(False)
+        t_off = yield m.Now()
+        out.phases["averaging"] += t_off - t_on
         n = max(3, int(round(2.0 * max(t_mid - t_on, 0.0) * cfg.spec.reading_rate_hz)))
         if v.size < 3 or _vanished(log, t_on + 0.01, n):
+            t_w = yield m.Now()
             back, waited = yield from recording(wait_for_beam(log, cfg, spec.beam_block_timeout_s), log)
+            out.phases["beam_waits"] += (yield m.Now()) - t_w
             out.beam_waits_s += waited
             last_reason, last_detail = BEAM_BLOCKED, (
                 f"readings vanished during the measurement; {'back' if back else 'still blocked'} after {waited:.1f} s")
@@ -204,10 +246,15 @@ def point_procedure(point: PointPublic, tracker: PoseTracker, spec: JobCreate, c
             continue
         spread = float(np.std(v, ddof=1))
         residual = abs(float(np.mean(h)))
+        bearing = res.bearing_rad
+        if res.distance_method == "pose":  # fast path: the bearing from the window's encoder angle and mean h
+            theta = float(np.mean(log.theta_at(np.linspace(t_on, max(2.0 * t_mid - t_on, t_on), 16))))
+            bearing = theta - math.atan(float(np.mean(h)) / (1000.0 * res.distance_m))
         out.values = {"height_mm": height_from_v_mm(float(np.mean(v))), "spread_mm": spread,
-                      "centring_residual_mm": residual, "distance_m": res.distance_m, "bearing_rad": res.bearing_rad}
+                      "centring_residual_mm": residual, "distance_m": res.distance_m, "bearing_rad": bearing}
         if est is not None:
-            out.values["stats"] = {"t_s": t_mid, "u_repeat_mm": est.u_mm, "n_eff": est.n_eff, "n": est.n}
+            out.values["stats"] = {"t_s": t_mid, "u_repeat_mm": est.u_mm, "n_eff": est.n_eff, "n": est.n,
+                                   "window_s": rule.min_window_s, "distance_m": res.distance_m}
         out.readings = [(float(i), float(hh), float(vv)) for i, (hh, vv) in enumerate(zip(h, v, strict=True))]
         if spread <= q.max_spread_mm and residual <= q.max_centring_residual_mm:
             out.status, out.failure_reason, out.detail = "measured", "", ""

@@ -55,7 +55,7 @@ def reboot_check(ref: PointPublic, stored: dict, tracker: PoseTracker, spec: Job
                         f"The transmitter restarted ({reason}). Place the detector back at {label} "
                         f"(x {ref.x_mm:.0f} mm, y {ref.y_mm:.0f} mm) to check the pose and the laser height")
     yield m.Checkpoint()
-    out = yield from point_procedure(ref, tracker, spec, cfg)
+    out = yield from point_procedure(ref, tracker, spec, cfg, fast_path=False)  # a check measures its distance
     record = {"point_index": ref.index, "reason": reason, "measured": out.status == "measured", "status": out.status,
               "after_sequence": max([p.get("sequence") or 0 for p in measured_points], default=0)}
     if out.status != "measured":

@@ -1,0 +1,140 @@
+"""What the job's own measuring windows say about the beam wander, and how short the next window
+may be (issue 13 item 2, within issue 11's rules). Pure functions and a small accumulator.
+
+Issue 11's rule: a window must be long enough to *see* the wander (correlation time tau ~ 0.3 s),
+hence the 3 s minimum (backend/analysis/averaging.py). A short window cannot see it in its own
+data, but the job has seen the floor before: every long window is evidence about the wander's
+variance. The wander variance grows as L^3 (sigma^2 ~ 2.42 C_n^2 L^3 W0^(-1/3), sim/floor.py,
+Andrews & Phillips), so the evidence is pooled as C = sigma_c^2 / L^3 over the windows.
+
+Per long window (n readings at the detector's rate, T seconds) the readings are cut into blocks of
+``BLOCK_S`` (= the assumed tau); with W the pooled within-block variance and B the variance of the
+block means (m blocks), E[B] = W / n_b for white readings and E[B] = W / n_b + sigma_c^2 (f(b) - f(T))
+with a correlated part (f the OU mean-variance factor, ``averaging.ou_mean_variance_factor``). The
+pooled estimate sums (m - 1) B / L^3 over the windows; its one-sided 97.5 % upper bound uses the
+chi-square distribution with the total (m - 1) degrees of freedom, so a job that has seen little
+gets a loose bound and long windows, and a clean floor seen for some seconds a tight one.
+
+The next point at distance L then gets the shortest window T (of ``CANDIDATE_WINDOWS_S``) with
+
+    u(T)^2 = sigma_w^2 / (rate T) + C_up L^3 f(T, tau) <= (MARGIN target_u)^2,
+
+never longer than the quality gate's ``window_s`` (a floor that needs more keeps issue 11's rule:
+averaging until the target or ``max_window_s``), and the window's u counts C_up L^3 as the
+correlated variance (``AveragingRule.correlated_var_mm2``), so the point's uncertainty stays
+honest. A short window whose spread exceeds the white noise (chi-square, 99 %) shows the floor has
+changed: the next window is long again and adds evidence.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.stats import chi2
+
+from backend.analysis.averaging import ou_mean_variance_factor
+
+BLOCK_S = 0.3
+MIN_BLOCKS = 4  # a window adds evidence only with at least this many blocks
+CANDIDATE_WINDOWS_S = (0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0)
+MARGIN = 0.9  # the window's predicted u must stay this far below the target
+UPPER_LEVEL = 0.975
+CHANGE_LEVEL = 0.99
+
+
+def block_statistics(v_mm, rate_hz: float, block_s: float = BLOCK_S) -> tuple[float, float, int, int] | None:
+    """(B, W, m, n_b): variance of the block means, pooled within-block variance, blocks, readings
+    per block. None if fewer than ``MIN_BLOCKS`` blocks."""
+    v = np.asarray(v_mm, float)
+    n_b = max(int(round(block_s * rate_hz)), 2)
+    m = v.size // n_b
+    if m < MIN_BLOCKS:
+        return None
+    blocks = v[: m * n_b].reshape(m, n_b)
+    return float(np.var(blocks.mean(axis=1), ddof=1)), float(np.mean(np.var(blocks, axis=1, ddof=1))), m, n_b
+
+
+def correlation_time_s(v_mm, rate_hz: float, white_mm: float) -> float | None:
+    """tau from the autocorrelation of a long window, rho_2k / rho_k = exp(-k dt / tau) at k dt = 0.1 s
+    (lags where the white noise does not enter); None when the correlated part is too small to tell."""
+    v = np.asarray(v_mm, float) - float(np.mean(v_mm))
+    s2 = float(np.var(v))
+    k = max(int(round(0.1 * rate_hz)), 1)
+    if v.size < 20 * k or s2 <= 2.0 * white_mm ** 2:
+        return None
+    r1, r2 = (float(np.dot(v[:-j], v[j:]) / (v.size * s2)) for j in (k, 2 * k))
+    if r1 <= 0.05 or r2 <= 0.0 or r2 >= r1:
+        return None
+    return float(min(max(-(k / rate_hz) / math.log(r2 / r1), 0.05), 3.0))
+
+
+@dataclass
+class WanderEvidence:
+    """Pooled evidence of the job's long windows (module docstring)."""
+
+    white_noise_mm: float
+    rate_hz: float
+    assumed_tau_s: float = 0.3
+    sum_excess_l3: float = 0.0  # sum over windows of (m - 1) (B - W / n_b) / (L^3 (f(b) - f(T)))
+    sum_b_l3: float = 0.0  # sum of (m - 1) B / (L^3 (f(b) - f(T))): the chi-square scale
+    dof: int = 0
+    changed: bool = False
+    taus_s: list = field(default_factory=list)
+
+    def add_window(self, v_mm, distance_m: float) -> None:
+        """A measuring window's readings at ``distance_m``: long ones add evidence, short ones are
+        checked against the white noise."""
+        v = np.asarray(v_mm, float)
+        if v.size < 3:
+            return
+        stats = block_statistics(v, self.rate_hz)
+        if stats is None:
+            s2 = float(np.var(v, ddof=1))
+            if s2 > self.white_noise_mm ** 2 * chi2.ppf(CHANGE_LEVEL, v.size - 1) / (v.size - 1):
+                self.changed = True
+            return
+        b, w, m, n_b = stats
+        t_s = v.size / self.rate_hz
+        visible = max(ou_mean_variance_factor(BLOCK_S, self.tau_s) - ou_mean_variance_factor(t_s, self.tau_s), 1e-3)
+        scale = (m - 1) / (max(distance_m, 0.1) ** 3 * visible)
+        self.sum_excess_l3 += scale * (b - w / n_b)
+        self.sum_b_l3 += scale * b
+        self.dof += m - 1
+        self.changed = False
+        tau = correlation_time_s(v, self.rate_hz, self.white_noise_mm)
+        if tau is not None:
+            self.taus_s.append(tau)
+
+    @property
+    def tau_s(self) -> float:
+        """The correlation time used: the assumed one, or longer if the data showed longer."""
+        return max([self.assumed_tau_s, *self.taus_s])
+
+    def c_upper(self) -> float | None:
+        """Upper bound of C = sigma_c^2 / L^3 (mm^2 / m^3), None without evidence (or after a change)."""
+        if self.dof == 0 or self.changed:
+            return None
+        white_part = self.sum_b_l3 - self.sum_excess_l3  # sum of scale * W / n_b
+        b_up = self.sum_b_l3 / chi2.ppf(1.0 - UPPER_LEVEL, self.dof)
+        return max(b_up - white_part / self.dof, 0.0)
+
+    def correlated_var_mm2(self, distance_m: float) -> float | None:
+        c = self.c_upper()
+        return None if c is None else c * distance_m ** 3
+
+    def window_s(self, distance_m: float, target_u_mm: float, longest_s: float) -> float:
+        """The shortest window the evidence allows at ``distance_m`` (module docstring), at most
+        ``longest_s`` (the gate's window_s); ``longest_s`` without evidence."""
+        var_c = self.correlated_var_mm2(distance_m)
+        if var_c is None:
+            return longest_s
+        goal = (MARGIN * target_u_mm) ** 2
+        for t in CANDIDATE_WINDOWS_S:
+            if t >= longest_s:
+                break
+            u2 = self.white_noise_mm ** 2 / (self.rate_hz * t) + var_c * ou_mean_variance_factor(t, self.tau_s)
+            if u2 <= goal:
+                return t
+        return longest_s
