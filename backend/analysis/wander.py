@@ -9,11 +9,11 @@ Andrews & Phillips), so the evidence is pooled as C = sigma_c^2 / L^3 over the w
 
 Per long window (n readings at the detector's rate, T seconds) the readings are cut into blocks of
 ``BLOCK_S`` (= the assumed tau); with W the pooled within-block variance and B the variance of the
-block means (m blocks), E[B] = W / n_b for white readings and E[B] = W / n_b + sigma_c^2 (f(b) - f(T))
+block means (m blocks), E[B] = W / n_b for white readings and E[B] >= W / n_b + sigma_c^2 (f(b) - f(T))
 with a correlated part (f the OU mean-variance factor, ``averaging.ou_mean_variance_factor``). The
-pooled estimate sums (m - 1) B / L^3 over the windows; its one-sided 97.5 % upper bound uses the
-chi-square distribution with the total (m - 1) degrees of freedom, so a job that has seen little
-gets a loose bound and long windows, and a clean floor seen for some seconds a tight one.
+windows are pooled in a weighted chi-square statistic (``WanderEvidence.c_upper``) and C's
+one-sided 97.5 % upper bound taken from it, so a job that has seen little gets a loose bound and
+long windows, and a clean floor seen for some seconds a tight one.
 
 The next point at distance L then gets the shortest window T (of ``CANDIDATE_WINDOWS_S``) with
 
@@ -77,9 +77,7 @@ class WanderEvidence:
     white_noise_mm: float
     rate_hz: float
     assumed_tau_s: float = 0.3
-    sum_excess_l3: float = 0.0  # sum over windows of (m - 1) (B - W / n_b) / (L^3 (f(b) - f(T)))
-    sum_b_l3: float = 0.0  # sum of (m - 1) B / (L^3 (f(b) - f(T))): the chi-square scale
-    dof: int = 0
+    windows: list = field(default_factory=list)  # (m - 1, B n_b / W, L^3 n_b / W, T) per long window
     changed: bool = False
     taus_s: list = field(default_factory=list)
 
@@ -96,12 +94,8 @@ class WanderEvidence:
                 self.changed = True
             return
         b, w, m, n_b = stats
-        t_s = v.size / self.rate_hz
-        visible = max(ou_mean_variance_factor(BLOCK_S, self.tau_s) - ou_mean_variance_factor(t_s, self.tau_s), 1e-3)
-        scale = (m - 1) / (max(distance_m, 0.1) ** 3 * visible)
-        self.sum_excess_l3 += scale * (b - w / n_b)
-        self.sum_b_l3 += scale * b
-        self.dof += m - 1
+        w = max(w, 1e-12)
+        self.windows.append((m - 1, b * n_b / w, max(distance_m, 0.1) ** 3 * n_b / w, v.size / self.rate_hz))
         self.changed = False
         tau = correlation_time_s(v, self.rate_hz, self.white_noise_mm)
         if tau is not None:
@@ -113,12 +107,36 @@ class WanderEvidence:
         return max([self.assumed_tau_s, *self.taus_s])
 
     def c_upper(self) -> float | None:
-        """Upper bound of C = sigma_c^2 / L^3 (mm^2 / m^3), None without evidence (or after a change)."""
-        if self.dof == 0 or self.changed:
+        """One-sided ``UPPER_LEVEL`` bound of C = sigma_c^2 / L^3 (mm^2 / m^3); None without evidence
+        (or after a change). Each window's ratio r = B n_b / W is (1 + C g) chi2_(m-1) / (m - 1) with
+        g = L^3 (f(b) - f(T)) n_b / W; the statistic S = sum (m - 1) g r (far, long windows weigh most)
+        is taken as a scaled chi-square (Satterthwaite) and C_up is the largest C whose lower
+        quantile of S does not exceed the observed S."""
+        if not self.windows or self.changed:
             return None
-        white_part = self.sum_b_l3 - self.sum_excess_l3  # sum of scale * W / n_b
-        b_up = self.sum_b_l3 / chi2.ppf(1.0 - UPPER_LEVEL, self.dof)
-        return max(b_up - white_part / self.dof, 0.0)
+        arr = np.array(self.windows, float)
+        dof, r = arr[:, 0], arr[:, 1]
+        tau = self.tau_s
+        vis = np.array([max(ou_mean_variance_factor(BLOCK_S, tau) - ou_mean_variance_factor(t, tau), 1e-3)
+                        for t in arr[:, 3]])
+        g = arr[:, 2] * vis
+        wt = dof * g
+        s_obs = float(np.sum(wt * r))
+
+        def lower_quantile(c: float) -> float:
+            mean = 1.0 + c * g
+            e, var = float(np.sum(wt * mean)), float(np.sum(wt ** 2 * 2.0 * mean ** 2 / dof))
+            return var / (2.0 * e) * float(chi2.ppf(1.0 - UPPER_LEVEL, 2.0 * e * e / var))
+
+        if lower_quantile(0.0) >= s_obs:
+            return 0.0
+        lo, hi = 0.0, max(s_obs / float(np.sum(wt * g)), 1e-12)
+        while lower_quantile(hi) < s_obs:
+            lo, hi = hi, 2.0 * hi
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if lower_quantile(mid) < s_obs else (lo, mid)
+        return hi
 
     def correlated_var_mm2(self, distance_m: float) -> float | None:
         c = self.c_upper()

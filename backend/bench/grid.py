@@ -98,7 +98,7 @@ def _summary(rows: list[dict], which: str) -> dict:
     t = np.array([r[which]["machine_time_s"] for r in rows])
     err = np.array([r[which]["flatness_error_mm"] for r in rows])
     ph = {k: float(np.mean([r[which]["phases_s"][k] for r in rows])) for k in (*PHASE_KEYS, "other")}
-    fast = {k: int(sum(r[which]["fast_path"].get(k, 0) for r in rows)) for k in ("hit", "miss", "searches")}
+    fast = {k: int(sum(r[which]["fast_path"].get(k, 0) for r in rows)) for k in ("hit", "swept", "miss", "searches")}
     return {"machine_time_mean_s": float(t.mean()), "machine_time_median_s": float(np.median(t)),
             "machine_time_max_s": float(t.max()), "machine_time_s": [float(v) for v in t],
             "mean_phases_s": ph, "fast_path_totals": fast,

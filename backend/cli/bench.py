@@ -39,6 +39,14 @@ def _setup(args) -> int:
                                  workers=args.workers, progress=progress(args)))
 
 
+def _grid(args) -> int:
+    from backend.bench import grid
+
+    floors = tuple(f.strip() for f in args.floor.split(",") if f.strip())
+    return _emit(args, grid.run(floors=floors, seeds=args.seeds, first_seed=args.first_seed, rows=args.rows,
+                                columns=args.columns, workers=args.workers, progress=progress(args)))
+
+
 def _controllers(args) -> int:
     from backend.bench import controllers
 
@@ -103,6 +111,15 @@ def register(sub) -> None:
     su.add_argument("--workers", type=int, default=1, help="worker processes for the cases")
     add_output_flags(su)
     su.set_defaults(func=_setup)
+    gr = bsub.add_parser("grid", help="machine time of a 40-point grid job by phase, fast path vs the baseline")
+    gr.add_argument("--floor", default="clean,workshop", help="floor presets, comma-separated (clean,workshop,factory)")
+    gr.add_argument("--seeds", type=int, default=6, help="cases (one seed each) per preset")
+    gr.add_argument("--first-seed", type=int, default=2000, help="first seed; 0-4 were used for tuning")
+    gr.add_argument("--rows", type=int, default=8)
+    gr.add_argument("--columns", type=int, default=5)
+    gr.add_argument("--workers", type=int, default=1, help="worker processes for the cases")
+    add_output_flags(gr)
+    gr.set_defaults(func=_grid)
     c = bsub.add_parser("controllers", help="thesis step-response tables and our controller on the reference rig")
     c.add_argument("--mc", type=int, default=200, help="Monte Carlo plants for the best controller (0: none)")
     c.add_argument("--mc-seeds", default="101", help="Monte Carlo seeds, comma-separated, --mc plants each "

@@ -10,7 +10,12 @@ window for it:
    (``geometry.beam_offset_mm``), so the head is re-centred once by atan(h / L), L the predicted
    distance (a 0.2 % distance error leaves 0.2 % of h, < 0.02 mm of a 10 mm offset);
 4. no on-PSD reading (the detector stands more than half the PSD width off its planned line):
-   the caller falls back to the window search (``localize``).
+   one sweep over the point's search window at the dwell-limited speed (``swept_fix``), the
+   bearing from the on-PSD readings of the pass (theta(t_sample) - atan(h / L), the coarse fix of
+   ``localize``), and steps 1-3 from there; the distance is known, so the slope crossing and the
+   centring iterations of the full search are not needed. Only if that pass sees nothing either,
+   the caller runs the full window search (``localize``: the widened window, the honest "not
+   found in window").
 
 The point's distance is then the prediction, not a measurement: the pose registration gets the
 point's bearing with the usual weight and its distance with ``PREDICTED_SIGMA_DISTANCE_M``.
@@ -25,9 +30,9 @@ import numpy as np
 
 from backend.localization.geometry import PSD_WIDTH_MM
 from backend.localization.log import ArrivalLog
-from backend.localization.steps import hold_readings, move, now
+from backend.localization.steps import hold_readings, move, now, sweep_pass
 from backend.plans import messages as m
-from backend.plans.localize import LocalizeConfig
+from backend.plans.localize import LocalizeConfig, Prior, _coarse_fix, search_schedule
 
 PROBE_READINGS = 4  # readings sampled after the move: enough to tell on from off, and the mean h
 PREDICTED_SIGMA_DISTANCE_M = 1.0  # a predicted distance carries no range information for the registration
@@ -82,3 +87,19 @@ def known_bearing(log: ArrivalLog, bearing_rad: float, distance_m: float, cfg: L
     out.t_end_s = yield from now(log)
     out.moves_s += out.t_end_s - t2
     return out
+
+
+def swept_fix(log: ArrivalLog, prior: Prior, cfg: LocalizeConfig):
+    """Step 4 of the module docstring: one pass over the window, then the probe at the coarse fix.
+    Returns (FastPathResult or None if the pass saw nothing, pass seconds)."""
+    t0 = yield from now(log)
+    yield m.Laser(True)
+    start, end, omega = search_schedule(prior, cfg)[0]
+    p = yield from sweep_pass(log, start, end, omega, cfg.spec, stop_on_entry=False,
+                              move_controller=cfg.move_controller, sweep_controller=cfg.sweep_controller_for(omega))
+    t1 = yield from now(log)
+    if p.entry is None:
+        return None, t1 - t0
+    bearing, _guess, _how = _coarse_fix(log, p, prior.distance_m, cfg)
+    fp = yield from known_bearing(log, bearing, prior.distance_m, cfg)
+    return fp, t1 - t0

@@ -110,7 +110,7 @@ class _Job:
         self.point_stats = dict(result.get("point_stats", {}))
         self.warmup = measure and job.spec.warmup_wait and not result.get("ready")
         self.phases = dict.fromkeys((*PHASES, "drift_revisits"), 0.0)  # machine time by phase (bench grid)
-        self.fast = {"hit": 0, "miss": 0, "searches": 0}
+        self.fast = {"hit": 0, "swept": 0, "miss": 0, "searches": 0}
         self.evidence = WanderEvidence(self.cfg.spec.noise_h_mm, self.cfg.spec.reading_rate_hz)
         self.rules = self.rule_for if options.adaptive_window else None
 
@@ -142,7 +142,8 @@ class _Job:
         t = self.evidence.window_s(distance_m, q.target_u_mm, q.window_s)
         return AveragingRule(q.target_u_mm, t, longest, white_noise_mm=spec.noise_h_mm,
                              assumed_correlation_s=self.evidence.tau_s, correlated_var_mm2=var_c,
-                             min_n_eff=2.0 if t < q.window_s else AveragingRule.min_n_eff)
+                             min_n_eff=2.0 if t < q.window_s else AveragingRule.min_n_eff,
+                             chunk_s=min(AveragingRule.chunk_s, max(t, 0.1)))
 
     def guarded(self, make_step):
         """Run the step ``make_step()``; a RecheckPose thrown into it runs the restart check and

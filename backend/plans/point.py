@@ -29,7 +29,7 @@ from backend.localization.log import ArrivalLog
 from backend.localization.setup import PoseTracker, Window
 from backend.localization.steps import wait
 from backend.plans import messages as m
-from backend.plans.fastpath import PREDICTED_SIGMA_DISTANCE_M, fast_path_allowed, known_bearing
+from backend.plans.fastpath import PREDICTED_SIGMA_DISTANCE_M, fast_path_allowed, known_bearing, swept_fix
 from backend.plans.localize import LocalizeConfig, LocalizeResult, Prior, localize
 from backend.plans.measuring import AveragingRule, WarmupRule, averaged_readings, wait_until_ready
 
@@ -112,7 +112,8 @@ class PointOutcome:
     detail: str = ""
     searches: int = 0
     beam_waits_s: float = 0.0
-    fast_path: str = ""  # "" not tried, "hit" (on the PSD at the predicted bearing), "miss" (searched)
+    fast_path: str = ""  # "" not tried; "hit": on the PSD at the predicted bearing; "swept": found by one pass
+    # over the window; "miss": neither, the full window search ran
     phases: dict = field(default_factory=lambda: dict.fromkeys(PHASES, 0.0))  # machine time by phase, s
     sigma_distance_m: float | None = None  # set when the distance is the pose's prediction (fast path)
     elapsed_s: float = 0.0  # drift revisits: the whole revisit, prompt included
@@ -153,8 +154,10 @@ def wait_for_beam(log: ArrivalLog, cfg: LocalizeConfig, timeout_s: float):
         yield m.Laser(False)
 
 
-def _fast_path(point: PointPublic, tracker: PoseTracker, cfg: LocalizeConfig, log: TraceLog, out: PointOutcome):
-    """The known-detector fast path (backend/plans/fastpath.py) when the registered pose allows it.
+def _fast_path(point: PointPublic, tracker: PoseTracker, cfg: LocalizeConfig, log: TraceLog, out: PointOutcome,
+               window: Window):
+    """The known-detector fast path (backend/plans/fastpath.py) when the registered pose allows it:
+    the probe at the predicted bearing, else one pass over the window and the probe at its fix.
     Returns a found ``LocalizeResult`` (distance = the prediction) or None (not tried, or missed)."""
     distance_m, bearing_rad, sigma_b = tracker.pose.predict(point.x_mm, point.y_mm)
     if not fast_path_allowed(distance_m, sigma_b, len(tracker.located), cfg.spec.width_mm):
@@ -162,11 +165,20 @@ def _fast_path(point: PointPublic, tracker: PoseTracker, cfg: LocalizeConfig, lo
     fp = yield from recording(known_bearing(log, bearing_rad, distance_m, cfg), log)
     out.phases["moves"] += fp.moves_s
     out.phases["settle"] += fp.reading_s
+    out.fast_path = "hit"
     if not fp.on_psd:
         out.fast_path = "miss"
-        yield m.Laser(False)
-        return None
-    out.fast_path, out.sigma_distance_m = "hit", PREDICTED_SIGMA_DISTANCE_M
+        out.searches += 1
+        fp, pass_s = yield from recording(swept_fix(log, _prior(window), cfg), log)
+        out.phases["search"] += pass_s
+        if fp is not None:
+            out.phases["moves"] += fp.moves_s
+            out.phases["settle"] += fp.reading_s
+        if fp is None or not fp.on_psd:
+            yield m.Laser(False)
+            return None
+        out.fast_path = "swept"
+    out.sigma_distance_m = PREDICTED_SIGMA_DISTANCE_M
     return LocalizeResult(found=True, bearing_rad=fp.bearing_rad, distance_m=distance_m, distance_method="pose",
                           h_mm=fp.h_mm, t_start_s=fp.t_start_s, t_found_s=fp.t_end_s, t_end_s=fp.t_end_s)
 
@@ -187,7 +199,7 @@ def point_procedure(point: PointPublic, tracker: PoseTracker, spec: JobCreate, c
     prior = _prior(window)
     q = spec.quality
     last_reason, last_detail = QUALITY_GATE, "quality gate failed on every attempt"
-    found_fast = (yield from _fast_path(point, tracker, cfg, log, out)) if fast_path and measure else None
+    found_fast = (yield from _fast_path(point, tracker, cfg, log, out, window)) if fast_path and measure else None
     while out.attempts < q.max_attempts:
         out.attempts += 1
         if found_fast is not None:
