@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy.stats import chi2
 
 
 def autocorrelation(x: ArrayLike, max_lag: int) -> np.ndarray:
@@ -93,7 +94,8 @@ class AveragingRule:
     min_n_eff: float = 10.0  # the target may close the window only once n_eff is trustworthy
     white_noise_mm: float = 0.01  # the PSD's own (white) noise, data sheet
     assumed_correlation_s: float = 0.3  # correlation time assumed for what exceeds it (beam wander)
-    correlated_var_mm2: float = 0.0  # the wander variance the job's earlier windows allow here (analysis/wander.py)
+    # the wander variance the job's earlier long windows allow here (analysis/wander.py); None: no evidence
+    correlated_var_mm2: float | None = None
 
     def __post_init__(self) -> None:
         if not (self.target_u_mm > 0 and 0 < self.min_window_s <= self.max_window_s and self.chunk_s > 0):
@@ -115,11 +117,17 @@ def window_uncertainty(v_mm: ArrayLike, window_s: float, rule: AveragingRule) ->
     wander barely moves while the PSD's white noise dominates s). The bound takes everything in
     s^2 beyond the data sheet's white noise as correlated with ``assumed_correlation_s``:
     sigma_c^2 = max(s^2 - sigma_w^2, 0) / (1 - f), f the OU mean-variance factor (s^2 of a short
-    window misses the part f), u^2 = sigma_w^2 / n + sigma_c^2 f; sigma_c^2 is at least
-    ``rule.correlated_var_mm2``, what the job's earlier long windows allow (analysis/wander.py)."""
+    window misses the part f), u^2 = sigma_w^2 / n + sigma_c^2 f. With ``rule.correlated_var_mm2``
+    (what the job's earlier long windows allow, analysis/wander.py) sigma_c^2 is that value while the
+    window's spread is consistent with white noise, else the larger of the two."""
     est = mean_with_uncertainty(v_mm)
     f = ou_mean_variance_factor(window_s, rule.assumed_correlation_s)
-    sigma_c2 = max(max(est.spread_mm**2 - rule.white_noise_mm**2, 0.0) / max(1.0 - f, 1e-3), rule.correlated_var_mm2)
+    sigma_c2 = max(est.spread_mm**2 - rule.white_noise_mm**2, 0.0) / max(1.0 - f, 1e-3)
+    if rule.correlated_var_mm2 is not None:
+        # the job's evidence replaces the short window's own (noisy, x 1/(1 - f)) excess while the
+        # window's spread is consistent with white noise (chi-square, 99 %); else the larger counts
+        white_only = est.spread_mm**2 <= rule.white_noise_mm**2 * chi2.ppf(0.99, est.n - 1) / (est.n - 1)
+        sigma_c2 = rule.correlated_var_mm2 if white_only else max(sigma_c2, rule.correlated_var_mm2)
     bound = math.sqrt(rule.white_noise_mm**2 / est.n + sigma_c2 * f)
     if bound <= est.u_mm:
         return est

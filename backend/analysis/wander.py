@@ -38,7 +38,7 @@ from backend.analysis.averaging import ou_mean_variance_factor
 
 BLOCK_S = 0.3
 MIN_BLOCKS = 4  # a window adds evidence only with at least this many blocks
-CANDIDATE_WINDOWS_S = (0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0)
+CANDIDATE_WINDOWS_S = (0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0)
 MARGIN = 0.9  # the window's predicted u must stay this far below the target
 UPPER_LEVEL = 0.975
 CHANGE_LEVEL = 0.99
@@ -103,8 +103,9 @@ class WanderEvidence:
 
     @property
     def tau_s(self) -> float:
-        """The correlation time used: the assumed one, or longer if the data showed longer."""
-        return max([self.assumed_tau_s, *self.taus_s])
+        """The correlation time used: the assumed one, or the median of the long windows' estimates
+        (``correlation_time_s``) if that is longer."""
+        return max(self.assumed_tau_s, float(np.median(self.taus_s))) if self.taus_s else self.assumed_tau_s
 
     def c_upper(self) -> float | None:
         """One-sided ``UPPER_LEVEL`` bound of C = sigma_c^2 / L^3 (mm^2 / m^3); None without evidence

@@ -41,7 +41,7 @@ from sim.optics import LaserParams
 from sim.surfaces import random_surface
 from sim.world import make_world
 
-TUNING_SEEDS = tuple(range(0, 5))  # the fast path and the window rule were tuned on these; report on others
+TUNING_SEEDS = (*range(0, 5), *range(2000, 2004))  # looked at while tuning the fast path and the window rule
 TARGET_S = 80.0
 PHASE_KEYS = ("search", "moves", "settle", "averaging", "beam_waits", "drift_revisits")
 
@@ -109,7 +109,7 @@ def _summary(rows: list[dict], which: str) -> dict:
             "failures": sorted({f for r in rows for f in r[which]["failures"]})}
 
 
-def run(floors: tuple[str, ...] = ("clean", "workshop"), seeds: int = 6, first_seed: int = 2000, rows: int = 8,
+def run(floors: tuple[str, ...] = ("clean", "workshop"), seeds: int = 6, first_seed: int = 3000, rows: int = 8,
         columns: int = 5, floor_mm: float = 20_000.0, workers: int = 1,
         progress: Callable[[str], None] = lambda s: None) -> dict:
     bad = [f for f in floors if f not in FLOOR_NAMES]

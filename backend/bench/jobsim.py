@@ -27,6 +27,7 @@ class JobRun:
     machine_time_s: float
     placements: dict = field(default_factory=dict)
     prompts: list[str] = field(default_factory=list)
+    documents: dict = field(default_factory=dict)  # point index -> its trace documents (last record)
 
 
 def job_points(spec: JobCreate) -> list[PointPublic]:
@@ -53,6 +54,7 @@ def run_job(world: World, spec: JobCreate, on_message: Callable[[World, object],
     by_index = {p.index: p for p in points}
     result: dict = {}
     prompts: list[str] = []
+    documents: dict = {}
     t0 = world.tx.t_s
     plan = job_plan(new_job(spec), points, options)
     answer, thrown = None, None
@@ -70,6 +72,7 @@ def run_job(world: World, spec: JobCreate, on_message: Callable[[World, object],
             elif isinstance(msg, m.RecordPoint):
                 known = set(PointPublic.model_fields)
                 values = {k: v for k, v in msg.values.items() if k in known}
+                documents[msg.index] = msg.documents
                 seq = max([p.sequence or 0 for p in by_index.values()], default=0) + 1
                 by_index[msg.index] = by_index[msg.index].model_copy(update={
                     **values, "state": msg.state, "attempts": msg.attempts, "n_readings": len(msg.readings),
@@ -87,4 +90,4 @@ def run_job(world: World, spec: JobCreate, on_message: Callable[[World, object],
         world.tx.set_laser(False)
         world.tx.stop()
     return JobRun([by_index[i] for i in sorted(by_index)], result, world.tx.t_s - t0, dict(operator.placements),
-                  prompts)
+                  prompts, documents)

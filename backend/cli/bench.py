@@ -114,7 +114,7 @@ def register(sub) -> None:
     gr = bsub.add_parser("grid", help="machine time of a 40-point grid job by phase, fast path vs the baseline")
     gr.add_argument("--floor", default="clean,workshop", help="floor presets, comma-separated (clean,workshop,factory)")
     gr.add_argument("--seeds", type=int, default=6, help="cases (one seed each) per preset")
-    gr.add_argument("--first-seed", type=int, default=2000, help="first seed; 0-4 were used for tuning")
+    gr.add_argument("--first-seed", type=int, default=3000, help="first seed; 0-4 and 2000-2003 were used for tuning")
     gr.add_argument("--rows", type=int, default=8)
     gr.add_argument("--columns", type=int, default=5)
     gr.add_argument("--workers", type=int, default=1, help="worker processes for the cases")

@@ -12,8 +12,12 @@ window for it:
 4. no on-PSD reading (the detector stands more than half the PSD width off its planned line):
    one sweep over the point's search window at the dwell-limited speed (``swept_fix``), the
    bearing from the on-PSD readings of the pass (theta(t_sample) - atan(h / L), the coarse fix of
-   ``localize``), and steps 1-3 from there; the distance is known, so the slope crossing and the
-   centring iterations of the full search are not needed. Only if that pass sees nothing either,
+   ``localize``), and the head moved there: the readings of the pass already give the bearing to a
+   fraction of a millimetre, the measuring window's mean h checks it (the centring-residual gate),
+   and a fix without readings (S1 on the events) gets steps 1-3 from there. The distance is known,
+   so the slope crossing and the centring iterations of the full search are not needed. This pass
+   is used whenever the pose gives a narrow window, also when the probe is not worth its time
+   (``probe_worthwhile``). Only if the pass sees nothing either,
    the caller runs the full window search (``localize``: the widened window, the honest "not
    found in window").
 
@@ -36,18 +40,19 @@ from backend.plans.localize import LocalizeConfig, Prior, _coarse_fix, search_sc
 
 PROBE_READINGS = 4  # readings sampled after the move: enough to tell on from off, and the mean h
 PREDICTED_SIGMA_DISTANCE_M = 1.0  # a predicted distance carries no range information for the registration
-MIN_LOCATED = 2
+MIN_LOCATED = 1
 
 
-def fast_path_allowed(distance_m: float, sigma_bearing_rad: float, registered_points: int,
-                      width_mm: float = PSD_WIDTH_MM) -> bool:
+def probe_worthwhile(distance_m: float, sigma_bearing_rad: float, registered_points: int,
+                     width_mm: float = PSD_WIDTH_MM) -> bool:
     """Worth a probe: at least ``MIN_LOCATED`` located points, and 1 sigma of the pose's predicted
-    spot (the bearing's sigma at the distance) within the PSD's half-width. A probe costs about
+    spot (the bearing's sigma at the distance) within the PSD's width, so that the spot lands on the
+    PSD (|offset| < width / 2) at least ~38 % of the time (normal offset). A probe costs about the
     latency + a few readings (~0.3 s with the thesis detector), a window search ~2.5 s, so a probe
-    pays off already when it lands one time in eight; the placement error (the operator's, not in
-    sigma) decides the rest."""
-    return (registered_points >= MIN_LOCATED
-            and sigma_bearing_rad * distance_m * 1000.0 <= width_mm / 2)
+    pays off already when it lands one time in eight. The pose's sigma is the registration's, with
+    every located point's placement taken as the plan's tolerance (25 mm); the operator's real
+    placement error decides the rest."""
+    return registered_points >= MIN_LOCATED and sigma_bearing_rad * distance_m * 1000.0 <= width_mm
 
 
 @dataclass
@@ -100,6 +105,10 @@ def swept_fix(log: ArrivalLog, prior: Prior, cfg: LocalizeConfig):
     t1 = yield from now(log)
     if p.entry is None:
         return None, t1 - t0
-    bearing, _guess, _how = _coarse_fix(log, p, prior.distance_m, cfg)
-    fp = yield from known_bearing(log, bearing, prior.distance_m, cfg)
-    return fp, t1 - t0
+    bearing, _guess, how = _coarse_fix(log, p, prior.distance_m, cfg)
+    if how != "readings":  # S1 on the detector's stamps only: probe and re-centre from there
+        fp = yield from known_bearing(log, bearing, prior.distance_m, cfg)
+        return fp, t1 - t0
+    yield from move(log, bearing, cfg.move_controller, cfg.centre_gains)
+    t2 = yield from now(log)
+    return FastPathResult(True, bearing, prior.distance_m, t_start_s=t0, t_end_s=t2, moves_s=t2 - t1), t1 - t0

@@ -136,13 +136,15 @@ class _Job:
         q, spec = self.spec.quality, self.cfg.spec
         longest = max(q.max_window_s, q.window_s)
         var_c = self.evidence.correlated_var_mm2(distance_m)
-        if var_c is None:
-            return AveragingRule(q.target_u_mm, min(EVIDENCE_WINDOW_FACTOR * q.window_s, longest), longest,
+        if var_c is None:  # the first window gathers twice the gate's; after a change, the gate's
+            first = EVIDENCE_WINDOW_FACTOR if not self.evidence.windows else 1.0
+            return AveragingRule(q.target_u_mm, min(first * q.window_s, longest), longest,
                                  white_noise_mm=spec.noise_h_mm)
         t = self.evidence.window_s(distance_m, q.target_u_mm, q.window_s)
+        if t >= q.window_s:  # the floor needs the full window: issue 11's rule on the window's own data
+            return AveragingRule(q.target_u_mm, q.window_s, longest, white_noise_mm=spec.noise_h_mm)
         return AveragingRule(q.target_u_mm, t, longest, white_noise_mm=spec.noise_h_mm,
-                             assumed_correlation_s=self.evidence.tau_s, correlated_var_mm2=var_c,
-                             min_n_eff=2.0 if t < q.window_s else AveragingRule.min_n_eff,
+                             assumed_correlation_s=self.evidence.tau_s, correlated_var_mm2=var_c, min_n_eff=2.0,
                              chunk_s=min(AveragingRule.chunk_s, max(t, 0.1)))
 
     def guarded(self, make_step):

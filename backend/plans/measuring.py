@@ -19,6 +19,7 @@ from backend.localization.steps import DetectorSpec, now, wait
 from backend.plans import messages as m
 
 SETTLE_S = 0.01
+ALIGN_PAD_S = 0.002
 
 
 def averaged_readings(log: ArrivalLog, spec: DetectorSpec, rule: AveragingRule, aligned: bool = False):
@@ -31,7 +32,10 @@ def averaged_readings(log: ArrivalLog, spec: DetectorSpec, rule: AveragingRule, 
     t_first = t_mark + rule.min_window_s + spec.latency_max_s
     t_now = t_mark
     while True:
-        dt = min(rule.chunk_s, t_first - t_now) if aligned and t_now < t_first - 1e-9 else rule.chunk_s
+        # aligned: up to the end of the shortest window, plus one 500 Hz period (the device's clock
+        # advances in 2 ms steps; a wait that ends a step short would cost a whole chunk)
+        dt = (max(min(rule.chunk_s, t_first - t_now + ALIGN_PAD_S), ALIGN_PAD_S)
+              if aligned and t_now < t_first - 1e-9 else rule.chunk_s)
         yield from wait(log, dt)  # short waits: a driver may buffer only ~1 s of readings
         t_now = yield from now(log)
         if t_now < t_first - 1e-9:
@@ -39,6 +43,8 @@ def averaged_readings(log: ArrivalLog, spec: DetectorSpec, rule: AveragingRule, 
         t_safe = t_now - spec.latency_max_s
         _, h, v = log.on_readings(t_mark, t_safe, "sample", 0.0)
         elapsed = t_safe - t_mark
+        if aligned:  # the loop's own 1e-9 tolerance says the shortest window is reached
+            elapsed = max(elapsed, rule.min_window_s)
         if v.size < 3 and elapsed >= rule.min_window_s:  # the beam is off the detector
             break
         if averaging_done(v, elapsed, rule):

@@ -29,7 +29,7 @@ from backend.localization.log import ArrivalLog
 from backend.localization.setup import PoseTracker, Window
 from backend.localization.steps import wait
 from backend.plans import messages as m
-from backend.plans.fastpath import PREDICTED_SIGMA_DISTANCE_M, fast_path_allowed, known_bearing, swept_fix
+from backend.plans.fastpath import PREDICTED_SIGMA_DISTANCE_M, known_bearing, probe_worthwhile, swept_fix
 from backend.plans.localize import LocalizeConfig, LocalizeResult, Prior, localize
 from backend.plans.measuring import AveragingRule, WarmupRule, averaged_readings, wait_until_ready
 
@@ -156,19 +156,21 @@ def wait_for_beam(log: ArrivalLog, cfg: LocalizeConfig, timeout_s: float):
 
 def _fast_path(point: PointPublic, tracker: PoseTracker, cfg: LocalizeConfig, log: TraceLog, out: PointOutcome,
                window: Window):
-    """The known-detector fast path (backend/plans/fastpath.py) when the registered pose allows it:
-    the probe at the predicted bearing, else one pass over the window and the probe at its fix.
-    Returns a found ``LocalizeResult`` (distance = the prediction) or None (not tried, or missed)."""
-    distance_m, bearing_rad, sigma_b = tracker.pose.predict(point.x_mm, point.y_mm)
-    if not fast_path_allowed(distance_m, sigma_b, len(tracker.located), cfg.spec.width_mm):
+    """The known-detector fast path (backend/plans/fastpath.py) once the pose is registered: the
+    probe at the predicted bearing (when worth it), else one pass over the (narrow) window and the
+    head moved to its fix. Returns a found ``LocalizeResult`` (distance = the prediction) or None
+    (not tried, or neither found it: the full search follows)."""
+    if not tracker.registered or window.wide:
         return None
-    fp = yield from recording(known_bearing(log, bearing_rad, distance_m, cfg), log)
-    out.phases["moves"] += fp.moves_s
-    out.phases["settle"] += fp.reading_s
-    out.fast_path = "hit"
-    if not fp.on_psd:
+    distance_m, bearing_rad, sigma_b = tracker.pose.predict(point.x_mm, point.y_mm)
+    fp = None
+    if probe_worthwhile(distance_m, sigma_b, len(tracker.located), cfg.spec.width_mm):
+        fp = yield from recording(known_bearing(log, bearing_rad, distance_m, cfg), log)
+        out.phases["moves"] += fp.moves_s
+        out.phases["settle"] += fp.reading_s
+        out.fast_path = "hit"
+    if fp is None or not fp.on_psd:
         out.fast_path = "miss"
-        out.searches += 1
         fp, pass_s = yield from recording(swept_fix(log, _prior(window), cfg), log)
         out.phases["search"] += pass_s
         if fp is not None:

@@ -1,0 +1,103 @@
+"""The grid's known-detector fast path (issue 13 item 2, backend/plans/fastpath.py): after the pose
+is registered a point is probed at its predicted bearing; the window search runs only when the
+spot is not on the PSD. Lockstep world (backend/bench/jobsim.py), no timing thresholds."""
+
+import math
+
+import numpy as np
+
+from api_schema.jobs import JobCreate, RectangularGrid, SimOperator
+from backend.bench import grid as bench_grid
+from backend.bench.jobsim import job_points, run_job
+from backend.jobs.devices import build_world
+from backend.plans.jobs import BASELINE, GridOptions
+from backend.settings import Settings
+
+TX = (-1500.0, -1500.0)
+
+
+def world():
+    w = build_world(Settings(sim_tx_x_mm=TX[0], sim_tx_y_mm=TX[1]))
+    w.tx.telemetry_on = True
+    return w
+
+
+def spec(placement_error_mm=0.0):
+    return JobCreate(kind="flatness_grid", unattended=True, drift_check=False, transmitter_x_mm=TX[0],
+                     transmitter_y_mm=TX[1], operator=SimOperator(placement_error_mm=placement_error_mm, seed=3),
+                     grid=RectangularGrid(rows=3, columns=3, spacing_x_mm=2000, spacing_y_mm=2000))
+
+
+def relative_errors(run, w):
+    meas = np.array([p.height_mm for p in run.points])
+    truth = np.array([float(w.surface_height_mm(run.placements[p.index].x_mm, run.placements[p.index].y_mm))
+                      for p in run.points])
+    return np.abs((meas - meas[0]) - (truth - truth[0]))
+
+
+def stop_docs(run):
+    return {i: docs[-1][1] for i, docs in run.documents.items()}
+
+
+def test_after_registration_points_are_probed_not_searched():
+    run = run_job(world(), spec())
+    fast = run.result["fast_path"]
+    assert [p.state for p in run.points] == ["measured"] * 9
+    assert fast["searches"] <= 2  # the first point (wide window), perhaps the second
+    assert fast["hit"] >= 3 and fast["miss"] == 0  # placed exactly: a probe lands on the PSD when tried
+    assert fast["hit"] + fast["swept"] + fast["searches"] == 9  # each point once: probed, one pass, or searched
+    docs = stop_docs(run)
+    assert docs[0]["searches"] == 1 and docs[0]["fast_path"] == ""
+    assert all(docs[i]["searches"] == 0 for i in range(2, 9))
+    assert run.result["phases_s"]["search"] > 0 and run.result["phases_s"]["settle"] > 0
+
+
+def test_the_baseline_searches_every_point():
+    run = run_job(world(), spec(), options=BASELINE)
+    assert run.result["fast_path"] == {"hit": 0, "swept": 0, "miss": 0, "searches": 9}
+
+
+def test_a_detector_moved_off_its_line_is_searched_for_and_measured():
+    last = job_points(spec())[-1]
+    los = math.atan2(last.y_mm - TX[1], last.x_mm - TX[0])
+    state = {"done": False}
+
+    def move_detector(w, msg):  # 40 mm across the line of sight, as soon as it stands on the last point
+        pl = w.placement
+        if not state["done"] and pl is not None and math.hypot(pl.x_mm - last.x_mm, pl.y_mm - last.y_mm) < 1.0:
+            state["done"] = True
+            w.bump_detector(dx_mm=-40.0 * math.sin(los), dy_mm=40.0 * math.cos(los))
+        return None
+
+    undisturbed = stop_docs(run_job(world(), spec()))[last.index]
+    assert undisturbed["fast_path"] == "hit"
+    run = run_job(world(), spec(), on_message=move_detector)
+    assert state["done"]
+    assert [p.state for p in run.points] == ["measured"] * 9
+    moved = stop_docs(run)[last.index]
+    # the probe found no spot; the pass over the window (or the full search after it) found the detector
+    assert moved["fast_path"] in ("swept", "miss")
+    assert moved["fast_path"] == "swept" or moved["searches"] == 1
+    assert moved["phases_s"]["search"] > 0
+
+
+def test_the_fast_grid_measures_as_well_as_the_baseline():
+    w_base, w_fast = world(), world()
+    base = run_job(w_base, spec(placement_error_mm=20.0), options=BASELINE)
+    fast = run_job(w_fast, spec(placement_error_mm=20.0), options=GridOptions())
+    assert [p.state for p in fast.points] == ["measured"] * 9
+    assert fast.result["fast_path"]["hit"] >= 1 and fast.result["fast_path"]["searches"] < 9
+    e_base, e_fast = relative_errors(base, w_base), relative_errors(fast, w_fast)
+    assert e_fast.max() <= 0.02
+    assert e_fast.max() <= e_base.max() + 0.01
+    assert fast.machine_time_s < base.machine_time_s  # simulated clock, not a wall-clock threshold
+
+
+def test_bench_grid_reports_time_breakdown_and_flatness_error():
+    out = bench_grid.run(floors=("clean",), seeds=1, first_seed=4000, rows=2, columns=2, floor_mm=8000.0)
+    row = out["presets"]["clean"]
+    assert out["fresh_seeds"] and out["points"] == 4
+    assert set(row["ours"]["mean_phases_s"]) >= {"search", "moves", "settle", "averaging", "drift_revisits", "other"}
+    assert row["ours"]["all_measured_jobs"] == 1 and row["baseline"]["all_measured_jobs"] == 1
+    assert math.isfinite(row["ours"]["flatness_error_max_abs_mm"]) and row["ours"]["flatness_error_max_abs_mm"] < 0.05
+    assert row["ratio_mean"] == row["machine_time_s"] / row["baseline_machine_time_s"]
