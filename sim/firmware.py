@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Protocol
 
 from sim.params import CONTROL_PERIOD_S
@@ -18,6 +19,18 @@ from sim.plant import Plant
 
 SETTLE_BAND_RAD = 50e-6  # ±2 mm at 40 m (thesis RQ1)
 SETTLE_SAMPLES = 10  # 20 ms inside the band counts as arrived
+MODEL_CONTROLLERS = ("best",)  # control laws that take the drive's identified model (``model=``)
+COMMISSIONING_SEED = 424_242
+
+
+@lru_cache(maxsize=64)
+def commissioning_model(rig):
+    """The drive's model as its firmware keeps it in flash: the start-up identification
+    (sim/control/identify.py, 3.2 s of plant time) run on a commissioning power-up of the same rig
+    (its own noise seed), not on the simulator's parameters. Cached per rig (a frozen dataclass)."""
+    from sim.control.identify import identify_drive
+
+    return identify_drive(Plant(rig, seed=COMMISSIONING_SEED))
 
 
 class Controller(Protocol):
@@ -86,8 +99,14 @@ class TransmitterTwin:
     _voltage_v: float = 0.0
     telemetry: list[TelemetrySample] = field(default_factory=list)
     notices: list[Notice] = field(default_factory=list)
+    # the identified drive model the firmware hands ``MODEL_CONTROLLERS`` (issue 13: the ``best``
+    # controller's landing law needs it); None with ``identify_at_power_up``: ``commissioning_model``
+    drive_model: object | None = None
+    identify_at_power_up: bool = True
 
     def __post_init__(self) -> None:
+        if self.drive_model is None and self.identify_at_power_up:
+            self.drive_model = commissioning_model(self.plant.rig)
         self.set_controller(self.controller_name)
 
     # ---- state -------------------------------------------------------------------------
@@ -113,6 +132,8 @@ class TransmitterTwin:
         self._check_not_stopped() if self._controller is not None else None
         if name not in self.controllers:
             raise FirmwareError(f"unknown controller {name!r}; known: {', '.join(sorted(self.controllers))}")
+        if name in MODEL_CONTROLLERS and self.drive_model is not None and "model" not in gains:
+            gains = {"model": self.drive_model, **gains}
         self._controller = self.controllers[name](**gains)
         self.controller_name = name
         self._controller.reset(self.plant.measure().theta_rad)

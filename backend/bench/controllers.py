@@ -10,9 +10,10 @@ plant. A PNG of the step responses (like the thesis's Fig 4.12 and 4.25) is writ
 
 The small-step table (issue 13, sim/control/small_steps.py) times 0.1 mrad-0.1 rad steps of
 ``best`` against the discrete-time (500 Hz ZOH) minimum-time bound of each plant, on the
-reference rig and on ``small_plants`` perturbed plants. The Monte Carlo runs on ``mc_seeds``,
-which should not be the tuning seeds (robustness.TUNING_SEEDS); it reports each pass rate with a
-Wilson 95 % interval.
+reference rig and on ``small_plants`` perturbed plants; ``small_steps_twin`` does the same through
+the firmware twin (sim/firmware.py: ``move_to``, the drive's commissioning identification).
+The Monte Carlo runs on ``mc_seeds``, which should not be the tuning seeds
+(robustness.TUNING_SEEDS); it reports each pass rate with a Wilson 95 % interval.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from sim.control.robustness import (
     monte_carlo_plants,
     pid_loop_margins,
 )
-from sim.control.small_steps import SLACK_S, SMALL_STEPS_RAD, small_step_table
+from sim.control.small_steps import SLACK_S, SMALL_STEPS_RAD, small_step_table, twin_small_step_table
 from sim.params import CONTROL_PERIOD_S
 from sim.plant import Plant
 from sim.rig import reference_rig
@@ -156,6 +157,15 @@ def run(mc: int = 200, quick: bool = False, png: str | None = "bench-controllers
         "perturbed_seed": mc_seeds[0],
         "rows": [{k: _finite(v) for k, v in r.items()} for r in small_step_table(cases, SMALL_STEPS_RAD,
                                                                                   progress=progress)]}
+    progress(f"small steps through the firmware twin (its commissioning identification): reference rig and "
+             f"{n_small} perturbed plants (seed {mc_seeds[0]}) ...")
+    twin_cases = [(rig, seed)] + [(p.rig, p.seed) for p in monte_carlo_plants(n_small, seed=mc_seeds[0])]
+    result["small_steps_twin"] = {
+        "criterion": result["small_steps"]["criterion"],
+        "how": "move_to on sim.firmware.TransmitterTwin, which hands best the drive's commissioning identification",
+        "perturbed_seed": mc_seeds[0],
+        "rows": [{k: _finite(v) for k, v in r.items()} for r in twin_small_step_table(twin_cases, SMALL_STEPS_RAD,
+                                                                                       progress=progress)]}
     if mc > 0:
         n_mc = min(mc, 20) if quick else mc
         if set(mc_seeds) & set(TUNING_SEEDS):
@@ -190,6 +200,14 @@ def text_summary(result: dict) -> str:
             line += (f"  {r['perturbed_meets_rate']:>14.0%} of {r['perturbed_plants']}  "
                      f"{_ms(r['perturbed_excess_median_s'])}/{_ms(r['perturbed_excess_max_s'])}")
         out.append(line)
+    tw = result.get("small_steps_twin")
+    if tw:
+        out += ["", "small steps through the firmware twin (reference rig first, then perturbed plants)",
+                "step mrad  bound ms  settle ms (rig)  meets  excess median/max ms"]
+        for r in tw["rows"]:
+            out.append(f"{1e3 * r['step_rad']:>9.4g} {_ms(r['bound_s']):>9} {_ms(r['settling_s']):>16} "
+                       f"{r['meets_rate']:>6.0%} of {r['plants']}  "
+                       f"{_ms(r['excess_median_s'])}/{_ms(r['excess_max_s'])}")
     mc = result.get("monte_carlo")
     if mc:
         out += ["", f"Monte Carlo of best: {mc['n_plants']} plants, seeds {mc['seeds']} "

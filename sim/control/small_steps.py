@@ -79,3 +79,44 @@ def small_step_table(cases, steps_rad=SMALL_STEPS_RAD, controller_name: str = "b
                  f"{nominal['bound_s'] * 1e3:.1f} ms" + (f", perturbed meet {row['perturbed_meets_rate']:.0%}"
                                                          if spread else ""))
     return rows
+
+
+def twin_small_step(rig: Rig, seed: int, step_rad: float, bound_s: float | None = None) -> dict:
+    """The same step through the transmitter's firmware twin (sim/firmware.py): ``move_to`` on a
+    twin that holds its drive's commissioning identification (``commissioning_model``) and hands it
+    to ``best``, as the served simulator and the emulator run it. Settling on the true head angle."""
+    from sim.firmware import TransmitterTwin
+
+    b = min_time_bound_discrete_s(step_rad, rig.drive) if bound_s is None else bound_s
+    n = int(round((b + SLACK_S + HOLD_S) / CONTROL_PERIOD_S))
+    plant = Plant(rig, seed=seed)
+    twin = TransmitterTwin(plant=plant, controllers={"best": lambda **g: make_controller("best", **g)},
+                           controller_name="best")
+    twin.move_to(step_rad)
+    t, th, v = np.empty(n), np.empty(n), np.empty(n)
+    for k in range(n):
+        t[k], th[k] = plant.t_s, plant.theta_head_rad
+        twin.tick()
+        v[k] = twin._voltage_v
+    band = settle_band_rad(step_rad)
+    m = step_metrics(t - t[0], th, step_rad, 0.0, v, band_abs_rad=band)
+    settle = m["settling_50urad_s"]
+    return {"step_rad": step_rad, "band_rad": band, "settling_s": settle, "bound_s": b,
+            "excess_s": settle - b if math.isfinite(settle) else math.inf, "overshoot_pct": m["overshoot_pct"],
+            "meets": bool(math.isfinite(settle) and settle <= b + SLACK_S + 1e-9)}
+
+
+def twin_small_step_table(rigs_seeds, steps_rad=SMALL_STEPS_RAD, progress=lambda s: None) -> list[dict]:
+    """Per step over (rig, seed) cases (the first: the reference rig): meets rate, excess median/max."""
+    rows = []
+    for step in steps_rad:
+        runs = [twin_small_step(rig, seed, step) for rig, seed in rigs_seeds]
+        ex = np.array([r["excess_s"] for r in runs])
+        rows.append({"step_rad": step, "bound_s": runs[0]["bound_s"], "settling_s": runs[0]["settling_s"],
+                     "meets": runs[0]["meets"], "plants": len(runs),
+                     "meets_rate": float(np.mean([r["meets"] for r in runs])),
+                     "excess_median_s": float(np.median(ex)), "excess_max_s": float(ex.max()),
+                     "overshoot_pct_max": float(max(r["overshoot_pct"] for r in runs))})
+        progress(f"  twin step {step:g} rad: meets {rows[-1]['meets_rate']:.0%} of {len(runs)}, "
+                 f"excess max {1e3 * rows[-1]['excess_max_s']:.0f} ms")
+    return rows

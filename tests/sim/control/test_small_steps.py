@@ -7,6 +7,7 @@ import pytest
 
 from sim.control.bound import _feasible, min_time_bound_discrete_s, min_time_bound_s
 from sim.control.identify import identify_drive
+from sim.control.registry import make_controller
 from sim.control.small_steps import SLACK_S, settle_band_rad, small_step
 from sim.linear import state_space_matrices
 from sim.params import CONTROL_PERIOD_S
@@ -58,3 +59,26 @@ def test_1_mrad_step_uses_the_nominal_bound_and_does_not_overshoot(ident):
     r = small_step(reference_rig(), 1, 1e-3, model=ident)
     assert r["bound_s"] == pytest.approx(min_time_bound_discrete_s(1e-3))
     assert r["overshoot_pct"] <= 0.5 and np.isfinite(r["settling_over_bound"])  # the Monte Carlo target
+
+
+@pytest.mark.parametrize("step", [1e-4, 1e-2])
+def test_the_firmware_twin_runs_the_landing_law_within_the_bound_plus_20_ms(step):
+    # the twin hands best its commissioning identification (sim/firmware.py), as the served sim does
+    from sim.control.robustness import monte_carlo_plants
+    from sim.control.small_steps import twin_small_step
+
+    (plant,) = monte_carlo_plants(1, seed=7)
+    for rig, seed in ((reference_rig(), 1), (plant.rig, plant.seed)):
+        r = twin_small_step(rig, seed, step)
+        assert r["meets"] and r["settling_s"] <= r["bound_s"] + SLACK_S + 1e-9, r
+
+
+def test_the_twin_hands_best_its_commissioning_model_unless_told_not_to():
+    from sim.firmware import TransmitterTwin
+
+    twin = TransmitterTwin(plant=Plant(reference_rig(), seed=1), controllers={"best": lambda **g: make_controller(
+        "best", **g)}, controller_name="best", identify_at_power_up=False)
+    assert twin.drive_model is None and twin._controller.model is None
+    twin = TransmitterTwin(plant=Plant(reference_rig(), seed=1), controllers={"best": lambda **g: make_controller(
+        "best", **g)}, controller_name="best")
+    assert twin._controller.model is twin.drive_model and twin._controller.landing
