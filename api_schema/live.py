@@ -60,3 +60,10 @@ class LiveState(BaseModel):
     all_in_tolerance: bool = False
     feet: list[LiveFootState]
     soft_foot: dict | None = Field(default=None, description="a soft-foot check under way: label, step, text")
+
+
+class SoftFootRequest(BaseModel):
+    """``POST /api/v1/jobs/{id}/soft-foot``: start the guided soft-foot check of one foot."""
+
+    model_config = ConfigDict(extra="forbid")
+    label: str = Field(min_length=1, max_length=40, description="the foot to check")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -44,7 +44,7 @@ class StepResponsePublic(BaseModel):
     current_a: list[float]
 
 
-class SimAdjust(BaseModel):
+class SimAdjustDisc(BaseModel):
     """The disc form of a change to the simulated floor: raise (delta > 0) or lower a flat disc, as a
     shim under a machine foot or a settling slab would, between two measurements."""
 
@@ -53,3 +53,17 @@ class SimAdjust(BaseModel):
     y_mm: float = Field(ge=-1e6, le=1e6)
     radius_mm: float = Field(gt=0, le=1e6)
     delta_mm: float = Field(ge=-100, le=100, description="height change inside the disc")
+
+
+class SimAdjustFoot(BaseModel):
+    """The foot form: raise (delta > 0) or lower one foot of a live job, as a jack screw turned or a
+    shim added would; the detector standing on it moves up with it (sim/world.py bump_detector)."""
+
+    model_config = ConfigDict(extra="forbid")
+    job_id: int = Field(ge=1, le=2**62, description="a live job")
+    label: str = Field(min_length=1, max_length=40, description="the foot's label in the job")
+    delta_mm: float = Field(ge=-100, le=100, description="height change of the foot")
+
+
+SimAdjust = Annotated[SimAdjustDisc | SimAdjustFoot, Field(description=(
+    "either the disc form {x_mm, y_mm, radius_mm, delta_mm} or the foot form {job_id, label, delta_mm}"))]

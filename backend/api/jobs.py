@@ -9,9 +9,11 @@ from fastapi import APIRouter, HTTPException, Query, status
 from fastapi.responses import PlainTextResponse
 
 from api_schema.jobs import JobCreate, JobPublic, JobsPublic, PointPublic
+from api_schema.live import LiveState, SoftFootRequest
 from backend.api.csv_export import csv_text
 from backend.api.deps import MAX_ID, Auth, JobId, Service
 from backend.api.idempotency import IdempotencyKey, idempotent
+from backend.jobs.live import live_document
 from backend.jobs.results import job_results
 from backend.jobs.runner import JobError
 from backend.storage.repo import NotFound
@@ -26,6 +28,8 @@ def _call(fn, *args):
         raise HTTPException(status.HTTP_404_NOT_FOUND, str(exc)) from None
     except JobError as exc:
         raise HTTPException(status.HTTP_409_CONFLICT, str(exc)) from None
+    except LookupError as exc:  # an unknown foot label
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, str(exc)) from None
 
 
 @router.post("", response_model=JobPublic, status_code=status.HTTP_201_CREATED,
@@ -61,6 +65,37 @@ def _action(name: str):
 
 for _name in ("confirm", "pause", "resume", "cancel"):
     router.add_api_route(f"/{{job_id}}/{_name}", _action(_name), methods=["POST"], response_model=JobPublic)
+
+
+@router.post("/{job_id}/stop", response_model=JobPublic)
+def stop_job(job_id: JobId, service: Service, _: Auth) -> JobPublic:
+    """Live jobs: end the cycle and record the final state as a measurement (one point per foot);
+    the job ends completed when every foot was read, else incomplete/failed. 409 for other kinds."""
+    _call(service.runner.stop_job, job_id)
+    return service.repo.job(job_id)
+
+
+@router.post("/{job_id}/soft-foot", response_model=JobPublic)
+def soft_foot(job_id: JobId, body: SoftFootRequest, service: Service, _: Auth) -> JobPublic:
+    """Live jobs: the guided soft-foot check of one foot (prompt: loosen its bolt -> confirm ->
+    reading -> prompt: tighten -> confirm); the result is the foot's soft_foot_mm in the LiveState.
+    422 for an unknown label, 409 when the job is not a running live job or a check is under way."""
+    _call(service.runner.soft_foot, job_id, body.label)
+    return service.repo.job(job_id)
+
+
+@router.get("/{job_id}/live", response_model=LiveState)
+def get_live(job_id: JobId, service: Service) -> dict:
+    """Live jobs: every foot's height, deviation, shim, tolerance flag and age (ages from the job
+    clock), the cycle time and the reference plane. 404 before the job's first update, 409 for
+    other kinds of job."""
+    job = _call(service.repo.job, job_id)
+    if job.kind != "live":
+        raise HTTPException(status.HTTP_409_CONFLICT, f"job {job_id} is a {job.kind} job, not a live job")
+    doc = live_document(job, service.runner.live.get(job_id), service.runner.job_time_s(job_id))
+    if doc is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"job {job_id} has no live state yet ({job.state})")
+    return doc
 
 
 @router.get("/{job_id}/points", response_model=list[PointPublic])

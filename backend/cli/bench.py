@@ -77,6 +77,15 @@ def _accuracy(args) -> int:
                                     progress=progress(args)))
 
 
+def _live(args) -> int:
+    from backend.bench import live
+
+    return _emit(args, live.run(detectors=args.detectors, detector=args.detector, distance_m=args.distance_m,
+                                cases=args.cases, first_seed=args.first_seed, duration_s=args.duration_s,
+                                revisits=args.revisits, plant_spread=args.plant_spread, workers=args.workers,
+                                progress=progress(args)))
+
+
 def register(sub) -> None:
     p = sub.add_parser("bench", help="run a benchmark")
     bsub = p.add_subparsers(dest="what", required=True)
@@ -129,6 +138,18 @@ def register(sub) -> None:
     ac.add_argument("--mc-samples", type=int, default=1000, help="Monte Carlo draws per flatness uncertainty")
     add_output_flags(ac)
     ac.set_defaults(func=_accuracy)
+    li = bsub.add_parser("live", help="live levelling: cycle time over N detectors, revisit time of a known one")
+    li.add_argument("--detectors", type=int, default=4, help="feet of the machine, one detector each (3..8)")
+    li.add_argument("--detector", choices=("thesis", "fast"), default="thesis")
+    li.add_argument("--distance-m", type=float, default=6.0, help="distance of the machine's centre (+-10 %%)")
+    li.add_argument("--cases", type=int, default=20, help="cases (one seed each)")
+    li.add_argument("--first-seed", type=int, default=100, help="first seed; 0-2 were used for tuning")
+    li.add_argument("--duration-s", type=float, default=20.0, help="cycling time per case (simulated)")
+    li.add_argument("--revisits", type=int, default=5, help="revisits of detector 0 per case, after the job")
+    li.add_argument("--plant-spread", type=float, default=0.2, help="drive parameters within +- this of nominal")
+    li.add_argument("--workers", type=int, default=1, help="worker processes for the cases")
+    add_output_flags(li)
+    li.set_defaults(func=_live)
     a = bsub.add_parser("api", help="service p99 under load, telemetry fan-out, end-to-end flatness in sim")
     a.add_argument("--seconds", type=float, default=10.0, help="length of each load phase")
     a.add_argument("--rate-hz", type=float, default=100.0)

@@ -13,7 +13,7 @@ from pydantic import BaseModel, TypeAdapter
 
 from api_schema.automation import DeliveryPublic, WebhookCreate, WebhookPublic, WebhooksPublic
 from api_schema.jobs import FINAL_STATES, GridPoint, JobCreate, JobPublic, JobsPublic, PointPublic
-from api_schema.sim import SimAdjust
+from api_schema.sim import SimAdjust, SimAdjustDisc, SimAdjustFoot
 from api_schema.workbench import (
     AssetCreate,
     AssetPublic,
@@ -212,9 +212,10 @@ class Routes:
     def sim_truth(self, job_id: int | None = None) -> dict:
         return self._run(Call("GET", "/api/v1/sim/truth", params={"job_id": job_id}))
 
-    def sim_adjust(self, adjust: SimAdjust | dict) -> dict:
-        """Raise (or lower) a disc of the simulated floor between two measurements."""
-        body = adjust if isinstance(adjust, SimAdjust) else SimAdjust.model_validate(adjust)
+    def sim_adjust(self, adjust: SimAdjustDisc | SimAdjustFoot | dict) -> dict:
+        """Raise (or lower) a disc of the simulated floor, or a foot of a live job."""
+        body = adjust if isinstance(adjust, SimAdjustDisc | SimAdjustFoot) else TypeAdapter(SimAdjust).validate_python(
+            adjust)
         return self._run(Call("POST", "/api/v1/sim/adjust", body=body))
 
     def sim_step_response(self, step_rad: float = 0.4, duration_s: float = 4.0) -> dict:

@@ -116,6 +116,10 @@ class DeviceNode:
         """The far end is the simulator (known once the detector has answered hello)."""
         return self.devices.detector.simulated
 
+    def now_s(self) -> float:
+        """The executor's clock (the job clock: simulated time in lockstep)."""
+        return self.executor.clock.now()
+
     async def operator_place(self, x_mm: float, y_mm: float, operator, point_index: int) -> None:
         """Simulator only: the simulated operator's hands put the detector (over the protocol too)."""
         placement = simulated_placement(x_mm, y_mm, operator, point_index)

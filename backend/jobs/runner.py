@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 
 from api_schema.jobs import FINAL_STATES, JobCreate, JobPublic, PointPublic, Prompt
+from backend.jobs.live import live_problem
 from backend.jobs.outcome import final_state
 from backend.plans import messages as m
 from backend.storage.repo import Repo
@@ -35,7 +36,7 @@ from backend.storage.repo import Repo
 log = logging.getLogger(__name__)
 
 PlanFactory = Callable[[JobPublic, list[PointPublic]], Generator]
-JOB_MESSAGES = (m.AskOperator, m.RecordPoint, m.Emit, m.Checkpoint, m.UpdateResult)
+JOB_MESSAGES = (m.AskOperator, m.RecordPoint, m.Emit, m.Checkpoint, m.UpdateResult, m.TakeRequests)
 STOP_TIMEOUT_S = 2.5  # the whole of JobRunner.stop: plans' clean-up, safe state, workers ended
 CLEANUP_TIMEOUT_S = 1.5  # a plan's clean-up messages when the service stops
 SAFE_STATE_TIMEOUT_S = 1.0
@@ -55,6 +56,7 @@ class _Control:
     cancel: bool = False
     pause: bool = False
     confirmed: bool = False
+    requests: list = field(default_factory=list)  # live jobs: stop / soft-foot requests for the plan
 
 
 class JobRunner:
@@ -71,6 +73,7 @@ class JobRunner:
         self._running: dict[str, int] = {}  # device -> job being run
         self._stopping = asyncio.Event()
         self._stop_signal: asyncio.Future | None = None
+        self.live: dict[int, dict] = {}  # live jobs: the latest LiveState document, by job
 
     # ---- lifecycle ----------------------------------------------------------------------------
     async def start(self) -> None:
@@ -125,8 +128,12 @@ class JobRunner:
             raise JobError(f"device {spec.device!r} is not connected; connected: {', '.join(self.executors)}")
         if spec.kind == "flatness_grid" and spec.grid is None:
             raise JobError("a flatness_grid job needs a grid")
-        if spec.kind != "flatness_grid" and spec.point is None:
+        if spec.kind not in ("flatness_grid", "live") and spec.point is None:
             raise JobError(f"a {spec.kind} job needs a point")
+        if spec.kind == "live":
+            problem = live_problem(spec, self.executors[spec.device])
+            if problem:
+                raise JobError(problem)
         job_id = self.repo.create_job(spec)
         self._kick[spec.device].set()
         self._publish_state(job_id)
@@ -148,6 +155,40 @@ class JobRunner:
         c = self._control(job_id)
         c.confirmed = True
         c.wake.set()
+
+    def stop_job(self, job_id: int) -> None:
+        """Live jobs: end the cycle; the plan records the final state as a measurement."""
+        job = self._active(job_id)
+        if job.kind != "live":
+            raise JobError(f"job {job_id} is a {job.kind} job: only live jobs are stopped (cancel ends others)")
+        c = self._control(job_id)
+        c.requests.append({"kind": "stop"})
+        if c.pause:  # a paused live job is stopped from its pause
+            c.pause = False
+            if job.state == "paused" and job_id not in self._running_ids():
+                self.repo.update_job(job_id, state="queued")
+                self._kick[job.device].set()
+        c.wake.set()
+
+    def soft_foot(self, job_id: int, label: str) -> None:
+        """Live jobs: ask for the guided soft-foot check of one foot (backend/plans/live.py)."""
+        job = self._active(job_id)
+        if job.kind != "live":
+            raise JobError(f"job {job_id} is a {job.kind} job: the soft-foot check is a step of live jobs")
+        labels = [f.label for f in job.spec.feet or []]
+        if label not in labels:
+            raise LookupError(f"job {job_id} has no foot {label!r}; its feet: {', '.join(labels)}")
+        c = self._control(job_id)
+        if any(r.get("kind") == "soft_foot" for r in c.requests) or (self.live.get(job_id) or {}).get("soft_foot"):
+            raise JobError(f"job {job_id}: a soft-foot check is already under way")
+        c.requests.append({"kind": "soft_foot", "label": label})
+        c.wake.set()
+
+    def job_time_s(self, job_id: int) -> float | None:
+        """The clock of the device the job runs on (live ages), None if it has none."""
+        job = self.repo.job(job_id)
+        now = getattr(self.executors.get(job.device), "now_s", None)
+        return now() if callable(now) else None
 
     def pause(self, job_id: int) -> None:
         self._active(job_id)
@@ -230,8 +271,10 @@ class JobRunner:
             raise ServiceStopping()
         if c.cancel:
             raise m.Cancelled()
-        if simulated:  # the simulated operator's hands put the detector where the prompt asked
-            await self._until_stopped(executor.operator_place(msg.x_mm, msg.y_mm, spec.operator, msg.point_index))
+        if simulated and msg.place:  # the simulated operator's hands put the detector where the prompt asked
+            extra = {"detector": msg.detector} if msg.detector else {}  # detector 0: the one-detector call
+            await self._until_stopped(executor.operator_place(msg.x_mm, msg.y_mm, spec.operator, msg.point_index,
+                                                              **extra))
         self._set(job_id, state="running", prompt=None)
 
     async def _unwind(self, plan, executor, exc: m.Cancelled | None = None, max_messages: int = 100,
@@ -364,7 +407,11 @@ class JobRunner:
                         self._set(job.id, current_point=msg.index)
                     elif isinstance(msg, m.UpdateResult):
                         self.repo.merge_result(job.id, msg.values)
+                    elif isinstance(msg, m.TakeRequests):
+                        answer, c.requests = c.requests, []
                     elif isinstance(msg, m.Emit):
+                        if msg.document.get("type") == "live":
+                            self.live[job.id] = msg.document
                         self.publish({"job_id": job.id, **msg.document})
                     else:
                         answer = await self._until_stopped(executor.execute(msg))
@@ -393,6 +440,7 @@ class JobRunner:
                 log.warning("job %s: plan did not close cleanly", job.id)
             await self._safe_state(job.id, executor)
             self._controls.pop(job.id, None)
+            self.live.pop(job.id, None)  # the final LiveState is in the job's result
 
 
 def _chain(first, second):

@@ -177,4 +177,8 @@ PLANS = {"flatness_grid": flatness_grid, "localize": single_point, "align": sing
 
 
 def job_plan(job: JobPublic, points: list[PointPublic]):
+    if job.kind == "live":  # backend/plans/live.py builds on this module's pose tracker
+        from backend.plans.live import live_plan
+
+        return live_plan(job, points)
     return PLANS[job.kind](job, points)

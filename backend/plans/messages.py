@@ -11,6 +11,7 @@ Each message is a small frozen dataclass; ``yield msg`` returns the runner's ans
 | WaitFor(kinds, timeout_s) | Arrivals up to and including the first item of one of ``kinds`` (or the timeout) |
 | Now() | float: the runner's clock in s |
 | Checkpoint() | None; raises Cancelled in the plan when the job is being cancelled |
+| TakeRequests() | list of the operator's requests since the last ask (live jobs) |
 
 Kinds are notice kinds (``move_done``, ``sweep_done``, ``fault``) and detector event kinds
 (``entry``, ``exit``).
@@ -125,12 +126,23 @@ class Arrivals:
 
 @dataclass(frozen=True)
 class AskOperator:
-    """Ask the operator to place the detector at a point; returns when they confirm."""
+    """Ask the operator to place the detector at a point; returns when they confirm. ``detector``:
+    which detector goes there (live jobs; None: the only one). ``place`` False: a prompt that is no
+    placement (loosen a bolt): the simulated operator only confirms."""
 
     point_index: int
     x_mm: float
     y_mm: float
     text: str
+    detector: int | None = None
+    place: bool = True
+
+
+@dataclass(frozen=True)
+class TakeRequests:
+    """The operator's requests to a running job since the last ask (live jobs: stop, soft-foot
+    check), oldest first, as dicts ``{"kind": "stop"}`` / ``{"kind": "soft_foot", "label": ...}``;
+    the runner answers and forgets them."""
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ from datetime import UTC, datetime
 from sqlalchemy import delete, func, select
 from sqlalchemy.orm import sessionmaker
 
-from api_schema.jobs import ACTIVE_STATES, JobCreate, JobPublic, PointPublic, Prompt
+from api_schema.jobs import ACTIVE_STATES, GridPoint, JobCreate, JobPublic, PointPublic, Prompt
 from backend.jobs.grids import grid_points
 from backend.storage.models import AssetRow, DocumentRow, JobRow, PointRow, ReadingRow, TokenRow
 
@@ -31,6 +31,8 @@ def _job_points(spec: JobCreate):
         return grid_points(spec.grid)
     if spec.point is not None:
         return [spec.point]
+    if spec.feet:  # live jobs: one point per foot, labelled as the foot
+        return [GridPoint(x_mm=f.x_mm, y_mm=f.y_mm, label=f.label) for f in spec.feet]
     return []
 
 
