@@ -37,7 +37,14 @@ from backend.plans.detector_view import for_detector
 from backend.plans.jobs import tracker_for
 from backend.plans.localize import LocalizeConfig, Prior, localize
 from backend.plans.point import point_procedure
-from backend.plans.revisit import KnownDetector, RevisitConfig, readings_in, revisit, visit
+from backend.plans.revisit import (
+    KnownDetector,
+    RevisitConfig,
+    detector_bearing_rad,
+    readings_in,
+    revisit,
+    visit,
+)
 
 LOST = "detector lost"
 NEVER_READ = "never read"
@@ -119,7 +126,7 @@ class _Live:
                 spread = float(np.std(arr[:, 2], ddof=1)) if len(rows) > 1 else 0.0
                 f.update(-vv, spread, v.t1_s, rows, abs(h))
                 k = self.known[i]  # re-centre from h at the next visit (revisit.py, eq 5.2 geometry)
-                self.known[i] = KnownDetector(k.bearing_rad - math.atan(h / (1000.0 * k.distance_m)), k.distance_m, i)
+                self.known[i] = KnownDetector(detector_bearing_rad(v, rows), k.distance_m, i)
             yield from self.emit(t_now)
         self.pending = still
         t_keep = t_now - KEEP_READINGS_S

@@ -93,6 +93,20 @@ class Visit:
     t1_s: float
     ready_at_s: float
     settled: bool
+    encoder: tuple[tuple[float, ...], tuple[float, ...]] = ((), ())  # (t_s, theta_rad) over the window
+
+
+def detector_bearing_rad(v: Visit, rows) -> float:
+    """The detector's bearing from the dwell's readings: the encoder angle at each reading's sample
+    time minus atan(h / L) (the eq 5.2 geometry), averaged; the head need not have been at the
+    target to the last count. Falls back to target - atan(mean h / L) without encoder samples."""
+    arr = np.asarray(rows, float).reshape(-1, 3)
+    lever_mm = 1000.0 * v.known.distance_m
+    t_enc, th_enc = v.encoder
+    if len(t_enc) >= 2:
+        theta = np.interp(arr[:, 0], np.asarray(t_enc), np.asarray(th_enc))
+        return float(np.mean(theta - np.arctan(arr[:, 1] / lever_mm)))
+    return v.known.bearing_rad - math.atan(float(np.mean(arr[:, 1])) / lever_mm)
 
 
 def angle_error_rad(theta_rad: float, target_rad: float) -> float:
@@ -135,7 +149,9 @@ def visit(known: KnownDetector, cfg: RevisitConfig = RevisitConfig()):
         return Visit(known, got.t_s, got.t_s, got.t_s, False), got
     got.extend((yield m.Wait(cfg.dwell_s)))
     t1 = got.t_s
-    return Visit(known, settled_at, t1, t1 + cfg.spec.latency_max_s, True), got
+    enc = [(s.t_s, s.theta_rad) for s in got.telemetry if settled_at - 0.01 <= s.t_s <= t1 + 1e-9]
+    encoder = (tuple(t for t, _ in enc), tuple(th for _, th in enc))
+    return Visit(known, settled_at, t1, t1 + cfg.spec.latency_max_s, True, encoder), got
 
 
 def _result(v: Visit, rows, cfg: RevisitConfig, t_start: float, t_end: float) -> RevisitResult:
@@ -149,7 +165,7 @@ def _result(v: Visit, rows, cfg: RevisitConfig, t_start: float, t_end: float) ->
     arr = np.asarray(rows, float)
     h, vv = float(np.mean(arr[:, 1])), float(np.mean(arr[:, 2]))
     spread = float(np.std(arr[:, 2], ddof=1)) if len(rows) > 1 else 0.0
-    corrected = replace(v.known, bearing_rad=v.known.bearing_rad - math.atan(h / (1000.0 * v.known.distance_m)))
+    corrected = replace(v.known, bearing_rad=detector_bearing_rad(v, rows))
     return RevisitResult(True, corrected, "", h, vv, spread, list(rows), t_start_s=t_start, t_end_s=t_end)
 
 
