@@ -36,7 +36,6 @@ def run(world, plan):
 @pytest.mark.parametrize("kind, spec", [("thesis", THESIS_DETECTOR), ("fast", FAST_DETECTOR)])
 def test_revisit_reads_the_height_without_searching(kind, spec):
     w = world_with_detector(kind, 20000.0, 0.6)
-    w.detector = w.detector  # the truth: PSD centre height 0 on a flat floor
     w.bump_detector(dz_mm=0.25)  # the foot stands 0.25 mm higher
     d, b = w.polar_of(w.placement.x_mm, w.placement.y_mm)
     res, sent = run(w, revisit(KnownDetector(b, d), RevisitConfig(spec=spec, move_controller="best")))
