@@ -28,7 +28,8 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 
 from api_schema.jobs import FINAL_STATES, JobCreate, JobPublic, PointPublic, Prompt
-from backend.jobs.live import live_problem
+from backend.jobs.errors import JobError
+from backend.jobs.live import LiveRequests, live_problem
 from backend.jobs.outcome import final_state
 from backend.plans import messages as m
 from backend.storage.repo import Repo
@@ -46,10 +47,6 @@ class ServiceStopping(m.Cancelled):
     """Thrown into a running plan when the service stops: its clean-up runs, the job stays resumable."""
 
 
-class JobError(ValueError):
-    """A request the job's state does not allow (mapped to 409 by the routes)."""
-
-
 @dataclass
 class _Control:
     wake: asyncio.Event = field(default_factory=asyncio.Event)
@@ -59,7 +56,7 @@ class _Control:
     requests: list = field(default_factory=list)  # live jobs: stop / soft-foot requests for the plan
 
 
-class JobRunner:
+class JobRunner(LiveRequests):
     def __init__(self, repo: Repo, executors: dict, plan_factory: PlanFactory,
                  publish: Callable[[dict], None] = lambda doc: None, recheck_factory: PlanFactory | None = None):
         self.repo = repo
@@ -155,40 +152,6 @@ class JobRunner:
         c = self._control(job_id)
         c.confirmed = True
         c.wake.set()
-
-    def stop_job(self, job_id: int) -> None:
-        """Live jobs: end the cycle; the plan records the final state as a measurement."""
-        job = self._active(job_id)
-        if job.kind != "live":
-            raise JobError(f"job {job_id} is a {job.kind} job: only live jobs are stopped (cancel ends others)")
-        c = self._control(job_id)
-        c.requests.append({"kind": "stop"})
-        if c.pause:  # a paused live job is stopped from its pause
-            c.pause = False
-            if job.state == "paused" and job_id not in self._running_ids():
-                self.repo.update_job(job_id, state="queued")
-                self._kick[job.device].set()
-        c.wake.set()
-
-    def soft_foot(self, job_id: int, label: str) -> None:
-        """Live jobs: ask for the guided soft-foot check of one foot (backend/plans/live.py)."""
-        job = self._active(job_id)
-        if job.kind != "live":
-            raise JobError(f"job {job_id} is a {job.kind} job: the soft-foot check is a step of live jobs")
-        labels = [f.label for f in job.spec.feet or []]
-        if label not in labels:
-            raise LookupError(f"job {job_id} has no foot {label!r}; its feet: {', '.join(labels)}")
-        c = self._control(job_id)
-        if any(r.get("kind") == "soft_foot" for r in c.requests) or (self.live.get(job_id) or {}).get("soft_foot"):
-            raise JobError(f"job {job_id}: a soft-foot check is already under way")
-        c.requests.append({"kind": "soft_foot", "label": label})
-        c.wake.set()
-
-    def job_time_s(self, job_id: int) -> float | None:
-        """The clock of the device the job runs on (live ages), None if it has none."""
-        job = self.repo.job(job_id)
-        now = getattr(self.executors.get(job.device), "now_s", None)
-        return now() if callable(now) else None
 
     def pause(self, job_id: int) -> None:
         self._active(job_id)
