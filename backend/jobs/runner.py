@@ -28,6 +28,8 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 
 from api_schema.jobs import FINAL_STATES, JobCreate, JobPublic, PointPublic, Prompt
+from backend.jobs.errors import JobError
+from backend.jobs.live import LiveRequests, live_problem
 from backend.jobs.outcome import final_state
 from backend.plans import messages as m
 from backend.storage.repo import Repo
@@ -35,7 +37,7 @@ from backend.storage.repo import Repo
 log = logging.getLogger(__name__)
 
 PlanFactory = Callable[[JobPublic, list[PointPublic]], Generator]
-JOB_MESSAGES = (m.AskOperator, m.RecordPoint, m.Emit, m.Checkpoint, m.UpdateResult)
+JOB_MESSAGES = (m.AskOperator, m.RecordPoint, m.Emit, m.Checkpoint, m.UpdateResult, m.TakeRequests)
 STOP_TIMEOUT_S = 2.5  # the whole of JobRunner.stop: plans' clean-up, safe state, workers ended
 CLEANUP_TIMEOUT_S = 1.5  # a plan's clean-up messages when the service stops
 SAFE_STATE_TIMEOUT_S = 1.0
@@ -45,19 +47,16 @@ class ServiceStopping(m.Cancelled):
     """Thrown into a running plan when the service stops: its clean-up runs, the job stays resumable."""
 
 
-class JobError(ValueError):
-    """A request the job's state does not allow (mapped to 409 by the routes)."""
-
-
 @dataclass
 class _Control:
     wake: asyncio.Event = field(default_factory=asyncio.Event)
     cancel: bool = False
     pause: bool = False
     confirmed: bool = False
+    requests: list = field(default_factory=list)  # live jobs: stop / soft-foot requests for the plan
 
 
-class JobRunner:
+class JobRunner(LiveRequests):
     def __init__(self, repo: Repo, executors: dict, plan_factory: PlanFactory,
                  publish: Callable[[dict], None] = lambda doc: None, recheck_factory: PlanFactory | None = None):
         self.repo = repo
@@ -71,6 +70,7 @@ class JobRunner:
         self._running: dict[str, int] = {}  # device -> job being run
         self._stopping = asyncio.Event()
         self._stop_signal: asyncio.Future | None = None
+        self.live: dict[int, dict] = {}  # live jobs: the latest LiveState document, by job
 
     # ---- lifecycle ----------------------------------------------------------------------------
     async def start(self) -> None:
@@ -125,8 +125,12 @@ class JobRunner:
             raise JobError(f"device {spec.device!r} is not connected; connected: {', '.join(self.executors)}")
         if spec.kind == "flatness_grid" and spec.grid is None:
             raise JobError("a flatness_grid job needs a grid")
-        if spec.kind != "flatness_grid" and spec.point is None:
+        if spec.kind not in ("flatness_grid", "live") and spec.point is None:
             raise JobError(f"a {spec.kind} job needs a point")
+        if spec.kind == "live":
+            problem = live_problem(spec, self.executors[spec.device])
+            if problem:
+                raise JobError(problem)
         job_id = self.repo.create_job(spec)
         self._kick[spec.device].set()
         self._publish_state(job_id)
@@ -230,8 +234,10 @@ class JobRunner:
             raise ServiceStopping()
         if c.cancel:
             raise m.Cancelled()
-        if simulated:  # the simulated operator's hands put the detector where the prompt asked
-            await self._until_stopped(executor.operator_place(msg.x_mm, msg.y_mm, spec.operator, msg.point_index))
+        if simulated and msg.place:  # the simulated operator's hands put the detector where the prompt asked
+            extra = {"detector": msg.detector} if msg.detector else {}  # detector 0: the one-detector call
+            await self._until_stopped(executor.operator_place(msg.x_mm, msg.y_mm, spec.operator, msg.point_index,
+                                                              **extra))
         self._set(job_id, state="running", prompt=None)
 
     async def _unwind(self, plan, executor, exc: m.Cancelled | None = None, max_messages: int = 100,
@@ -364,7 +370,11 @@ class JobRunner:
                         self._set(job.id, current_point=msg.index)
                     elif isinstance(msg, m.UpdateResult):
                         self.repo.merge_result(job.id, msg.values)
+                    elif isinstance(msg, m.TakeRequests):
+                        answer, c.requests = c.requests, []
                     elif isinstance(msg, m.Emit):
+                        if msg.document.get("type") == "live":
+                            self.live[job.id] = msg.document
                         self.publish({"job_id": job.id, **msg.document})
                     else:
                         answer = await self._until_stopped(executor.execute(msg))
@@ -393,6 +403,7 @@ class JobRunner:
                 log.warning("job %s: plan did not close cleanly", job.id)
             await self._safe_state(job.id, executor)
             self._controls.pop(job.id, None)
+            self.live.pop(job.id, None)  # the final LiveState is in the job's result
 
 
 def _chain(first, second):

@@ -247,6 +247,10 @@ PLANS = {"flatness_grid": flatness_grid, "localize": single_point, "align": sing
 
 
 def job_plan(job: JobPublic, points: list[PointPublic], options: GridOptions | None = None):
+    if job.kind == "live":  # backend/plans/live.py builds on this module's pose tracker
+        from backend.plans.live import live_plan
+
+        return live_plan(job, points)
     if options is not None and job.kind == "flatness_grid":
         return flatness_grid(job, points, options=options)
     return PLANS[job.kind](job, points)
