@@ -7,13 +7,19 @@ Per point i the height h_i = -mean(v) has these independent contributions (stand
   (backend/analysis/averaging.py), widened by sqrt(nu / (nu - 2)), nu = n_eff - 1 (GUM-S1 6.4.9:
   a mean of few effective readings is t-distributed); beam wander and vibration end up here.
 * ``drift``: the laser-plane drift between the point's measuring time and the first point's, from
-  the revisits: if corrected, the uncertainty of the fitted line at t_i plus the scatter of the
-  revisits about it; if not, the fitted drift itself as a rectangular bound, |D(t_i)| / sqrt(3).
+  the revisits: if corrected, the uncertainty of the fitted line at t_i, se(slope) (t_i - t_0),
+  which is one error for the whole job (``PointBudget.correlated``: the Monte Carlo draws it once
+  per draw, so a drift-rate error that the reference plane absorbs does not count), plus the
+  scatter of the revisits about the line (independent per point); if not corrected, the fitted
+  drift itself as a rectangular bound, |D(t_i)| / sqrt(3).
 * ``placement``: the operator puts the detector within a disc of radius R around the planned point
   (uniform: R/2 per axis), so the height there differs by grad h . dx: u = |grad h| R / 2, with
-  |grad h|^2 = the slope of a quadratic fitted to the measured heights, squared, plus the prior
-  rms slope of the floor between the grid points (``local_slope_rms_mm_per_m``), which a grid fit
-  cannot see.
+  |grad h|^2 = the local slope seen by the neighbouring points, 2 mean_j ((h_j - h_i) / r_ij)^2
+  over the points j around i (``neighbour_slopes``: the mean square of a directional derivative
+  over directions is |grad h|^2 / 2), plus the floor class's rms slope between the grid points
+  (``local_slope_rms_mm_per_m``): waviness shorter than the grid spacing is invisible to the
+  grid's heights (docs/measurement.md shows the neighbour slope is uncorrelated with the true one
+  on a 3 x 3 grid), so that part is an input, the floor class or a pilot survey on a dense grid.
 * ``psd_linearity``: the data sheet's non-linearity, bound NL (|v| / half height)^3 at the reading
   v, rectangular: / sqrt(3).
 * ``detector_tilt``: the mast of length M tilted by beta (N(0, sigma) per axis, the levelling vial's
@@ -58,9 +64,10 @@ class InstrumentSpec:
     mast_mm: float = 1000.0
     tilt_sigma_rad: float = 0.002  # levelling tolerance per axis
     placement_radius_mm: float = 20.0  # the operator's placement tolerance (disc)
-    # rms slope of the floor between the grid points, which no grid fit can see (waviness, bumps):
-    # a prior of the floor class (DIN 18202-like limits are 1-4 mm per m for ordinary floors);
-    # replace it by a pilot measurement on a dense grid where it matters
+    # rms slope of the floor between the grid points, which no grid can see (waviness shorter than
+    # the spacing, bumps): the floor class's figure (DIN 18202-like limits are 1-4 mm per m for
+    # ordinary floors) or a pilot survey on a dense grid; the slope the neighbouring points show is
+    # added from the job's own heights (``neighbour_slopes``)
     local_slope_rms_mm_per_m: float = 1.5
 
 
@@ -70,45 +77,77 @@ class PointBudget:
 
     terms: dict[str, NDArray[np.float64]]
     psd_scale_u: float = 0.0
+    # errors common to the job: term -> per-point standard uncertainty of one shared N(0, 1) draw
+    # (the drift line's rate error); the Monte Carlo draws each once per draw
+    correlated: dict[str, NDArray[np.float64]] = field(default_factory=dict)
 
     @property
     def u_mm(self) -> NDArray[np.float64]:
         """Per-point combined standard uncertainty of the independent terms."""
         return np.sqrt(sum(v**2 for v in self.terms.values()))
 
+    def term_u_mm(self, term: str) -> NDArray[np.float64]:
+        """A term's per-point standard uncertainty, independent and correlated parts together."""
+        v = self.terms.get(term, 0.0)
+        c = self.correlated.get(term, 0.0)
+        return np.sqrt(np.asarray(v, float) ** 2 + np.asarray(c, float) ** 2)
+
     def rows(self, heights_mm: ArrayLike) -> list[dict[str, float]]:
         h = np.asarray(heights_mm, float)
         dev = np.abs(h - h.mean()) * self.psd_scale_u
-        return [{**{k: float(v[i]) for k, v in self.terms.items()}, "psd_scale": float(dev[i])}
-                for i in range(h.size)]
+        names = list(self.terms) + [k for k in self.correlated if k not in self.terms]
+        full = {k: self.term_u_mm(k) * np.ones(h.size) for k in names}
+        return [{**{k: float(v[i]) for k, v in full.items()}, "psd_scale": float(dev[i])} for i in range(h.size)]
 
 
-def local_slopes(x_mm: ArrayLike, y_mm: ArrayLike, height_mm: ArrayLike) -> tuple[NDArray, NDArray]:
-    """dh/dx, dh/dy (mm/mm) at the points: a least-squares quadratic (six terms) when there are at
-    least 8 points, else a plane."""
+def neighbour_slopes(x_mm: ArrayLike, y_mm: ArrayLike, height_mm: ArrayLike,
+                     ring: float = 1.5) -> NDArray[np.float64]:
+    """|grad h| (mm/mm) at each point from its neighbours' heights. The neighbours of i are the
+    points within ``ring`` times the distance to i's nearest other point (on a grid: the side and
+    diagonal neighbours). A plane through i fitted to the height differences h_j - h_i gives the
+    gradient g (a tilted floor exactly); what that plane leaves, e_j, is curvature or waviness the
+    neighbours resolve and counts as slope too: |grad h|^2 = |g|^2 + 2 mean_j (e_j / r_ij)^2 (the
+    mean square of a directional derivative over directions is half the squared gradient). With
+    neighbours on one line only the directional form 2 mean_j ((h_j - h_i) / r_ij)^2 is used.
+    Raises ValueError with fewer than 3 points or two points on top of each other."""
     x, y, h = (np.asarray(a, float) for a in (x_mm, y_mm, height_mm))
-    mx, my = x.mean(), y.mean()
-    s = max(float(np.ptp(x)), float(np.ptp(y)), 1e-9)
-    xs, ys = (x - mx) / s, (y - my) / s
-    if x.size >= 8:
-        A = np.column_stack([np.ones_like(xs), xs, ys, xs**2, xs * ys, ys**2])
-        c, *_ = np.linalg.lstsq(A, h, rcond=None)
-        gx, gy = c[1] + 2 * c[3] * xs + c[4] * ys, c[2] + c[4] * xs + 2 * c[5] * ys
-    else:
-        A = np.column_stack([np.ones_like(xs), xs, ys])
-        c, *_ = np.linalg.lstsq(A, h, rcond=None)
-        gx, gy = np.full(x.size, c[1]), np.full(x.size, c[2])
-    return gx / s, gy / s
+    if x.size < 3:
+        raise ValueError(f"neighbour slopes need at least 3 points, got {x.size}")
+    r = np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :])
+    np.fill_diagonal(r, np.inf)
+    nearest = r.min(axis=1)
+    if np.any(nearest <= 0.0):
+        raise ValueError("neighbour slopes: two points lie on top of each other")
+    out = np.empty(x.size)
+    for i in range(x.size):
+        j = np.flatnonzero(r[i] <= ring * nearest[i])
+        d = np.column_stack([x[j] - x[i], y[j] - y[i]])
+        dh = h[j] - h[i]
+        if j.size >= 2 and np.linalg.matrix_rank(d) == 2:
+            g, *_ = np.linalg.lstsq(d, dh, rcond=None)
+            e = dh - d @ g
+            out[i] = math.sqrt(float(g @ g) + 2.0 * float(np.mean((e / r[i, j]) ** 2)))
+        else:
+            out[i] = math.sqrt(2.0 * float(np.mean((dh / r[i, j]) ** 2)))
+    return out
 
 
 def drift_uncertainty_mm(t_points_s: ArrayLike, drift_t_s: Sequence[float], drift_h_mm: Sequence[float],
                          drift_u_mm: Sequence[float], corrected: bool) -> tuple[NDArray, NDArray]:
     """(drift at the points relative to the first reading, its standard uncertainty), from the
     first point's readings at ``drift_t_s`` (first reading, then revisits)."""
+    drift, u_indep, u_rate = drift_terms_mm(t_points_s, drift_t_s, drift_h_mm, drift_u_mm, corrected)
+    return drift, np.sqrt(u_indep**2 + u_rate**2)
+
+
+def drift_terms_mm(t_points_s: ArrayLike, drift_t_s: Sequence[float], drift_h_mm: Sequence[float],
+                   drift_u_mm: Sequence[float], corrected: bool) -> tuple[NDArray, NDArray, NDArray]:
+    """(drift at the points, its independent standard uncertainty, the part shared by all points:
+    se(rate) (t_i - t_0), one error of the fitted rate) - see ``drift_uncertainty_mm``."""
     t = np.asarray(t_points_s, float)
     ts, hs, us = (np.asarray(a, float) for a in (drift_t_s, drift_h_mm, drift_u_mm))
     if ts.size < 2:
-        return np.zeros(t.size), np.zeros(t.size)
+        return np.zeros(t.size), np.zeros(t.size), np.zeros(t.size)
     dt = ts - ts[0]
     w = 1.0 / np.maximum(us, 1e-6) ** 2
     A = np.column_stack([np.ones_like(dt), dt])
@@ -121,11 +160,11 @@ def drift_uncertainty_mm(t_points_s: ArrayLike, drift_t_s: Sequence[float], drif
         cov = cov * max(1.0, float(np.sum(w * resid**2)) / dof)
     tp = t - ts[0]
     drift = coef[1] * tp
-    # line at tp minus line at 0 (the first reading is the reference): var of coef[1] * tp
-    var_line = cov[1, 1] * tp**2
+    # line at tp minus line at 0 (the first reading is the reference): coef[1] * tp, one rate error
+    u_rate = math.sqrt(cov[1, 1]) * np.abs(tp)
     if corrected:
-        return drift, np.sqrt(var_line + scatter**2)
-    return drift, np.sqrt(drift**2 / 3.0 + var_line)
+        return drift, np.full(t.size, scatter), u_rate
+    return drift, np.abs(drift) / math.sqrt(3.0), u_rate
 
 
 def t_inflation(dof: ArrayLike) -> NDArray[np.float64]:
@@ -137,25 +176,28 @@ def t_inflation(dof: ArrayLike) -> NDArray[np.float64]:
 
 def point_budget(x_mm: ArrayLike, y_mm: ArrayLike, height_mm: ArrayLike, u_repeat_mm: ArrayLike,
                  v_mm: ArrayLike | None = None, u_drift_mm: ArrayLike | None = None,
-                 spec: InstrumentSpec | None = None, n_eff: ArrayLike | None = None) -> PointBudget:
+                 spec: InstrumentSpec | None = None, n_eff: ArrayLike | None = None,
+                 u_drift_rate_mm: ArrayLike | None = None) -> PointBudget:
     """The per-point terms (module docstring); with ``n_eff`` the repeatability is widened to the
-    t distribution's standard deviation with n_eff - 1 degrees of freedom."""
+    t distribution's standard deviation with n_eff - 1 degrees of freedom; ``u_drift_rate_mm`` is
+    the drift's part common to the job (``drift_terms_mm``)."""
     spec = spec or InstrumentSpec()
     if n_eff is not None:
         u_repeat_mm = np.asarray(u_repeat_mm, float) * t_inflation(np.asarray(n_eff, float) - 1.0)
     h = np.asarray(height_mm, float)
     v = -h if v_mm is None else np.asarray(v_mm, float)
-    gx, gy = local_slopes(x_mm, y_mm, h)
+    slope = neighbour_slopes(x_mm, y_mm, h)
     nl = spec.psd_nonlinearity_at_edge_mm * (np.abs(v) / spec.psd_half_height_mm) ** 3 / math.sqrt(3.0)
     terms = {
         "repeatability": np.asarray(u_repeat_mm, float) * np.ones(h.size),
         "drift": np.zeros(h.size) if u_drift_mm is None else np.asarray(u_drift_mm, float),
-        "placement": np.sqrt(gx**2 + gy**2 + (spec.local_slope_rms_mm_per_m / 1000.0) ** 2)
+        "placement": np.sqrt(slope**2 + (spec.local_slope_rms_mm_per_m / 1000.0) ** 2)
         * spec.placement_radius_mm / 2.0,
         "psd_linearity": nl,
         "detector_tilt": np.full(h.size, spec.mast_mm * spec.tilt_sigma_rad**2),
     }
-    return PointBudget(terms, spec.psd_scale_u)
+    correlated = {} if u_drift_rate_mm is None else {"drift": np.asarray(u_drift_rate_mm, float) * np.ones(h.size)}
+    return PointBudget(terms, spec.psd_scale_u, correlated)
 
 
 @dataclass(frozen=True)
@@ -183,6 +225,8 @@ def monte_carlo_flatness(evaluate: Callable[[NDArray], float], height_mm: ArrayL
     draws = np.empty(n_samples)
     for k in range(n_samples):
         hk = h + u * rng.standard_normal(h.size) + budget.psd_scale_u * rng.standard_normal() * centred
+        for c in budget.correlated.values():
+            hk = hk + c * rng.standard_normal()
         draws[k] = evaluate(hk)
     q_lo, q_hi = np.quantile(draws, [(1 - COVERAGE_PROBABILITY) / 2, (1 + COVERAGE_PROBABILITY) / 2])
     lo, hi = max(2 * w0 - q_hi, 0.0), 2 * w0 - q_lo
@@ -190,6 +234,8 @@ def monte_carlo_flatness(evaluate: Callable[[NDArray], float], height_mm: ArrayL
     if sensitivity is not None:
         g = np.asarray(sensitivity, float)
         contrib = {k: float(np.sqrt(np.sum((g * v) ** 2))) for k, v in budget.terms.items()}
+        for k, c in budget.correlated.items():  # one shared draw: the sensitivities add before squaring
+            contrib[k] = float(math.hypot(contrib.get(k, 0.0), float(np.dot(g, c))))
         contrib["psd_scale"] = abs(float(np.dot(g, centred))) * budget.psd_scale_u
     return FlatnessMC(w0, float(np.std(draws, ddof=1)), float(max(w0 - lo, hi - w0)), (float(lo), float(hi)),
                       float(draws.mean() - w0), n_samples, contrib)

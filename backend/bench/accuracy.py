@@ -17,12 +17,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from functools import lru_cache
 from itertools import combinations
 
 import numpy as np
 
 from api_schema.jobs import JobCreate, JobPublic, PointPublic, QualityGate, RectangularGrid, SimOperator
-from backend.analysis.uncertainty import InstrumentSpec
+from backend.analysis.uncertainty import InstrumentSpec, neighbour_slopes
+from backend.bench.accuracy_truth import job_breakdown, summarize_breakdown
 from backend.bench.parallel import map_cases
 from backend.jobs.devices import simulated_placement
 from backend.jobs.grids import grid_points
@@ -77,9 +79,10 @@ def _world(seed: int, floor_name: str, size_mm: float, amplitude_mm: float) -> t
     return world, tx
 
 
-def run_grid_job(world: World, spec: JobCreate) -> tuple[list[PointPublic], dict]:
+def run_grid_job(world: World, spec: JobCreate, placed: dict | None = None) -> tuple[list[PointPublic], dict]:
     """An unattended grid job on the world in lockstep: device messages to the world, job messages
-    handled as the job runner would (operator placement, point records, result updates)."""
+    handled as the job runner would (operator placement, point records, result updates). ``placed``
+    (if given) gets, per recorded point, where the detector really stood and its floor disturbance."""
     pts = [PointPublic(index=i, x_mm=g.x_mm, y_mm=g.y_mm, label=g.label) for i, g in enumerate(grid_points(spec.grid))]
     job = JobPublic(id=1, kind="flatness_grid", state="running", device="default", created_at="", updated_at="",
                     points_total=len(pts), points_done=0, spec=spec)
@@ -93,6 +96,9 @@ def run_grid_job(world: World, spec: JobCreate) -> tuple[list[PointPublic], dict
             if isinstance(msg, m.AskOperator):
                 world.place_detector(simulated_placement(msg.x_mm, msg.y_mm, spec.operator, msg.point_index))
             elif isinstance(msg, m.RecordPoint):
+                if placed is not None and world.placement is not None:
+                    dist = getattr(world._detsim, "disturbance", None)  # noqa: SLF001 - the bench reads the truth
+                    placed[msg.index] = (world.placement, dist)
                 sequence += 1
                 known = set(PointPublic.model_fields)
                 vals = {k: v for k, v in msg.values.items() if k in known}
@@ -112,13 +118,44 @@ def run_grid_job(world: World, spec: JobCreate) -> tuple[list[PointPublic], dict
     return pts, result
 
 
-def instrument_for(floor: Floor) -> InstrumentSpec:
+PILOT_SEEDS = range(100_000, 100_020)  # the pilot survey's floors: the tuning seeds (--seed 1), never judged
+PILOT_SPACING_MM = 100.0
+
+
+@lru_cache(maxsize=8)
+def pilot_subgrid_slope_mm_per_m(floor_name: str) -> float:
+    """The floor class's rms slope between the grid points, as a pilot survey finds it: on floors
+    of the class that the bench never judges (``PILOT_SEEDS``), the mean square slope of a dense
+    survey (heights every 0.1 m, central differences) minus the mean square slope the job's grid
+    sees with its neighbours (``neighbour_slopes`` at the planned points). The budget adds this
+    part, which no grid can see, to the neighbour slope of each job's own heights."""
+    s = SETUPS[floor_name]
+    half = s["size_mm"] / 2
+    dense = np.arange(-half + PILOT_SPACING_MM, half, PILOT_SPACING_MM)
+    gx_, gy_ = np.meshgrid(dense, dense)
+    gx_, gy_ = gx_.ravel(), gy_.ravel()
+    step = PILOT_SPACING_MM / 2
+    total, seen = [], []
+    for seed in PILOT_SEEDS:
+        surf = random_surface(seed, "mixed", size_mm=s["size_mm"], amplitude_mm=s["amplitude_mm"])
+        dx = (surf.height_mm(gx_ + step, gy_) - surf.height_mm(gx_ - step, gy_)) / (2 * step)
+        dy = (surf.height_mm(gx_, gy_ + step) - surf.height_mm(gx_, gy_ - step)) / (2 * step)
+        total.append(np.mean(dx**2 + dy**2))
+        pts = grid_points(job_spec(floor_name, seed, (0.0, -half - 1500.0, math.pi / 2)).grid)
+        x, y = np.array([p.x_mm for p in pts]), np.array([p.y_mm for p in pts])
+        seen.append(np.mean(neighbour_slopes(x, y, surf.height_mm(x, y)) ** 2))
+    return 1000.0 * math.sqrt(max(float(np.mean(total) - np.mean(seen)), 0.0))
+
+
+def instrument_for(floor: Floor, subgrid_slope_mm_per_m: float) -> InstrumentSpec:
     """The data sheet of the simulated instrument: the spreads the floor draws its PSD scale error
-    and mast tilt from (their values in a given world stay unknown to the budget)."""
+    and mast tilt from (their values in a given world stay unknown to the budget), and the floor
+    class's slope between grid points from the pilot survey."""
     psd, tilt = floor.psd, floor.tilt
     return InstrumentSpec(psd_scale_u=psd.scale_sigma if psd else 0.0,
                           psd_nonlinearity_at_edge_mm=psd.nonlinearity_at_edge_mm if psd else 0.0,
-                          mast_mm=tilt.mast_mm if tilt else 1000.0, tilt_sigma_rad=tilt.tilt_sigma_rad if tilt else 0.0)
+                          mast_mm=tilt.mast_mm if tilt else 1000.0, tilt_sigma_rad=tilt.tilt_sigma_rad if tilt else 0.0,
+                          local_slope_rms_mm_per_m=subgrid_slope_mm_per_m)
 
 
 def job_spec(floor_name: str, seed: int, tx: tuple, placement_error_mm: float = 5.0) -> JobCreate:
@@ -137,11 +174,12 @@ def job_spec(floor_name: str, seed: int, tx: tuple, placement_error_mm: float = 
 
 def run_job(args) -> dict:
     """One job; a plain dict so that it crosses process boundaries."""
-    floor_name, seed, n_samples, placement_error_mm = args
+    floor_name, seed, n_samples, placement_error_mm, breakdown = (tuple(args) + (False,))[:5]
     s = SETUPS[floor_name]
     world, tx = _world(seed, floor_name, s["size_mm"], s["amplitude_mm"])
     spec = job_spec(floor_name, seed, tx, placement_error_mm)
-    pts, result = run_grid_job(world, spec)
+    placed: dict = {}
+    pts, result = run_grid_job(world, spec, placed)
     ok = [p for p in pts if p.state == "measured"]
     out = {"seed": seed, "placement_error_mm": placement_error_mm, "points": len(pts), "measured": len(ok),
            "sim_time_s": world.tx.t_s}
@@ -149,12 +187,20 @@ def run_job(args) -> dict:
         return out | {"failed": True}
     res = job_results(pts, None, revisits=result.get("drift_revisits"), correct=True,
                       point_stats=result.get("point_stats"), placement_radius_mm=spec.operator.placement_error_mm,
-                      n_samples=n_samples, seed=seed, instrument=instrument_for(world.floor_sim.floor if
-                                                                                   world.floor_sim else Floor()))
+                      n_samples=n_samples, seed=seed,
+                      instrument=instrument_for(world.floor_sim.floor if world.floor_sim else Floor(),
+                                                pilot_subgrid_slope_mm_per_m(floor_name)))
     mz = res["references"]["minimum-zone"]
     x, y = np.array([p.x_mm for p in ok]), np.array([p.y_mm for p in ok])
     truth = true_minimum_zone_mm(x, y, world.surface.height_mm(x, y))
     err = mz["flatness_mm"] - truth
+    if breakdown:
+        stats = result.get("point_stats") or {}
+        pu = res["point_uncertainty"]
+        dc = np.array([r["drift_correction_mm"] for r in pu])
+        h_corr = np.array([p.height_mm for p in ok]) - dc
+        out["breakdown"] = job_breakdown(world, ok, placed, stats, float(stats[str(pts[0].index)]["t_s"]), dc, h_corr,
+                                         [r["budget"] for r in pu], true_minimum_zone_mm, truth)
     return out | {"failed": False, "true_mm": truth, "reported_mm": mz["flatness_mm"], "error_mm": err,
                   "expanded_mm": mz["expanded_uncertainty_mm"], "u_mm": mz["u_flatness_mm"],
                   "interval_mm": mz["coverage_interval_mm"], "bias_mm": mz["bias_mm"],
@@ -201,12 +247,17 @@ def summarize(rows: list[dict], floor_name: str, seed: int) -> dict:
 
 
 def run(floor: str = "factory", jobs: int = 50, seed: int = 1, workers: int = 1, n_samples: int = 1000,
-        placement_error_mm: float = 5.0, progress: Callable[[str], None] = lambda s: None) -> dict:
+        placement_error_mm: float = 5.0, progress: Callable[[str], None] = lambda s: None,
+        breakdown: bool = False) -> dict:
     if floor not in FLOOR_NAMES:
         raise ValueError(f"unknown floor preset {floor!r}: use one of {', '.join(FLOOR_NAMES)}")
     if jobs < 1:
         raise ValueError("--jobs must be >= 1")
-    args = [(floor, seed * 100_000 + i, n_samples, placement_error_mm) for i in range(jobs)]
+    args = [(floor, seed * 100_000 + i, n_samples, placement_error_mm, breakdown) for i in range(jobs)]
     rows = map_cases(run_job, args, workers, lambda k, r: progress(
         f"  job {k}/{jobs}: error {r.get('error_mm', math.nan):+.4f} mm, U {r.get('expanded_mm', math.nan):.4f} mm"))
-    return summarize(rows, floor, seed)
+    out = summarize(rows, floor, seed)
+    out["subgrid_slope_mm_per_m"] = pilot_subgrid_slope_mm_per_m(floor)
+    if breakdown:
+        out["truth_vs_budget"] = summarize_breakdown(rows)
+    return out

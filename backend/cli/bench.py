@@ -82,7 +82,7 @@ def _accuracy(args) -> int:
 
     return _emit(args, accuracy.run(floor=args.floor, jobs=args.jobs, seed=args.seed, workers=args.workers,
                                     n_samples=args.mc_samples, placement_error_mm=args.placement_error_mm,
-                                    progress=progress(args)))
+                                    progress=progress(args), breakdown=args.breakdown))
 
 
 def _live(args) -> int:
@@ -153,6 +153,8 @@ def register(sub) -> None:
     ac.add_argument("--placement-error-mm", type=float, default=5.0,
                     help="the simulated operator's placement tolerance (uniform in a disc)")
     ac.add_argument("--mc-samples", type=int, default=1000, help="Monte Carlo draws per flatness uncertainty")
+    ac.add_argument("--breakdown", action="store_true",
+                    help="compare each budget term with the simulated truth (truth_vs_budget in the output)")
     add_output_flags(ac)
     ac.set_defaults(func=_accuracy)
     li = bsub.add_parser("live", help="live levelling: cycle time over N detectors, revisit time of a known one")

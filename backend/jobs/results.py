@@ -9,7 +9,7 @@ import numpy as np
 from api_schema.jobs import PointPublic
 from backend.analysis.flatness import correct_drift, estimate_drift, evaluate_flatness
 from backend.analysis.flatness_result import result_document
-from backend.analysis.uncertainty import InstrumentSpec, drift_uncertainty_mm, point_budget
+from backend.analysis.uncertainty import InstrumentSpec, drift_terms_mm, point_budget
 
 
 def default_ref_points(x: np.ndarray, y: np.ndarray) -> tuple[int, int, int] | None:
@@ -87,9 +87,10 @@ def job_results(points: list[PointPublic], tolerance_mm: float | None,
     h = np.array([p.height_mm for p in measured])
     inputs = point_inputs(measured, point_stats)
     d_in = _drift_inputs(points, revisits or [], point_stats, inputs["timed"])
-    u_drift = None
+    u_drift = u_rate = None
+    h_measured = h.copy()
     if d_in is not None:
-        d_at, u_drift = drift_uncertainty_mm(inputs["t_s"], *d_in, corrected=correct)
+        d_at, u_drift, u_rate = drift_terms_mm(inputs["t_s"], *d_in, corrected=correct)
         if correct:
             h = h - d_at
     elif drift is not None and correct:
@@ -97,7 +98,8 @@ def job_results(points: list[PointPublic], tolerance_mm: float | None,
     spec = instrument or InstrumentSpec()
     if placement_radius_mm is not None:
         spec = replace(spec, placement_radius_mm=placement_radius_mm)
-    budget = point_budget(x, y, h, inputs["u_repeat_mm"], u_drift_mm=u_drift, spec=spec, n_eff=inputs["n_eff"])
+    budget = point_budget(x, y, h, inputs["u_repeat_mm"], u_drift_mm=u_drift, spec=spec, n_eff=inputs["n_eff"],
+                          u_drift_rate_mm=u_rate)
     rows = [p.index for p in measured]
     if np.linalg.matrix_rank(np.column_stack([x - x.mean(), y - y.mean()])) < 2:
         return {"n_measured": len(measured), "references": {},
@@ -115,7 +117,8 @@ def job_results(points: list[PointPublic], tolerance_mm: float | None,
         out[reference] = result_document(rep, rows).model_dump()
     drift_out = None if drift is None else {k: v for k, v in drift.items() if k != "estimate"} | {
         "corrected": bool(correct), "by": "time" if d_in is not None and inputs["timed"] else "sequence"}
-    per_point = [{"index": i, "u_mm": float(u), "budget": b} for i, u, b in
-                 zip(rows, np.sqrt(budget.u_mm**2 + (np.abs(h - h.mean()) * budget.psd_scale_u) ** 2),
-                     budget.rows(h), strict=True)]
+    per_point = [{"index": i, "u_mm": float(u), "budget": b, "drift_correction_mm": float(dc)} for i, u, b, dc in
+                 zip(rows, np.sqrt(budget.u_mm**2 + sum(c**2 for c in budget.correlated.values())
+                                   + (np.abs(h - h.mean()) * budget.psd_scale_u) ** 2),
+                     budget.rows(h), h_measured - h, strict=True)]
     return {"n_measured": len(measured), "references": out, "drift": drift_out, "point_uncertainty": per_point}

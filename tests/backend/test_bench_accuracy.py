@@ -41,3 +41,40 @@ def test_cli_rejects_an_unknown_floor():
                        capture_output=True, text=True, timeout=120)
     assert r.returncode != 0 and "moon" in r.stderr
     assert not r.stdout.strip() or json.loads(r.stdout) is None
+
+
+def test_truth_breakdown_splits_the_error_by_term():
+    """A world whose only disturbance is a drift: the reported heights are the surface at the
+    placed points minus the drift (the simulator's convention, h = -v, the spot rising with the
+    plane); the split must give placement + drift and leave nothing for repeatability."""
+    from types import SimpleNamespace
+
+    from backend.bench.accuracy_truth import point_truth
+    from sim.surfaces import Plane, Surface
+
+    surface = Surface((Plane(0.5, -0.2, 0.0),))
+    drift = SimpleNamespace(height_mm=lambda t: 1e-4 * np.asarray(t, float))
+    world = SimpleNamespace(surface=surface, floor_sim=SimpleNamespace(
+        drift=drift, floor=SimpleNamespace(tilt=None, psd=None)))
+    ok = [SimpleNamespace(index=i, x_mm=1000.0 * i, y_mm=500.0 * i) for i in range(3)]
+    placed = {i: (SimpleNamespace(x_mm=1000.0 * i + 3.0, y_mm=500.0 * i - 2.0), None) for i in range(3)}
+    stats = {str(i): {"t_s": 10.0 + 30.0 * i} for i in range(3)}
+    px, py = np.array([3.0, 1003.0, 2003.0]), np.array([-2.0, 498.0, 998.0])
+    t = np.array([10.0, 40.0, 70.0])
+    h = surface.height_mm(px, py) - drift.height_mm(t)
+    estimate = -1e-4 * (t - 10.0) * 0.9  # the job's correction caught 90 % of it
+    real = point_truth(world, ok, placed, stats, 10.0, estimate, h - estimate)
+    assert real["placement"] == pytest.approx(surface.height_mm(px, py) - surface.height_mm(px - [3.0] * 3,
+                                                                                                py + 2.0))
+    assert real["drift"] == pytest.approx(-0.1 * 1e-4 * (t - 10.0))
+    assert real["repeatability"] == pytest.approx(np.zeros(3), abs=1e-12)
+
+
+def test_breakdown_of_one_job_compares_every_term_with_the_truth():
+    out = accuracy.run(floor="workshop", jobs=1, seed=98, n_samples=100, breakdown=True)
+    tv = out["truth_vs_budget"]
+    assert set(tv) == {"repeatability", "drift", "placement", "psd_linearity", "detector_tilt", "psd_scale"}
+    for term in ("repeatability", "placement", "detector_tilt"):
+        assert tv[term]["real_point_rms_mm"] > 0 and tv[term]["budget_point_rms_mm"] > 0
+        assert tv[term]["rms_z"] < 5  # a sign or unit slip in the split would show here
+    assert 0.0 < out["subgrid_slope_mm_per_m"] < 3.0

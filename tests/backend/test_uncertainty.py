@@ -15,7 +15,15 @@ from backend.analysis.averaging import (
     warmed_up,
 )
 from backend.analysis.flatness import evaluate_flatness, fit_minimum_zone
-from backend.analysis.uncertainty import InstrumentSpec, PointBudget, drift_uncertainty_mm, point_budget
+from backend.analysis.uncertainty import (
+    InstrumentSpec,
+    PointBudget,
+    drift_terms_mm,
+    drift_uncertainty_mm,
+    monte_carlo_flatness,
+    neighbour_slopes,
+    point_budget,
+)
 from sim.floor import Floor, FloorSim, Turbulence
 from sim.optics import Detector, DetectorSim
 
@@ -98,6 +106,73 @@ def test_point_budget_terms_and_no_centring_residual():
     assert b.terms["placement"] == pytest.approx(np.full(9, 0.001 * 10.0), rel=1e-6)  # slope * R / 2
     assert b.terms["detector_tilt"][0] == pytest.approx(1000.0 * 0.002**2)
     assert "centring" not in " ".join(b.terms)
+
+
+def _grid(n=3, spacing=5000.0):
+    gx, gy = np.meshgrid(np.arange(n) * spacing, np.arange(n) * spacing)
+    return gx.ravel(), gy.ravel()
+
+
+def test_neighbour_slope_of_a_tilted_floor_is_its_slope_at_every_point():
+    x, y = _grid(4, 2000.0)
+    h = 0.8e-3 * x - 0.6e-3 * y  # |grad| = 1 mm/m, edges and corners included
+    assert neighbour_slopes(x, y, h) == pytest.approx(np.full(16, 1e-3), rel=1e-9)
+
+
+def test_neighbour_slope_sees_curvature_and_waviness_the_grid_resolves():
+    x, y = _grid(5, 1000.0)
+    bow = 1e-7 * ((x - 2000) ** 2 + (y - 2000) ** 2)  # zero gradient at the centre, curved around it
+    s = neighbour_slopes(x, y, bow)
+    assert s[12] > 1e-4  # the centre's neighbours lie 0.1 mm higher: slope-like variation counted
+    wavy = 0.05 * np.sin(2 * np.pi * x / 4000.0 + 0.5)  # wavelength 4 spacings: resolved
+    assert np.all(neighbour_slopes(x, y, wavy) > 10 * neighbour_slopes(x, y, 1e-6 * x))
+    # the limit: a wave of 2 spacings sampled at its zeros is invisible to any grid estimate
+    # (its true slope is 0.16 mm/m) - that part of the slope is the floor class's input
+    hidden = 0.05 * np.sin(2 * np.pi * x / 2000.0)
+    assert np.max(neighbour_slopes(x, y, hidden)) < 1e-9
+
+
+def test_neighbour_slope_refuses_what_it_cannot_do():
+    with pytest.raises(ValueError, match="at least 3 points"):
+        neighbour_slopes([0.0, 1.0], [0.0, 0.0], [0.0, 0.0])
+    with pytest.raises(ValueError, match="on top of each other"):
+        neighbour_slopes([0.0, 0.0, 1000.0], [0.0, 0.0, 0.0], [0.0, 0.1, 0.2])
+    line = neighbour_slopes([0.0, 1000.0, 2000.0], [0.0, 0.0, 0.0], [0.0, 1.0, 2.0])  # neighbours on one line
+    assert line == pytest.approx(np.full(3, math.sqrt(2.0) * 1e-3))
+
+
+def test_placement_term_follows_the_job_s_own_slope_plus_the_floor_class():
+    x, y = _grid()
+    steep, gentle = 2e-3 * x, 0.2e-3 * x
+    spec = InstrumentSpec(placement_radius_mm=10.0, local_slope_rms_mm_per_m=0.5)
+    u_steep = point_budget(x, y, steep, 0.001, spec=spec).terms["placement"]
+    u_gentle = point_budget(x, y, gentle, 0.001, spec=spec).terms["placement"]
+    assert u_steep == pytest.approx(np.full(9, math.hypot(2e-3, 0.5e-3) * 5.0))
+    assert u_gentle == pytest.approx(np.full(9, math.hypot(0.2e-3, 0.5e-3) * 5.0))
+
+
+def test_drift_rate_error_is_one_error_for_the_job():
+    t_rev, h_rev = [0.0, 100.0, 200.0, 300.0], [0.0, 0.001, -0.001, 0.0]
+    d, u_ind, u_rate = drift_terms_mm([0.0, 150.0, 300.0], t_rev, h_rev, [0.001] * 4, corrected=True)
+    _, u_all = drift_uncertainty_mm([0.0, 150.0, 300.0], t_rev, h_rev, [0.001] * 4, corrected=True)
+    assert u_rate[0] == 0.0 and u_rate[2] == pytest.approx(2 * u_rate[1])  # grows with time since the first point
+    assert np.all(u_ind == u_ind[0])  # the revisits' scatter: the same for every point
+    assert u_all == pytest.approx(np.hypot(u_ind, u_rate))
+
+
+def test_a_drift_rate_error_along_a_raster_is_a_plane_that_the_minimum_zone_absorbs():
+    x, y = _grid()
+    t_s = (y / 5000.0) * 3 + x / 5000.0  # raster order: time is a plane over the floor
+    h = 0.1 * np.array([0.0, 1.0, 0.2, 0.7, -0.3, 0.5, 0.1, 0.9, -0.2])
+    rate = 0.002 * t_s  # 2 um per unit of time
+
+    def mz(hk):
+        return fit_minimum_zone(x, y, hk).width_mm
+
+    tiny = np.full(9, 1e-6)
+    shared = monte_carlo_flatness(mz, h, PointBudget({"repeatability": tiny}, 0.0, {"drift": rate}), n_samples=200)
+    apart = monte_carlo_flatness(mz, h, PointBudget({"repeatability": np.hypot(tiny, rate)}, 0.0), n_samples=200)
+    assert shared.u_mm < 1e-5 < 0.2 * apart.u_mm
 
 
 def test_marginal_only_when_the_tolerance_is_inside_the_coverage_interval():
