@@ -69,6 +69,11 @@ class InstrumentSpec:
     # ordinary floors) or a pilot survey on a dense grid; the slope the neighbouring points show is
     # added from the job's own heights (``neighbour_slopes``)
     local_slope_rms_mm_per_m: float = 1.5
+    # how that slope varies from floor to floor of the class: per-floor rms slopes relative to their
+    # rms (a pilot survey's list); empty = the same for every floor. The Monte Carlo draws one
+    # factor per draw for all points (a steep floor is steep everywhere): a scale mixture whose
+    # heavier tails the coverage interval then carries
+    local_slope_factors: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -80,6 +85,9 @@ class PointBudget:
     # errors common to the job: term -> per-point standard uncertainty of one shared N(0, 1) draw
     # (the drift line's rate error); the Monte Carlo draws each once per draw
     correlated: dict[str, NDArray[np.float64]] = field(default_factory=dict)
+    # the placement term's parts: (what the neighbours show, the floor class's sub-grid part at rms,
+    # relative per-floor factors): the Monte Carlo redraws the sub-grid part's factor per draw
+    placement_mix: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None = None
 
     @property
     def u_mm(self) -> NDArray[np.float64]:
@@ -187,17 +195,20 @@ def point_budget(x_mm: ArrayLike, y_mm: ArrayLike, height_mm: ArrayLike, u_repea
     h = np.asarray(height_mm, float)
     v = -h if v_mm is None else np.asarray(v_mm, float)
     slope = neighbour_slopes(x_mm, y_mm, h)
+    half_r = spec.placement_radius_mm / 2.0
+    sub = np.full(h.size, spec.local_slope_rms_mm_per_m / 1000.0)
     nl = spec.psd_nonlinearity_at_edge_mm * (np.abs(v) / spec.psd_half_height_mm) ** 3 / math.sqrt(3.0)
     terms = {
         "repeatability": np.asarray(u_repeat_mm, float) * np.ones(h.size),
         "drift": np.zeros(h.size) if u_drift_mm is None else np.asarray(u_drift_mm, float),
-        "placement": np.sqrt(slope**2 + (spec.local_slope_rms_mm_per_m / 1000.0) ** 2)
-        * spec.placement_radius_mm / 2.0,
+        "placement": np.sqrt(slope**2 + sub**2) * half_r,
         "psd_linearity": nl,
         "detector_tilt": np.full(h.size, spec.mast_mm * spec.tilt_sigma_rad**2),
     }
     correlated = {} if u_drift_rate_mm is None else {"drift": np.asarray(u_drift_rate_mm, float) * np.ones(h.size)}
-    return PointBudget(terms, spec.psd_scale_u, correlated)
+    factors = np.asarray(spec.local_slope_factors, float)
+    mix = (slope * half_r, sub * half_r, factors) if factors.size and spec.local_slope_rms_mm_per_m > 0 else None
+    return PointBudget(terms, spec.psd_scale_u, correlated, mix)
 
 
 @dataclass(frozen=True)
@@ -223,7 +234,13 @@ def monte_carlo_flatness(evaluate: Callable[[NDArray], float], height_mm: ArrayL
     rng = np.random.default_rng(seed)
     centred = h - h.mean()
     draws = np.empty(n_samples)
+    mix = budget.placement_mix
+    if mix is not None:
+        u_other2 = np.maximum(u**2 - budget.terms["placement"] ** 2, 0.0)
     for k in range(n_samples):
+        if mix is not None:  # this draw's floor: its sub-grid slope scaled by one factor of the class
+            c = mix[2][rng.integers(mix[2].size)]
+            u = np.sqrt(u_other2 + mix[0] ** 2 + (c * mix[1]) ** 2)
         hk = h + u * rng.standard_normal(h.size) + budget.psd_scale_u * rng.standard_normal() * centred
         for c in budget.correlated.values():
             hk = hk + c * rng.standard_normal()

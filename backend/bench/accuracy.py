@@ -122,13 +122,19 @@ PILOT_SEEDS = range(100_000, 100_020)  # the pilot survey's floors: the tuning s
 PILOT_SPACING_MM = 100.0
 
 
-@lru_cache(maxsize=8)
 def pilot_subgrid_slope_mm_per_m(floor_name: str) -> float:
-    """The floor class's rms slope between the grid points, as a pilot survey finds it: on floors
-    of the class that the bench never judges (``PILOT_SEEDS``), the mean square slope of a dense
-    survey (heights every 0.1 m, central differences) minus the mean square slope the job's grid
-    sees with its neighbours (``neighbour_slopes`` at the planned points). The budget adds this
-    part, which no grid can see, to the neighbour slope of each job's own heights."""
+    """The floor class's rms slope between the grid points (``pilot_survey``)."""
+    return pilot_survey(floor_name)[0]
+
+
+@lru_cache(maxsize=8)
+def pilot_survey(floor_name: str) -> tuple[float, tuple[float, ...]]:
+    """The floor class's slope between the grid points, as a pilot survey finds it: on floors of
+    the class that the bench never judges (``PILOT_SEEDS``), per floor the mean square slope of a
+    dense survey (heights every 0.1 m, central differences) minus the mean square slope the job's
+    grid sees with its neighbours (``neighbour_slopes`` at the planned points). Returns (rms over
+    the floors in mm/m, each floor's value relative to it). The budget adds this part, which no
+    grid can see, to the neighbour slope of each job's own heights."""
     s = SETUPS[floor_name]
     half = s["size_mm"] / 2
     dense = np.arange(-half + PILOT_SPACING_MM, half, PILOT_SPACING_MM)
@@ -144,10 +150,13 @@ def pilot_subgrid_slope_mm_per_m(floor_name: str) -> float:
         pts = grid_points(job_spec(floor_name, seed, (0.0, -half - 1500.0, math.pi / 2)).grid)
         x, y = np.array([p.x_mm for p in pts]), np.array([p.y_mm for p in pts])
         seen.append(np.mean(neighbour_slopes(x, y, surf.height_mm(x, y)) ** 2))
-    return 1000.0 * math.sqrt(max(float(np.mean(total) - np.mean(seen)), 0.0))
+    sub2 = np.maximum(np.array(total) - np.array(seen), 0.0)
+    rms = math.sqrt(float(np.mean(sub2)))
+    return 1000.0 * rms, (tuple(float(v) for v in np.sqrt(sub2) / rms) if rms > 0 else ())
 
 
-def instrument_for(floor: Floor, subgrid_slope_mm_per_m: float) -> InstrumentSpec:
+def instrument_for(floor: Floor, subgrid_slope_mm_per_m: float,
+                   slope_factors: tuple[float, ...] = ()) -> InstrumentSpec:
     """The data sheet of the simulated instrument: the spreads the floor draws its PSD scale error
     and mast tilt from (their values in a given world stay unknown to the budget), and the floor
     class's slope between grid points from the pilot survey."""
@@ -155,7 +164,7 @@ def instrument_for(floor: Floor, subgrid_slope_mm_per_m: float) -> InstrumentSpe
     return InstrumentSpec(psd_scale_u=psd.scale_sigma if psd else 0.0,
                           psd_nonlinearity_at_edge_mm=psd.nonlinearity_at_edge_mm if psd else 0.0,
                           mast_mm=tilt.mast_mm if tilt else 1000.0, tilt_sigma_rad=tilt.tilt_sigma_rad if tilt else 0.0,
-                          local_slope_rms_mm_per_m=subgrid_slope_mm_per_m)
+                          local_slope_rms_mm_per_m=subgrid_slope_mm_per_m, local_slope_factors=slope_factors)
 
 
 def job_spec(floor_name: str, seed: int, tx: tuple, placement_error_mm: float = 5.0) -> JobCreate:
@@ -189,7 +198,7 @@ def run_job(args) -> dict:
                       point_stats=result.get("point_stats"), placement_radius_mm=spec.operator.placement_error_mm,
                       n_samples=n_samples, seed=seed,
                       instrument=instrument_for(world.floor_sim.floor if world.floor_sim else Floor(),
-                                                pilot_subgrid_slope_mm_per_m(floor_name)))
+                                                *pilot_survey(floor_name)))
     mz = res["references"]["minimum-zone"]
     x, y = np.array([p.x_mm for p in ok]), np.array([p.y_mm for p in ok])
     truth = true_minimum_zone_mm(x, y, world.surface.height_mm(x, y))

@@ -220,3 +220,37 @@ def test_monte_carlo_flatness_agrees_with_repeated_measurement_in_sim():
     brute_bias = float(np.mean(repeated) - true_mz)
     assert brute_bias > 0 and rep.bias_mm > 0  # max - min is biased upward under noise
     assert rep.bias_mm == pytest.approx(brute_bias, rel=0.6)
+
+
+def test_a_floor_class_whose_slope_varies_widens_the_interval_to_cover_its_floors():
+    """Placement on floors of a class whose sub-grid slope differs from floor to floor (factors
+    0.3 and 2.2, rms 1): the Monte Carlo that redraws the factor per draw covers 95 % of such
+    floors; one Gaussian with the same rms covers fewer (the scale mixture has heavier tails)."""
+    x, y = _grid()
+    h = 0.1 * np.array([0.0, 1.0, 0.2, 0.7, -0.3, 0.5, 0.1, 0.9, -0.2])
+    factors = np.array([0.3] * 8 + [2.2] * 2)
+    factors = factors / np.sqrt(np.mean(factors**2))
+    spec = InstrumentSpec(0.0, 0.0, tilt_sigma_rad=0.0, placement_radius_mm=10.0, local_slope_rms_mm_per_m=1.0,
+                          local_slope_factors=tuple(factors))
+    mixed = point_budget(x, y, h, 1e-6, spec=spec)
+    plain = point_budget(x, y, h, 1e-6, spec=InstrumentSpec(0.0, 0.0, tilt_sigma_rad=0.0, placement_radius_mm=10.0,
+                                                            local_slope_rms_mm_per_m=1.0))
+
+    design = np.column_stack([np.ones(9), x, y])
+
+    def mz(hk):  # least-squares flatness: quick, and the tails matter for any evaluation
+        return float(np.ptp(hk - design @ np.linalg.lstsq(design, hk, rcond=None)[0]))
+
+    w = mz(h)
+    rng = np.random.default_rng(7)
+    seen = mixed.placement_mix[0]
+    errors = []
+    for _ in range(1500):  # floors of the class, each with its own factor
+        c = factors[rng.integers(factors.size)]
+        u = np.sqrt(seen**2 + (c * mixed.placement_mix[1]) ** 2)
+        errors.append(mz(h + u * rng.standard_normal(9)) - w)
+    errors = np.abs(np.array(errors))
+    u_mix = monte_carlo_flatness(mz, h, mixed, n_samples=1500, seed=1).expanded_mm
+    u_plain = monte_carlo_flatness(mz, h, plain, n_samples=1500, seed=1).expanded_mm
+    assert np.mean(errors <= u_mix) >= 0.945
+    assert np.mean(errors <= u_plain) < 0.945 and u_plain < u_mix
