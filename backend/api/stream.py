@@ -66,9 +66,19 @@ class Broadcaster:
         return len(self._clients)
 
 
+SEND_BURST = 8  # documents sent in a row before the loop gets a turn (a send that does not block never yields)
+
+
 async def _send_all(ws: WebSocket, q: asyncio.Queue) -> None:
+    sent = 0
     while True:
+        if q.empty():  # q.get() waits: the loop gets its turn there
+            sent = 0
+        elif sent >= SEND_BURST:  # a backlog goes out in bursts, not in one long callback
+            sent = 0
+            await asyncio.sleep(0)
         doc = await q.get()
+        sent += 1
         dropped = getattr(q, "dropped", 0)
         if dropped:
             q.dropped = 0

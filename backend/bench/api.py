@@ -1,16 +1,21 @@
 """``laseralign bench api``: service latency under load, telemetry fan-out, end-to-end accuracy.
 
 1. A real ``laseralign serve`` process on 127.0.0.1 (free port, temporary SQLite file, simulated
-   transmitter in real time). Open-loop load of mixed GETs at ``rate_hz`` for ``seconds`` from
-   this process, first with the service idle (the baseline, same run), then while an unattended
-   sim grid job runs; p50/p99 of each and their ratios (the machine may be shared: compare the
-   ratios, the load average is reported at start and end).
+   devices in real time). Open-loop load of mixed GETs at ``rate_hz`` for ``seconds`` from this
+   process, first with the service idle, then while an unattended sim grid job runs.
 2. During the loaded phase ``ws_clients`` WebSocket clients (in a process of their own) read
    ``/api/v1/stream``; every telemetry sample (500 Hz) must reach every client: the samples'
    device times (``t_device_s``) must be contiguous 2 ms steps and the counts equal across
    clients. The host times (``t_s``) step when the link re-estimates the device clock's offset:
    those steps are counted apart (``ws_host_time_steps_per_client``); they are not lost samples.
-3. End to end in sim, as fast as possible: a 5 x 5 grid on a 10 m x 10 m floor with +-1 mm
+3. Before and after in the same run: each of ``repeats`` rounds starts the service once per
+   configuration, interleaved (a change of the machine's load falls on both alike): "sim-process"
+   (the default device, the simulator in its own process) and the baseline, "in-process" (the
+   simulator stepping its world on the service's event loop, ``sim#inprocess``) or, with
+   ``baseline_root``, the service of another checkout (e.g. the code before this change) with its
+   default device. p50/p95/p99 of the pooled rounds with 95 % moving-block bootstrap intervals
+   (backend/bench/latency.py), and the loaded p99 ratio after / before with its interval.
+4. End to end in sim, as fast as possible: a 5 x 5 grid on a 10 m x 10 m floor with +-1 mm
    features, unattended; minimum-zone flatness against the truth, at the planned points and at
    the points where the simulated operator really put the detector.
 Only loopback traffic; every loop is bounded in count and time.
@@ -48,8 +53,8 @@ class _Server:
     """``laseralign serve`` as its own process, as in the field: the benchmark's clients (this
     process and the WebSocket process) do not share its interpreter."""
 
-    def __init__(self, port: int, db_url: str):
-        self.port, self.db_url = port, db_url
+    def __init__(self, port: int, db_url: str, env: dict | None = None):
+        self.port, self.db_url, self.env = port, db_url, dict(env or {})
         self.proc: subprocess.Popen | None = None
 
     def token(self) -> str:
@@ -57,7 +62,7 @@ class _Server:
                               capture_output=True, text=True, check=True).stdout.strip()
 
     def __enter__(self):
-        env = {**os.environ, "LASERALIGN_SIM_REALTIME": "true"}
+        env = {**os.environ, "LASERALIGN_SIM_REALTIME": "true", **self.env}
         self.proc = subprocess.Popen([sys.executable, "-m", "backend.cli", "serve", "--port", str(self.port),
                                       "--db", self.db_url, "--no-viser"], env=env, stdout=subprocess.DEVNULL,
                                      stderr=subprocess.DEVNULL)
@@ -107,10 +112,12 @@ def _ws_reader(url: str, stop: threading.Event, out: dict, ready: threading.Barr
     dropped = 0
     with connect(url, open_timeout=10, max_size=None) as ws:
         ready.wait(10)
-        while not stop.is_set():
+        while True:  # after ``stop``, read on until the stream has been quiet for 0.5 s (what is sent is read)
             try:
                 msg = ws.recv(timeout=0.5)
             except TimeoutError:
+                if stop.is_set():
+                    break
                 continue
             doc = json.loads(msg)
             if doc.get("type") == "telemetry":
@@ -206,28 +213,44 @@ def _e2e_flatness(progress, placement_error_mm: float) -> dict:
             "e2e_placement_error_mm": spec.operator.placement_error_mm}
 
 
+CONFIGS = {
+    # the service as it ships: the simulated devices in their own process (backend/factory/sim_process.py)
+    "sim-process": {"LASERALIGN_DEVICE": "sim"},
+    # before (the same run's baseline): the simulator stepping its world on the service's event loop
+    "in-process": {"LASERALIGN_DEVICE": "sim#inprocess"},
+}
+
+
 def run(seconds: float = 10.0, rate_hz: float = 100.0, ws_clients: int = 5, e2e: bool = True,
-        placement_error_mm: float = 5.0, load: bool = True, progress: Callable[[str], None] = lambda s: None) -> dict:
+        placement_error_mm: float = 5.0, load: bool = True, repeats: int = 1, baseline: bool = True,
+        baseline_root: str | None = None, progress: Callable[[str], None] = lambda s: None) -> dict:
     out: dict = {}
     if load:
-        out.update(_load_phase(seconds, rate_hz, ws_clients, progress))
+        configs = {"sim-process": CONFIGS["sim-process"]}
+        if baseline_root:  # the other checkout's service, its default device, its own code
+            root = str(Path(baseline_root).resolve())
+            configs[f"baseline {root}"] = {"LASERALIGN_DEVICE": "sim", "PYTHONPATH": root}
+        elif baseline:
+            configs["in-process"] = CONFIGS["in-process"]
+        out.update(_load_phase(seconds, rate_hz, ws_clients, repeats, configs, progress))
     if e2e:
         out.update(_e2e_flatness(progress, placement_error_mm))
     return out
 
 
-def _load_phase(seconds: float, rate_hz: float, ws_clients: int, progress) -> dict:
+def _one_run(env: dict, seconds: float, rate_hz: float, ws_clients: int, progress) -> dict:
+    """One service start: the idle load, then the same load while a job runs and ``ws_clients`` read
+    the stream; the latencies (s) and what each WebSocket client received."""
     from backend.settings import Settings
 
-    out: dict = {"loadavg_1min_at_start": os.getloadavg()[0], "cpu_count": os.cpu_count()}
     defaults = Settings()
     with tempfile.TemporaryDirectory() as d:
         port = _free_port()
         base = f"http://127.0.0.1:{port}"
-        with _Server(port, f"sqlite:///{Path(d) / 'bench.sqlite'}") as srv:
+        with _Server(port, f"sqlite:///{Path(d) / 'bench.sqlite'}", env) as srv:
             token = srv.token()
             paths = ["/api/v1/health", "/api/v1/jobs", "/api/v1/devices"]
-            progress(f"baseline: {rate_hz:g} GET/s for {seconds:g} s, service idle ...")
+            progress(f"  idle: {rate_hz:g} GET/s for {seconds:g} s ...")
             idle = _load(base, paths, rate_hz, seconds)
             ctx = multiprocessing.get_context("spawn")
             ready, stop, results = ctx.Event(), ctx.Event(), ctx.Queue()
@@ -241,7 +264,7 @@ def _load_phase(seconds: float, rate_hz: float, ws_clients: int, progress) -> di
             auth = {"Authorization": f"Bearer {token}"}
             job = httpx.post(base + "/api/v1/jobs", json=spec, headers=auth).json()
             jp = [f"/api/v1/jobs/{job['id']}", f"/api/v1/jobs/{job['id']}/points"]
-            progress(f"loaded: {rate_hz:g} GET/s for {seconds:g} s while job {job['id']} runs, "
+            progress(f"  loaded: {rate_hz:g} GET/s for {seconds:g} s while job {job['id']} runs, "
                      f"{ws_clients} WebSocket clients (own process) ...")
             loaded = _load(base, paths + jp, rate_hz, seconds)
             state = httpx.get(base + f"/api/v1/jobs/{job['id']}").json()["state"]
@@ -250,23 +273,55 @@ def _load_phase(seconds: float, rate_hz: float, ws_clients: int, progress) -> di
             stop.set()
             readers = results.get(timeout=60)
             clients.join(10)
-        counts = [len(r.get("device_times", [])) for r in readers]
-        losses = [_losses(r) for r in readers]
-        idle_p, loaded_p = _percentiles_ms(idle), _percentiles_ms(loaded)
-        out.update({
-            "rate_hz": rate_hz, "seconds": seconds,
-            "idle_p50_ms": idle_p["p50_ms"], "baseline_p99_ms": idle_p["p99_ms"],
-            "p50_ms": loaded_p["p50_ms"], "p99_ms": loaded_p["p99_ms"],
-            "p50_ratio": loaded_p["p50_ms"] / idle_p["p50_ms"], "p99_ratio": loaded_p["p99_ms"] / idle_p["p99_ms"],
-            "p99_target_ms": 25.0,
-            "job_state_during_load": state,
-            "ws_clients": ws_clients, "ws_samples_per_client": counts,
-            "ws_gaps_per_client": [g for _, g, _ in losses],
+    return {"idle": idle, "loaded": loaded, "readers": readers, "state": state}
+
+
+def _ws_summary(readers: list[dict]) -> dict:
+    counts = [len(r.get("device_times", [])) for r in readers]
+    losses = [_losses(r) for r in readers]
+    return {"ws_samples_per_client": counts, "ws_gaps_per_client": [g for _, g, _ in losses],
             "ws_missing_samples_per_client": [m for m, _, _ in losses],
             "ws_host_time_steps_per_client": [s for _, _, s in losses],
             "ws_dropped_per_client": [r.get("dropped", 0) for r in readers],
-            "ws_samples_lost": int(max(counts) - min(counts) + sum(m for m, _, _ in losses)) if counts else None,
-            "loadavg_1min_at_end": os.getloadavg()[0],
-        })
-        out["ratio"] = out["p99_ratio"]
+            "ws_samples_lost": int(max(counts) - min(counts) + sum(m for m, _, _ in losses)) if counts else None}
+
+
+def _load_phase(seconds: float, rate_hz: float, ws_clients: int, repeats: int, configs_env: dict[str, dict],
+                progress) -> dict:
+    """``repeats`` rounds; in each, one service start per configuration (interleaved, so a change of
+    the machine's load falls on both alike)."""
+    from backend.bench import latency
+
+    out: dict = {"loadavg_1min_at_start": os.getloadavg()[0], "cpu_count": os.cpu_count(), "rate_hz": rate_hz,
+                 "seconds": seconds, "repeats": repeats, "p99_target_ms": 25.0}
+    names = list(configs_env)
+    runs: dict[str, list[dict]] = {n: [] for n in names}
+    for r in range(repeats):
+        for n in names:
+            progress(f"round {r + 1}/{repeats}, {n} (device {configs_env[n]['LASERALIGN_DEVICE']}):")
+            runs[n].append(_one_run(configs_env[n], seconds, rate_hz, ws_clients, progress))
+    configs = {}
+    for n in names:
+        idle, loaded = [x["idle"] for x in runs[n]], [x["loaded"] for x in runs[n]]
+        configs[n] = {"device": configs_env[n]["LASERALIGN_DEVICE"],
+                      "idle": latency.percentiles_ms(idle), "loaded": latency.percentiles_ms(loaded),
+                      "loaded_p99_ms_per_run": [_percentiles_ms(x)["p99_ms"] for x in loaded],
+                      "p99_ratio_loaded_over_idle": latency.ratio(loaded, idle),
+                      "job_state_during_load": [x["state"] for x in runs[n]],
+                      **_ws_summary([rd for x in runs[n] for rd in x["readers"]])}
+    out["configs"] = configs
+    main = configs[names[0]]  # the figures of the service as it ships, as before
+    out.update({"idle_p50_ms": main["idle"]["p50_ms"]["value"], "baseline_p99_ms": main["idle"]["p99_ms"]["value"],
+                "p50_ms": main["loaded"]["p50_ms"]["value"], "p99_ms": main["loaded"]["p99_ms"]["value"],
+                "p50_ratio": main["loaded"]["p50_ms"]["value"] / main["idle"]["p50_ms"]["value"],
+                "p99_ratio": main["p99_ratio_loaded_over_idle"]["value"],
+                "job_state_during_load": main["job_state_during_load"][-1], "ws_clients": ws_clients,
+                **{k: v for k, v in main.items() if k.startswith("ws_")}})
+    out["ratio"] = out["p99_ratio"]
+    if len(names) > 1:
+        before = [x["loaded"] for x in runs[names[1]]]
+        after = [x["loaded"] for x in runs[names[0]]]
+        out["loaded_p99_after_over_before"] = latency.ratio(after, before)
+        out["loaded_p50_after_over_before"] = latency.ratio(after, before, q=50)
+    out["loadavg_1min_at_end"] = os.getloadavg()[0]
     return out

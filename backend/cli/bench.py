@@ -73,7 +73,8 @@ def _api(args) -> int:
     from backend.bench import api
 
     return _emit(args, api.run(seconds=args.seconds, rate_hz=args.rate_hz, ws_clients=args.ws_clients,
-                               e2e=not args.no_e2e, load=not args.no_load,
+                               e2e=not args.no_e2e, load=not args.no_load, repeats=args.repeats,
+                               baseline=not args.no_baseline, baseline_root=args.baseline_root,
                                placement_error_mm=args.placement_error_mm, progress=progress(args)))
 
 
@@ -175,6 +176,11 @@ def register(sub) -> None:
     a.add_argument("--ws-clients", type=int, default=5)
     a.add_argument("--no-e2e", action="store_true", help="skip the 5 x 5 grid end-to-end run")
     a.add_argument("--no-load", action="store_true", help="skip the load and WebSocket phases")
+    a.add_argument("--repeats", type=int, default=3, help="service starts per configuration (interleaved)")
+    a.add_argument("--no-baseline", action="store_true",
+                   help="skip the in-process simulator baseline (the configuration before the sim process)")
+    a.add_argument("--baseline-root", default=None, metavar="DIR",
+                   help="baseline: the service of another checkout (e.g. the code before a change), default device")
     a.add_argument("--placement-error-mm", type=float, default=5.0,
                    help="simulated operator's placement error in the end-to-end run")
     add_output_flags(a)

@@ -81,7 +81,7 @@ def _serve(args) -> int:
     tls = {"ssl_certfile": settings.tls_cert, "ssl_keyfile": settings.tls_key} if settings.tls else {}
     try:
         uvicorn.run(create_app(settings, auth=auth), host=settings.host, port=settings.port, log_level="info",
-                    timeout_graceful_shutdown=1, **tls)
+                    timeout_graceful_shutdown=1, ws_per_message_deflate=False, **tls)
     finally:
         if view is not None:
             view.terminate()

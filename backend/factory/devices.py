@@ -1,6 +1,9 @@
 """The ONE place where "simulated or real devices" is decided, from the ``device`` setting.
 
-    sim                          in-process simulator, real time (``sim_detectors`` detectors)
+    sim                          the simulator in its own process, real time, over loopback TCP
+                                 (backend/factory/sim_process.py: the service's loop only moves bytes;
+                                 ``sim_detectors`` detectors)
+    sim#inprocess                in-process simulator, real time (on the service's event loop)
     sim#lockstep                 in-process simulator, time advanced by the host (tests, batch work)
     URL_TX,URL_DET               two serial links: device paths (/dev/ttyUSB0, a pty's /dev/pts/N),
                                  socket://host:port, loop:// -- anything serial.serial_for_url opens
@@ -20,7 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from urllib.parse import parse_qs, urlsplit
 
-from api_schema.protocol import MAX_DETECTORS
+from api_schema.protocol import DETECTOR_NAMES, MAX_DETECTORS
 from backend.devices.clock import Clock, LockstepClock, RealTimeClock
 from backend.devices.detector import DetectorDriver
 from backend.devices.executor import DeviceExecutor
@@ -29,11 +32,14 @@ from backend.devices.transport import SerialTransport, Transport
 from backend.emulator.core import EmulatorCore
 from backend.emulator.worlds import sim_world
 from backend.factory.inprocess import InProcessEmulator
+from backend.factory.sim_process import SimProcess
 
 LOCKSTEP_SUFFIX = "#lockstep"
+IN_PROCESS = "sim#inprocess"
+DEFAULT_WORLD = "backend.emulator.worlds:sim_world"
 FORMS = (f"accepted: 'sim', 'URL_TX,URL_DET' (e.g. '/dev/ttyUSB0,/dev/ttyUSB1'; more detectors: "
          f"'URL_TX,URL_DET0,URL_DET1,...', up to {MAX_DETECTORS}) or 'socket://host:PORT[?detectors=N]', each "
-         f"optionally followed by {LOCKSTEP_SUFFIX}")
+         f"optionally followed by {LOCKSTEP_SUFFIX}; or '{IN_PROCESS}'")
 
 
 @dataclass(frozen=True)
@@ -41,6 +47,12 @@ class DeviceSetting:
     kind: str  # "sim" or "serial"
     lockstep: bool
     urls: tuple[str, ...] | None = None  # serial: the transmitter's link, then one per detector
+    on_loop: bool = False  # sim#inprocess: real time, but on the service's event loop
+
+    @property
+    def in_process(self) -> bool:
+        """sim: simulated in this process (lockstep always is), not in a process of its own."""
+        return self.lockstep or self.on_loop
 
     @property
     def n_detectors(self) -> int | None:
@@ -75,6 +87,8 @@ def parse_device_setting(setting: str) -> DeviceSetting:
         text = text[: -len(LOCKSTEP_SUFFIX)]
     if text == "sim":
         return DeviceSetting("sim", lockstep)
+    if text == IN_PROCESS:
+        return DeviceSetting("sim", lockstep, on_loop=True)
     parts = [s.strip() for s in text.split(",")]
     if len(parts) == 1 and parts[0].startswith("socket://"):
         return DeviceSetting("serial", lockstep, _socket_shorthand(setting, parts[0]))
@@ -94,7 +108,12 @@ class Devices:
     detectors: list[DetectorDriver]
     clock: Clock
     description: str
-    emulator: InProcessEmulator | None = None
+    emulator: InProcessEmulator | SimProcess | None = None
+
+    @property
+    def world(self):
+        """The simulated world (a WorldProxy when it runs in its own process); None on hardware."""
+        return getattr(self.emulator, "world", None)
 
     def __post_init__(self) -> None:
         if isinstance(self.detectors, DetectorDriver):  # Devices(tx, det, clock, ...) as with one detector
@@ -114,9 +133,11 @@ class Devices:
     async def connect(self, keep_trying: bool = False) -> None:
         """Connect every link. ``keep_trying``: a device that is not there does not raise; its link
         keeps reconnecting in the background (with backoff) and reports itself as reconnecting."""
-        if self.emulator is not None:
-            self.emulator.start()
         try:
+            if isinstance(self.emulator, SimProcess):
+                await self.emulator.start()  # spawn the simulator process, wait for its ports
+            elif self.emulator is not None:
+                self.emulator.start()
             for driver in self.drivers:
                 await driver.connect(keep_trying=keep_trying)
             if isinstance(self.clock, LockstepClock) and all(d.connected for d in self.drivers):
@@ -143,7 +164,7 @@ class Devices:
 
 
 def build_devices(setting: str, clock: Clock, tx_transport: Transport, det_transports: list[Transport], *,
-                  timeout_s: float | None = None, emulator: InProcessEmulator | None = None) -> Devices:
+                  timeout_s: float | None = None, emulator: InProcessEmulator | SimProcess | None = None) -> Devices:
     """The drivers over given transports (detector i on ``det_transports[i]``), the lockstep clock
     attached to all of them."""
     tx = TransmitterDriver(tx_transport, clock.now, timeout_s)
@@ -154,11 +175,22 @@ def build_devices(setting: str, clock: Clock, tx_transport: Transport, det_trans
 
 
 def open_devices(setting: str, *, world=None, seed: int = 0, timeout_s: float | None = None,
-                 baudrate: int = 115200, sim_detectors: int = 1) -> Devices:
-    """Build (not yet connect) the drivers for ``setting``. "sim" only: ``world`` (its detector slots
-    decide how many detectors there are), else the default world with ``sim_detectors`` detectors."""
+                 baudrate: int = 115200, sim_detectors: int = 1,
+                 world_builder: tuple[str, dict] | None = None) -> Devices:
+    """Build (not yet connect) the drivers for ``setting``. "sim" only: ``world`` (in process; its
+    detector slots decide how many detectors there are), else the default world with
+    ``sim_detectors`` detectors; ``world_builder`` ("module:function", kwargs) builds it in the
+    simulator's own process (plain "sim"), which then has ``sim_detectors`` detectors too."""
     cfg = parse_device_setting(setting)
     clock = LockstepClock() if cfg.lockstep else RealTimeClock()
+    if cfg.kind == "sim" and not cfg.in_process:
+        if world is not None:
+            raise ValueError(f"device setting {setting!r}: a world object is simulated in this process only: "
+                             f"use {IN_PROCESS!r} or {LOCKSTEP_SUFFIX!r}, or pass world_builder")
+        builder = world_builder or (DEFAULT_WORLD, {"seed": seed, "n_detectors": sim_detectors})
+        emulator = SimProcess(*builder, links=("tx", *DETECTOR_NAMES[:sim_detectors]))
+        transports = [emulator.transports[link] for link in emulator.links]
+        return build_devices(setting, clock, transports[0], transports[1:], timeout_s=timeout_s, emulator=emulator)
     if cfg.kind == "sim":
         world = world if world is not None else sim_world(seed, n_detectors=sim_detectors)
         emulator = InProcessEmulator(EmulatorCore(world, lockstep=cfg.lockstep))

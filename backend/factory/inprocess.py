@@ -24,6 +24,10 @@ class InProcessEmulator:
                            for link in core.links}
         self._pacer: asyncio.Task | None = None
 
+    @property
+    def world(self):
+        return self.core.world
+
     def _deliver(self, outs: dict[str, bytes]) -> None:
         for link, data in outs.items():
             self.transports[link].push(data)

@@ -37,9 +37,15 @@ def build_world(settings: Settings) -> World:
                       n_detectors=settings.sim_detectors)
 
 
+def world_from_sim_settings(**sim_settings) -> World:
+    """``build_world`` from the ``sim_*`` settings alone: what the simulator's own process is given
+    (backend/factory/sim_process.py), so it simulates the floor the service was configured with."""
+    return build_world(Settings(**sim_settings))
+
+
 def device_setting(settings: Settings, device: str | None = None) -> str:
     text = (device or settings.device).strip()
-    if text == "sim" and not settings.sim_realtime:
+    if text in ("sim", "sim#inprocess") and not settings.sim_realtime:
         return "sim#lockstep"
     return text
 
@@ -172,11 +178,14 @@ async def open_node(settings: Settings, publish, device: str | None = None, keep
     is not there yet gives a node whose links keep reconnecting in the background (health
     degraded) instead of an error; a malformed setting is always an error (ValueError)."""
     setting = device_setting(settings, device)
-    world = build_world(settings) if parse_device_setting(setting).kind == "sim" else None
-    devices = open_devices(setting, world=world, seed=settings.sim_seed, sim_detectors=settings.sim_detectors)
+    cfg = parse_device_setting(setting)
+    world = build_world(settings) if cfg.kind == "sim" and cfg.in_process else None
+    sim_settings = settings.model_dump(mode="json", include={k for k in Settings.model_fields if k.startswith("sim_")})
+    devices = open_devices(setting, world=world, seed=settings.sim_seed, sim_detectors=settings.sim_detectors,
+                           world_builder=(f"{__name__}:world_from_sim_settings", sim_settings))
     devices.transmitter.telemetry_wanted = True  # switched on in every session (_after_connect)
     await devices.connect(keep_trying=keep_trying)
-    return DeviceNode(devices, world, publish)
+    return DeviceNode(devices, devices.world, publish)
 
 
 async def service_devices(settings: Settings, publish) -> dict:

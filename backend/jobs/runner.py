@@ -365,8 +365,11 @@ class JobRunner(LiveRequests):
                     elif isinstance(msg, m.AskOperator):
                         await self._ask_operator(job.id, msg, executor, job.spec, c)
                     elif isinstance(msg, m.RecordPoint):
-                        self.repo.record_point(job.id, msg.index, state=msg.state, readings=msg.readings,
-                                               documents=msg.documents, attempts=msg.attempts, **msg.values)
+                        # a point's thousands of reading rows, its JSON documents and the durable commit
+                        # (fsync) run in a worker thread: the event loop serves the API meanwhile
+                        await asyncio.to_thread(self.repo.record_point, job.id, msg.index, state=msg.state,
+                                                readings=msg.readings, documents=msg.documents,
+                                                attempts=msg.attempts, **msg.values)
                         self._set(job.id, current_point=msg.index)
                     elif isinstance(msg, m.UpdateResult):
                         self.repo.merge_result(job.id, msg.values)

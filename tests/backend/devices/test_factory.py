@@ -17,6 +17,7 @@ from tests.backend.devices.harness import make_world
 @pytest.mark.parametrize(("setting", "expected"), [
     ("sim", DeviceSetting("sim", False)),
     ("sim#lockstep", DeviceSetting("sim", True)),
+    ("sim#inprocess", DeviceSetting("sim", False, on_loop=True)),
     ("/dev/ttyUSB0,/dev/ttyUSB1", DeviceSetting("serial", False, ("/dev/ttyUSB0", "/dev/ttyUSB1"))),
     ("socket://127.0.0.1:7000", DeviceSetting("serial", False, ("socket://127.0.0.1:7000",
                                                                 "socket://127.0.0.1:7001"))),
@@ -102,7 +103,7 @@ def test_the_emulator_over_tcp_in_lockstep():
 
 def test_real_time_in_process_simulator_paces_itself_and_refuses_sim_advance():
     async def main():
-        async with open_devices("sim", world=make_world(), timeout_s=5.0) as devices:
+        async with open_devices("sim#inprocess", world=make_world(), timeout_s=5.0) as devices:
             await devices.transmitter.move_to(0.05)
             got = await devices.executor().execute(m.WaitFor(("move_done",), timeout_s=30.0))
             try:
