@@ -86,6 +86,40 @@ class _Server:
             self.proc.wait()
 
 
+def _cpu_s(pid: int) -> float:
+    """CPU time (user + system) of a process so far, from /proc (0 where there is none)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(") ", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        return [int(k) for t in Path(f"/proc/{pid}/task").iterdir() for k in (t / "children").read_text().split()]
+    except OSError:
+        return []
+
+
+class _Cpu:
+    """CPU seconds per wall second of the service process and of its children (the simulator
+    process) over a phase: the work the service does, whatever else the machine runs."""
+
+    def __init__(self, pid: int):
+        self.pid = pid
+
+    def __enter__(self):
+        self.t0, self.own0 = time.monotonic(), _cpu_s(self.pid)
+        self.kids0 = {k: _cpu_s(k) for k in _children(self.pid)}
+        return self
+
+    def __exit__(self, *exc):
+        dt = time.monotonic() - self.t0
+        self.service = (_cpu_s(self.pid) - self.own0) / dt
+        self.children = sum(_cpu_s(k) - self.kids0.get(k, 0.0) for k in _children(self.pid)) / dt
+
+
 def _load(base: str, paths: list[str], rate_hz: float, seconds: float) -> np.ndarray:
     """Open-loop schedule: request i is due at t0 + i / rate; latency counts from its due time."""
     n = int(rate_hz * seconds)
@@ -251,7 +285,8 @@ def _one_run(env: dict, seconds: float, rate_hz: float, ws_clients: int, progres
             token = srv.token()
             paths = ["/api/v1/health", "/api/v1/jobs", "/api/v1/devices"]
             progress(f"  idle: {rate_hz:g} GET/s for {seconds:g} s ...")
-            idle = _load(base, paths, rate_hz, seconds)
+            with _Cpu(srv.proc.pid) as cpu_idle:
+                idle = _load(base, paths, rate_hz, seconds)
             ctx = multiprocessing.get_context("spawn")
             ready, stop, results = ctx.Event(), ctx.Event(), ctx.Queue()
             clients = ctx.Process(target=_ws_clients, args=(base.replace("http", "ws") + "/api/v1/stream", ws_clients,
@@ -266,14 +301,17 @@ def _one_run(env: dict, seconds: float, rate_hz: float, ws_clients: int, progres
             jp = [f"/api/v1/jobs/{job['id']}", f"/api/v1/jobs/{job['id']}/points"]
             progress(f"  loaded: {rate_hz:g} GET/s for {seconds:g} s while job {job['id']} runs, "
                      f"{ws_clients} WebSocket clients (own process) ...")
-            loaded = _load(base, paths + jp, rate_hz, seconds)
+            with _Cpu(srv.proc.pid) as cpu_loaded:
+                loaded = _load(base, paths + jp, rate_hz, seconds)
             state = httpx.get(base + f"/api/v1/jobs/{job['id']}").json()["state"]
             httpx.post(base + f"/api/v1/jobs/{job['id']}/cancel", headers=auth)
             time.sleep(0.5)
             stop.set()
             readers = results.get(timeout=60)
             clients.join(10)
-    return {"idle": idle, "loaded": loaded, "readers": readers, "state": state}
+    return {"idle": idle, "loaded": loaded, "readers": readers, "state": state,
+            "cpu": {"idle_service": cpu_idle.service, "idle_sim_process": cpu_idle.children,
+                    "loaded_service": cpu_loaded.service, "loaded_sim_process": cpu_loaded.children}}
 
 
 def _ws_summary(readers: list[dict]) -> dict:
@@ -308,6 +346,7 @@ def _load_phase(seconds: float, rate_hz: float, ws_clients: int, repeats: int, c
                       "loaded_p99_ms_per_run": [_percentiles_ms(x)["p99_ms"] for x in loaded],
                       "p99_ratio_loaded_over_idle": latency.ratio(loaded, idle),
                       "job_state_during_load": [x["state"] for x in runs[n]],
+                      "cpu_s_per_s": {k: float(np.mean([x["cpu"][k] for x in runs[n]])) for k in runs[n][0]["cpu"]},
                       **_ws_summary([rd for x in runs[n] for rd in x["readers"]])}
     out["configs"] = configs
     main = configs[names[0]]  # the figures of the service as it ships, as before

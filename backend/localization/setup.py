@@ -20,16 +20,27 @@ known to about s_p / L_1, after two or three the pose is fixed to the placement 
 the windows shrink to the placement tolerance plus 3 sigma of the predicted bearing — never
 wider than the tolerance window. A point not found in its window is searched again in a widened
 one (``widened``: three times as wide, at least the tolerance window) before it is given up.
+
+The registration weighs every located point with the placement tolerance (sigma = placement / 2,
+a uniform disc), which is what the operator promises, not what they did: an operator who puts the
+detector within 20 mm of its mark leaves the pose 2.5x better known than a 50 mm tolerance says,
+and every later window 3 sigma too wide paid that on each of the remaining points (bench setup:
+about 0.1 s a point, a third of the extra time). So once the located points over-determine the
+pose (``MIN_SCATTER_POINTS``), the covariance is scaled by the a posteriori variance factor of
+their residuals about the registered pose (least squares' s0^2 = chi^2 / dof, dof = 2N - 3), taken
+at its one-sided 95 % upper bound (chi-square) and never above 1: windows shrink only as far as
+the scatter of the points shows, and the next point's own placement is still covered in full.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy.stats import chi2
 
-from backend.localization.geometry import window_half_width_rad
+from backend.localization.geometry import window_half_width_rad, wrap_rad
 from backend.localization.pose import Pose, register_pose
 
 MIN_SIGMA_MM = 1.0  # a tolerance of 0 (pose known) still needs a finite prior
@@ -37,6 +48,33 @@ MIN_SIGMA_RAD = 1e-4
 N_SIGMA = 3.0
 WIDEN_FACTOR = 3.0
 DISTANCE_SIGMA_M = 0.002  # a measured distance (slope method), as register_pose's default
+MIN_SCATTER_POINTS = 4  # located points before their scatter scales the pose covariance (dof = 2N - 3 >= 5)
+SIGMA_BEARING_RAD = 5e-6  # register_pose's bearing sigma
+
+
+def placement_variance_factor(pose: Pose, located: list, placement_sigma_mm: float) -> float:
+    """One-sided 95 % upper bound of the a posteriori variance factor of the located points'
+    residuals about ``pose`` (module docstring), at most 1; 1 with fewer than MIN_SCATTER_POINTS.
+    A distance that was only predicted (the fast path's large sigma) adds no residual, nor a degree
+    of freedom."""
+    n = len(located)
+    if n < MIN_SCATTER_POINTS:
+        return 1.0
+    pts = np.array([r[:2] for r in located], dtype=float)
+    dist_mm = 1000.0 * np.array([r[2] for r in located], dtype=float)
+    bearing = np.array([r[3] for r in located], dtype=float)
+    sigma_l_mm = 1000.0 * np.array([r[4] if len(r) > 4 else DISTANCE_SIGMA_M for r in located], dtype=float)
+    measured = sigma_l_mm < placement_sigma_mm  # ranges that say something about the placement
+    dof = n + int(measured.sum()) - 3
+    if dof < 2 * MIN_SCATTER_POINTS - 3:
+        return 1.0
+    dx, dy = pts[:, 0] - pose.x_mm, pts[:, 1] - pose.y_mm
+    s_l = np.sqrt(sigma_l_mm ** 2 + placement_sigma_mm ** 2)
+    s_b = np.sqrt(SIGMA_BEARING_RAD ** 2 + (placement_sigma_mm / dist_mm) ** 2)
+    r_l = ((np.hypot(dx, dy) - dist_mm) / s_l)[measured]
+    r_b = wrap_rad(np.arctan2(dy, dx) - pose.heading_rad - bearing) / s_b
+    s2 = float(np.sum(r_l ** 2) + np.sum(r_b ** 2)) / dof
+    return min(1.0, dof * s2 / float(chi2.ppf(0.05, dof)))
 
 
 @dataclass(frozen=True)
@@ -97,6 +135,7 @@ class PoseTracker:
 
     def __post_init__(self) -> None:
         self.pose = self.entered.pose()
+        self.variance_factor = 1.0
 
     @property
     def registered(self) -> bool:
@@ -114,11 +153,14 @@ class PoseTracker:
             self.pose = self.entered.pose()
             return self.pose
         xy = np.array([r[:2] for r in self.located])
-        self.pose = register_pose(xy, [r[2] for r in self.located], [r[3] for r in self.located],
-                                  sigma_distance_m=np.array([r[4] for r in self.located]),
-                                  placement_sigma_mm=max(self.placement_mm, 1.0) / 2,
-                                  guess=self.pose if self.registered and len(self.located) > 1 else None,
-                                  prior=self.entered.pose(), prior_sigma=self.entered.prior_sigma())
+        placement_sigma_mm = max(self.placement_mm, 1.0) / 2
+        pose = register_pose(xy, [r[2] for r in self.located], [r[3] for r in self.located],
+                             sigma_distance_m=np.array([r[4] for r in self.located]),
+                             placement_sigma_mm=placement_sigma_mm,
+                             guess=self.pose if self.registered and len(self.located) > 1 else None,
+                             prior=self.entered.pose(), prior_sigma=self.entered.prior_sigma())
+        self.variance_factor = placement_variance_factor(pose, self.located, placement_sigma_mm)
+        self.pose = replace(pose, cov=pose.cov * self.variance_factor)
         return self.pose
 
     def reset(self, entered: EnteredPose | None = None) -> None:
@@ -131,6 +173,7 @@ class PoseTracker:
         self.entered = entered
         self.located = []
         self.pose = entered.pose()
+        self.variance_factor = 1.0
 
     def window(self, x_mm: float, y_mm: float) -> Window:
         """The window for a planned point: the tolerance window until a point is located, then
