@@ -53,8 +53,8 @@ class _Server:
     """``laseralign serve`` as its own process, as in the field: the benchmark's clients (this
     process and the WebSocket process) do not share its interpreter."""
 
-    def __init__(self, port: int, db_url: str, env: dict | None = None):
-        self.port, self.db_url, self.env = port, db_url, dict(env or {})
+    def __init__(self, port: int, db_url: str, env: dict | None = None, loop_log: Path | None = None):
+        self.port, self.db_url, self.env, self.loop_log = port, db_url, dict(env or {}), loop_log
         self.proc: subprocess.Popen | None = None
 
     def token(self) -> str:
@@ -62,19 +62,21 @@ class _Server:
                               capture_output=True, text=True, check=True).stdout.strip()
 
     def __enter__(self):
-        env = {**os.environ, "LASERALIGN_SIM_REALTIME": "true", **self.env}
-        self.proc = subprocess.Popen([sys.executable, "-m", "backend.cli", "serve", "--port", str(self.port),
-                                      "--db", self.db_url, "--no-viser"], env=env, stdout=subprocess.DEVNULL,
-                                     stderr=subprocess.DEVNULL)
+        root = str(Path(__file__).resolve().parents[2])  # this checkout, unless the configuration names another
+        env = {**os.environ, "LASERALIGN_SIM_REALTIME": "true", "PYTHONPATH": root, **self.env}
+        serve = ["serve", "--port", str(self.port), "--db", self.db_url, "--no-viser"]
+        watch = [str(Path(__file__).with_name("loopwatch.py")), str(self.loop_log)] if self.loop_log else []
+        self.proc = subprocess.Popen([sys.executable, *(watch or ["-m", "backend.cli"]), *serve], env=env,
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         t0 = time.monotonic()
         while True:
             try:
                 httpx.get(f"http://127.0.0.1:{self.port}/api/v1/health", timeout=1.0)
                 return self
             except httpx.HTTPError:
-                if self.proc.poll() is not None or time.monotonic() - t0 > 60:
+                if self.proc.poll() is not None or time.monotonic() - t0 > 180:
                     self.__exit__()
-                    raise RuntimeError("the service did not start within 60 s") from None
+                    raise RuntimeError("the service did not start within 180 s") from None
                 time.sleep(0.05)
 
     def __exit__(self, *exc):
@@ -281,12 +283,15 @@ def _one_run(env: dict, seconds: float, rate_hz: float, ws_clients: int, progres
     with tempfile.TemporaryDirectory() as d:
         port = _free_port()
         base = f"http://127.0.0.1:{port}"
-        with _Server(port, f"sqlite:///{Path(d) / 'bench.sqlite'}", env) as srv:
+        loop_log = Path(d) / "loop.jsonl"
+        with _Server(port, f"sqlite:///{Path(d) / 'bench.sqlite'}", env, loop_log) as srv:
             token = srv.token()
+            srv.proc.send_signal(signal.SIGUSR1)  # the loop figures from here on (start-up apart)
             paths = ["/api/v1/health", "/api/v1/jobs", "/api/v1/devices"]
             progress(f"  idle: {rate_hz:g} GET/s for {seconds:g} s ...")
             with _Cpu(srv.proc.pid) as cpu_idle:
                 idle = _load(base, paths, rate_hz, seconds)
+            srv.proc.send_signal(signal.SIGUSR1)
             ctx = multiprocessing.get_context("spawn")
             ready, stop, results = ctx.Event(), ctx.Event(), ctx.Queue()
             clients = ctx.Process(target=_ws_clients, args=(base.replace("http", "ws") + "/api/v1/stream", ws_clients,
@@ -303,15 +308,27 @@ def _one_run(env: dict, seconds: float, rate_hz: float, ws_clients: int, progres
                      f"{ws_clients} WebSocket clients (own process) ...")
             with _Cpu(srv.proc.pid) as cpu_loaded:
                 loaded = _load(base, paths + jp, rate_hz, seconds)
+            srv.proc.send_signal(signal.SIGUSR1)
             state = httpx.get(base + f"/api/v1/jobs/{job['id']}").json()["state"]
             httpx.post(base + f"/api/v1/jobs/{job['id']}/cancel", headers=auth)
             time.sleep(0.5)
             stop.set()
             readers = results.get(timeout=60)
             clients.join(10)
-    return {"idle": idle, "loaded": loaded, "readers": readers, "state": state,
-            "cpu": {"idle_service": cpu_idle.service, "idle_sim_process": cpu_idle.children,
-                    "loaded_service": cpu_loaded.service, "loaded_sim_process": cpu_loaded.children}}
+        loop = _loop_phases(loop_log)
+    return {"loop": loop, "idle": idle, "loaded": loaded, "readers": readers, "state": state,
+            "cpu": {"idle_service": cpu_idle.service, "idle_children": cpu_idle.children,
+                    "loaded_service": cpu_loaded.service, "loaded_children": cpu_loaded.children}}
+
+
+def _loop_phases(path: Path) -> dict:
+    """The loop watch's figures of the idle and the loaded phase (backend/bench/loopwatch.py)."""
+    for _ in range(50):  # the service writes them when it gets the signal
+        lines = path.read_text().splitlines() if path.exists() else []
+        if len(lines) >= 3:
+            return {"idle": json.loads(lines[1]), "loaded": json.loads(lines[2])}
+        time.sleep(0.1)
+    return {}
 
 
 def _ws_summary(readers: list[dict]) -> dict:
@@ -322,6 +339,23 @@ def _ws_summary(readers: list[dict]) -> dict:
             "ws_host_time_steps_per_client": [s for _, _, s in losses],
             "ws_dropped_per_client": [r.get("dropped", 0) for r in readers],
             "ws_samples_lost": int(max(counts) - min(counts) + sum(m for m, _, _ in losses)) if counts else None}
+
+
+def _loop_summary(loops: list[dict]) -> dict:
+    """Per phase, over the rounds: callbacks over 2/5/10 ms of loop-thread CPU per second, the
+    longest, the loop's CPU share, and the callbacks that used the most of it (last round)."""
+    out = {}
+    for phase in ("idle", "loaded"):
+        got = [lp[phase] for lp in loops if phase in lp]
+        if not got:
+            continue
+        wall = sum(g["wall_s"] for g in got)
+        out[phase] = {"loop_cpu_s_per_s": float(np.mean([g["loop_cpu_s_per_s"] for g in got])),
+                      **{f"callbacks_over_{t}_ms_per_s": sum(g[f"callbacks_over_{t}_ms"] for g in got) / wall
+                         for t in (2, 5, 10)},
+                      "max_callback_ms": max(g["max_callback_ms"] for g in got),
+                      "cpu_ms_by_callback_last_round": got[-1]["cpu_ms_by_callback"]}
+    return out
 
 
 def _load_phase(seconds: float, rate_hz: float, ws_clients: int, repeats: int, configs_env: dict[str, dict],
@@ -347,6 +381,7 @@ def _load_phase(seconds: float, rate_hz: float, ws_clients: int, repeats: int, c
                       "p99_ratio_loaded_over_idle": latency.ratio(loaded, idle),
                       "job_state_during_load": [x["state"] for x in runs[n]],
                       "cpu_s_per_s": {k: float(np.mean([x["cpu"][k] for x in runs[n]])) for k in runs[n][0]["cpu"]},
+                      "loop": _loop_summary([x["loop"] for x in runs[n]]),
                       **_ws_summary([rd for x in runs[n] for rd in x["readers"]])}
     out["configs"] = configs
     main = configs[names[0]]  # the figures of the service as it ships, as before

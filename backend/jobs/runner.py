@@ -351,11 +351,10 @@ class JobRunner(LiveRequests):
         answer = None
         try:
             while True:
-                try:
-                    msg = plan.send(answer)
-                except StopIteration as stop:
+                ended, msg = await _plan_step(plan, answer)
+                if ended:
                     state, error, summary = final_state(self.repo.points(job.id))
-                    self.repo.merge_result(job.id, {**(stop.value or {}), "summary": summary})
+                    self.repo.merge_result(job.id, {**(msg or {}), "summary": summary})
                     self._set(job.id, state=state, prompt=None, error=error)
                     return
                 answer = None
@@ -407,6 +406,26 @@ class JobRunner(LiveRequests):
             await self._safe_state(job.id, executor)
             self._controls.pop(job.id, None)
             self.live.pop(job.id, None)  # the final LiveState is in the job's result
+
+
+def _send(plan, answer) -> tuple[bool, object]:
+    try:
+        return False, plan.send(answer)
+    except StopIteration as stop:  # a Future cannot carry StopIteration
+        return True, stop.value
+
+
+async def _plan_step(plan, answer) -> tuple[bool, object]:
+    """The plan's next message, computed in a worker thread: its numerics (localization fits, the
+    averaging, a point's trace documents) never hold the event loop for more than the GIL's switch
+    interval. (ended, the plan's return value) at its end. The step is awaited to its end even if
+    the job's task is cancelled, so the plan is never entered twice at once."""
+    fut = asyncio.get_running_loop().run_in_executor(None, _send, plan, answer)
+    try:
+        return await asyncio.shield(fut)
+    except asyncio.CancelledError:
+        await asyncio.wait({fut}, timeout=CLEANUP_TIMEOUT_S)
+        raise
 
 
 def _chain(first, second):
