@@ -40,6 +40,8 @@ from pathlib import Path
 import httpx
 import numpy as np
 
+from backend.bench import latency
+
 JOB_GRID = {"kind": "rectangular", "rows": 3, "columns": 3, "spacing_x_mm": 2500, "spacing_y_mm": 2500}
 
 
@@ -180,23 +182,6 @@ def _ws_clients(url: str, n: int, ready, stop, results) -> None:
     results.put(outs)
 
 
-def _losses(out: dict, period_s: float = 0.002) -> tuple[int, int, int]:
-    """(samples missing in the device's sample clock, gaps, steps of the host time base)."""
-    dev = np.asarray(out.get("device_times", []))
-    host = np.asarray(out.get("host_times", []))
-    if dev.size < 2:
-        return 0, 0, 0
-    d = np.diff(dev)
-    missing = np.rint(d / period_s).astype(int) - 1
-    gaps = int(np.sum(np.abs(d - period_s) > 1e-6))
-    steps = int(np.sum(np.abs(np.diff(host) - period_s) > 1e-6))
-    return int(np.sum(np.abs(missing))), gaps, steps
-
-
-def _percentiles_ms(lat: np.ndarray) -> dict:
-    return {"p50_ms": float(np.nanpercentile(lat, 50) * 1e3), "p99_ms": float(np.nanpercentile(lat, 99) * 1e3)}
-
-
 def _e2e_flatness(progress, placement_error_mm: float) -> dict:
     from api_schema.jobs import JobCreate, RectangularGrid, SimOperator
     from backend.analysis.flatness import evaluate_flatness
@@ -331,30 +316,10 @@ def _loop_phases(path: Path) -> dict:
     return {}
 
 
-def _ws_summary(readers: list[dict]) -> dict:
-    counts = [len(r.get("device_times", [])) for r in readers]
-    losses = [_losses(r) for r in readers]
-    return {"ws_samples_per_client": counts, "ws_gaps_per_client": [g for _, g, _ in losses],
-            "ws_missing_samples_per_client": [m for m, _, _ in losses],
-            "ws_host_time_steps_per_client": [s for _, _, s in losses],
-            "ws_dropped_per_client": [r.get("dropped", 0) for r in readers],
-            "ws_samples_lost": int(max(counts) - min(counts) + sum(m for m, _, _ in losses)) if counts else None}
-
-
-def _loop_summary(loops: list[dict]) -> dict:
-    """Per phase, over the rounds: callbacks over 2/5/10 ms of loop-thread CPU per second, the
-    longest, the loop's CPU share, and the callbacks that used the most of it (last round)."""
-    out = {}
-    for phase in ("idle", "loaded"):
-        got = [lp[phase] for lp in loops if phase in lp]
-        if not got:
-            continue
-        wall = sum(g["wall_s"] for g in got)
-        out[phase] = {"loop_cpu_s_per_s": float(np.mean([g["loop_cpu_s_per_s"] for g in got])),
-                      **{f"callbacks_over_{t}_ms_per_s": sum(g[f"callbacks_over_{t}_ms"] for g in got) / wall
-                         for t in (2, 5, 10)},
-                      "max_callback_ms": max(g["max_callback_ms"] for g in got),
-                      "cpu_ms_by_callback_last_round": got[-1]["cpu_ms_by_callback"]}
+def _pooled_ws(rounds: list[dict]) -> dict:
+    """Per-client lists of every round one after the other; the losses summed over the rounds."""
+    out = {k: [v for r in rounds for v in r[k]] for k in rounds[0] if k != "ws_samples_lost"}
+    out["ws_samples_lost"] = sum(r["ws_samples_lost"] or 0 for r in rounds)
     return out
 
 
@@ -362,8 +327,6 @@ def _load_phase(seconds: float, rate_hz: float, ws_clients: int, repeats: int, c
                 progress) -> dict:
     """``repeats`` rounds; in each, one service start per configuration (interleaved, so a change of
     the machine's load falls on both alike)."""
-    from backend.bench import latency
-
     out: dict = {"loadavg_1min_at_start": os.getloadavg()[0], "cpu_count": os.cpu_count(), "rate_hz": rate_hz,
                  "seconds": seconds, "repeats": repeats, "p99_target_ms": 25.0}
     names = list(configs_env)
@@ -377,12 +340,12 @@ def _load_phase(seconds: float, rate_hz: float, ws_clients: int, repeats: int, c
         idle, loaded = [x["idle"] for x in runs[n]], [x["loaded"] for x in runs[n]]
         configs[n] = {"device": configs_env[n]["LASERALIGN_DEVICE"],
                       "idle": latency.percentiles_ms(idle), "loaded": latency.percentiles_ms(loaded),
-                      "loaded_p99_ms_per_run": [_percentiles_ms(x)["p99_ms"] for x in loaded],
+                      "loaded_p99_ms_per_run": [latency.p50_p99_ms(x)["p99_ms"] for x in loaded],
                       "p99_ratio_loaded_over_idle": latency.ratio(loaded, idle),
                       "job_state_during_load": [x["state"] for x in runs[n]],
                       "cpu_s_per_s": {k: float(np.mean([x["cpu"][k] for x in runs[n]])) for k in runs[n][0]["cpu"]},
-                      "loop": _loop_summary([x["loop"] for x in runs[n]]),
-                      **_ws_summary([rd for x in runs[n] for rd in x["readers"]])}
+                      "loop": latency.loop_summary([x["loop"] for x in runs[n]]),
+                      **_pooled_ws([latency.ws_summary(x["readers"]) for x in runs[n]])}
     out["configs"] = configs
     main = configs[names[0]]  # the figures of the service as it ships, as before
     out.update({"idle_p50_ms": main["idle"]["p50_ms"]["value"], "baseline_p99_ms": main["idle"]["p99_ms"]["value"],

@@ -15,7 +15,7 @@ from collections.abc import Callable
 
 from backend.devices.transport import TransportClosed
 
-CLOSE_WAIT_S = 0.5
+CLOSE_WAIT_S = 0.2  # the service gives a device 1 s to close, the simulator process included
 
 
 class TcpTransport:

@@ -58,15 +58,16 @@ def test_sim_is_its_own_process_and_the_other_forms_stay_in_process():
         open_devices("sim", world=object())
 
 
-def test_the_sim_process_streams_every_sample_over_tcp_and_ends_with_close():
+def test_the_sim_process_serves_every_device_streams_every_sample_and_ends_with_close():
     async def main():
         published = []
-        node = await open_node(Settings(), published.append)
+        node = await open_node(Settings(sim_detectors=2), published.append)
         sim = node.devices.emulator
         pid = sim.proc.pid
         try:
             assert isinstance(node.devices.transmitter.transport, TcpTransport) and pid != os.getpid()
-            assert alive(pid) and node.link_health()["ok"]
+            assert sim.links == ("tx", "det", "det1")  # one connection per device, detectors included
+            assert alive(pid) and node.link_health()["ok"] and all(d.connected for d in node.devices.drivers)
             truth = node.world.truth()  # the sim routes' view of the child's world
             for _ in range(10):  # a second of telemetry, in chunks
                 await node.execute(m.Wait(0.1))
