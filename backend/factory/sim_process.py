@@ -30,6 +30,7 @@ import logging
 import subprocess
 import sys
 import threading
+from pathlib import Path
 from typing import Any
 
 from backend.devices.tcp import TcpTransport
@@ -39,6 +40,7 @@ HOST = "127.0.0.1"
 START_TIMEOUT_S = 60.0
 RESTART_FIRST_S, RESTART_MAX_S = 0.5, 5.0
 STOP_WAIT_S = 0.5
+CODE_ROOT = Path(__file__).resolve().parents[2]
 
 
 class SimProcessError(RuntimeError):
@@ -70,7 +72,8 @@ class SimProcess:
     def _spawn(self) -> None:
         """Start a child and wait for its ports (blocking: run it in a thread)."""
         proc = subprocess.Popen([sys.executable, "-m", "backend.factory.sim_child"], stdin=subprocess.PIPE,
-                                stdout=subprocess.PIPE, text=True, bufsize=1, start_new_session=True)
+                                stdout=subprocess.PIPE, text=True, bufsize=1, start_new_session=True,
+                                cwd=CODE_ROOT)  # the child runs this very checkout's code
         spec = {"world_builder": self.world_builder, "world_kwargs": self.world_kwargs}
         try:
             proc.stdin.write(json.dumps(spec) + "\n")
