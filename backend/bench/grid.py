@@ -29,6 +29,7 @@ from collections.abc import Callable
 import numpy as np
 
 from api_schema.jobs import JobCreate, SimOperator
+from backend.analysis.uncertainty import InstrumentSpec
 from backend.bench.accuracy import WARM_FOR_S, instrument_for, true_minimum_zone_mm
 from backend.bench.jobsim import run_job
 from backend.bench.localize import detector_template
@@ -69,7 +70,8 @@ def _one(world, spec: JobCreate, options: GridOptions, seed: int) -> dict:
     floor = world.floor_sim.floor if world.floor_sim else Floor()
     res = job_results(run.points, None, revisits=run.result.get("drift_revisits"), correct=spec.drift_correct,
                       point_stats=run.result.get("point_stats"), placement_radius_mm=spec.operator.placement_error_mm,
-                      n_samples=200, seed=seed, instrument=instrument_for(floor))
+                      n_samples=200, seed=seed,
+                      instrument=instrument_for(floor, InstrumentSpec.local_slope_rms_mm_per_m))
     mz = res["references"]["minimum-zone"]
     x, y = np.array([p.x_mm for p in ok]), np.array([p.y_mm for p in ok])
     truth = true_minimum_zone_mm(x, y, world.surface.height_mm(x, y))

@@ -122,7 +122,10 @@ def tolerance_window(entered: EnteredPose, pose: Pose, x_mm: float, y_mm: float,
     else:
         half = (entered.heading_tolerance_rad + math.asin(min(1.0, p_tol_m / d))
                 + math.atan(placement_mm / 1000.0 / d))
-    return Window(bearing, d, min(half, math.pi), p_tol_m + placement_mm / 1000.0, True)
+    # a pose entered with no tolerance at all (known from an earlier set-up) gives a narrow window:
+    # the normal search safety, and the fast path once a point is located
+    wide = entered.heading_rad is None or entered.heading_tolerance_rad > 0 or entered.position_tolerance_mm > 0
+    return Window(bearing, d, min(half, math.pi), p_tol_m + placement_mm / 1000.0, wide)
 
 
 @dataclass
@@ -185,7 +188,7 @@ class PoseTracker:
         half = window_half_width_rad(d, self.placement_mm, sigma_b, N_SIGMA)
         d_tol = N_SIGMA * self.pose.sigma_distance_m(x_mm, y_mm) + self.placement_mm / 1000.0
         if half >= wide.half_width_rad:
-            return Window(bearing, d, wide.half_width_rad, min(d_tol, wide.distance_tolerance_m), True)
+            return Window(bearing, d, wide.half_width_rad, min(d_tol, wide.distance_tolerance_m), wide.wide)
         return Window(bearing, d, half, min(d_tol, wide.distance_tolerance_m), False)
 
     def widened(self, w: Window, x_mm: float, y_mm: float) -> Window:
