@@ -13,6 +13,7 @@ from pydantic import BaseModel, TypeAdapter
 
 from api_schema.automation import DeliveryPublic, WebhookCreate, WebhookPublic, WebhooksPublic
 from api_schema.jobs import FINAL_STATES, GridPoint, JobCreate, JobPublic, JobsPublic, PointPublic
+from api_schema.live import LiveFoot, LiveState
 from api_schema.sim import SimAdjust, SimAdjustDisc, SimAdjustFoot
 from api_schema.workbench import (
     AssetCreate,
@@ -152,6 +153,29 @@ class Routes:
         return self._run(Call("GET", f"/api/v1/jobs/{job_id}/report.pdf",
                               params={"reference": reference, "evaluation": evaluation}, model="bytes"))
 
+    # ---- live levelling jobs (issue 13, docs/levelling.md) ---------------------------------
+    def create_live_job(self, feet: list[LiveFoot | dict], tolerance_mm: float | None = None,
+                        reference: str = "minimum-shim", idempotency_key: str | None = None,
+                        **spec: Any) -> JobPublic:
+        """``POST /jobs`` of kind "live": one detector per foot, the transmitter cycling between them.
+        ``spec`` takes any other JobCreate field (shim_set_mm, duration_s, unattended, transmitter_x_mm...)."""
+        body = JobCreate(kind="live", feet=[f if isinstance(f, LiveFoot) else LiveFoot.model_validate(f)
+                                            for f in feet],
+                         tolerance_mm=tolerance_mm, reference=reference, **spec)
+        return self.create_job(body, idempotency_key=idempotency_key)
+
+    def live(self, job_id: int) -> LiveState:
+        """The live job's state now: per foot height, deviation, shim, in_tolerance and the age of the value."""
+        return self._run(Call("GET", f"/api/v1/jobs/{job_id}/live", model=LiveState))
+
+    def stop(self, job_id: int) -> JobPublic:
+        """End a live job: its final state is recorded as a measurement (one point per foot)."""
+        return self._run(Call("POST", f"/api/v1/jobs/{job_id}/stop", model=JobPublic))
+
+    def soft_foot(self, job_id: int, label: str) -> dict:
+        """Start the guided soft-foot check of one foot (prompts in LiveState.soft_foot; ``confirm`` each)."""
+        return self._run(Call("POST", f"/api/v1/jobs/{job_id}/soft-foot", body={"label": label}))
+
     # ---- workbench: re-evaluation, assets, stations ---------------------------------------
     def evaluate(self, job_id: int, request: EvaluateRequest | dict | None = None,
                  idempotency_key: str | None = None) -> dict:
@@ -218,6 +242,11 @@ class Routes:
             adjust)
         return self._run(Call("POST", "/api/v1/sim/adjust", body=body))
 
+    def sim_adjust_foot(self, job_id: int, label: str, delta_mm: float) -> dict:
+        """Raise (delta > 0) or lower a foot of a live job: a jack screw turned, a shim added."""
+        return self._run(Call("POST", "/api/v1/sim/adjust",
+                              body={"job_id": job_id, "label": label, "delta_mm": delta_mm}))
+
     def sim_step_response(self, step_rad: float = 0.4, duration_s: float = 4.0) -> dict:
         return self._run(Call("GET", "/api/v1/sim/step-response",
                               params={"step_rad": step_rad, "duration_s": duration_s}))
@@ -267,6 +296,18 @@ class Client(Routes):
                 raise TimeoutError(f"job {job_id} still {job.state} after {timeout_s} s")
             time.sleep(poll_s)
 
+    def wait_live(self, job_id: int, until, timeout_s: float = 600.0, poll_s: float = 0.5) -> LiveState:
+        """Poll a live job until ``until(LiveState)`` is true (e.g. ``lambda s: s.cycles >= 2``); a job
+        that ends first returns its last state."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            state = self.live(job_id)
+            if until(state) or state.state in FINAL_STATES:
+                return state
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"live job {job_id}: condition not met after {timeout_s} s ({state.cycles} cycles)")
+            time.sleep(poll_s)
+
     def wait_ws(self, job_id: int, timeout_s: float = 3600.0) -> JobPublic:
         """Like ``wait`` but told by the stream's job documents instead of polling."""
         from websockets.sync.client import connect
@@ -314,6 +355,16 @@ class AsyncClient(Routes):
                 return job
             if time.monotonic() > deadline:
                 raise TimeoutError(f"job {job_id} still {job.state} after {timeout_s} s")
+            await asyncio.sleep(poll_s)
+
+    async def wait_live(self, job_id: int, until, timeout_s: float = 600.0, poll_s: float = 0.5) -> LiveState:
+        deadline = time.monotonic() + timeout_s
+        while True:
+            state = await self.live(job_id)
+            if until(state) or state.state in FINAL_STATES:
+                return state
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"live job {job_id}: condition not met after {timeout_s} s ({state.cycles} cycles)")
             await asyncio.sleep(poll_s)
 
     async def aclose(self) -> None:

@@ -1,8 +1,10 @@
 // laseralign tablet console: screens, job creation, the run loop with operator prompts, results.
 import { api, download, openStream, schema, store, units } from "./api.js";
 import { assetOptions, initAssets, showAssets } from "./assets.js";
+import { showDevice } from "./devices.js";
 import { fill, h } from "./dom.js";
 import { drawPoints, drawTarget } from "./plot.js";
+import { initLive, onLiveDoc, pollLive, showLive } from "./live.js";
 import { initResults, showResults } from "./results.js";
 import { initTraces, showTraces } from "./traces.js";
 import { initSessionUi, loadSession, wake } from "./session.js";
@@ -26,7 +28,8 @@ async function guarded(fn) {
 }
 
 // ---- screens ------------------------------------------------------------------------------
-const SHOW = { device: showDevice, new: showNew, run: refreshRun, results: () => showResults(state.job && state.job.id),
+const SHOW = { device: () => showDevice({ state, toast, guarded }), new: showNew, run: refreshRun, live: showLive,
+  results: () => showResults(state.job && state.job.id),
   traces: () => showTraces(state.job && state.job.id), reports: showReports, settings: showSettings,
   assets: () => showAssets(), view: showView };
 
@@ -60,42 +63,6 @@ function applySchema() {
   });
   const kinds = schema.gridKinds();
   $$("#templates button").forEach((b) => { b.hidden = !kinds.includes(b.dataset.template); });
-}
-
-// ---- device -------------------------------------------------------------------------------
-async function showDevice() {
-  const d = await api("GET", "/api/v1/devices");
-  state.devices = d.devices;
-  const kv = (k, v) => h("div", { class: "kv" }, h("span", {}, k), h("b", {}, v));
-  fill($("#device-list"), Object.entries(d.devices).map(([name, s]) => h("div", { class: "card" },
-    h("h3", {}, `${name} `, h("span", { class: `state ${s.connected ? "completed" : "failed"}` },
-      s.connected ? "connected" : "not connected")),
-    kv("Kind", s.kind === "sim" ? "Simulator" : (s.kind || "?")), kv("Laser", s.laser_on ? "ON" : "off"),
-    kv("Motor", s.mode ?? "—"), kv("Battery", s.battery_pct != null ? `${s.battery_pct.toFixed(0)} %` : "—"),
-    kv("Fault", s.fault || "none"))));
-  const c = $("#connect");
-  const path = "/api/v1/devices/connect";
-  if (schema.hasPath(path)) {
-    const req = schema.requestSchema(path);
-    const fields = Object.entries((req && req.properties) || { url: { type: "string" } })
-      .filter(([, p]) => (p.type || (p.anyOf && p.anyOf[0].type)) === "string");
-    fill(c, h("h3", {}, "Connect a device"),
-      h("p", { class: "note" }, '"sim" or a serial URL (for example /dev/ttyUSB0 or socket://host:port).'),
-      fields.map(([k, p]) => h("label", { class: "field" }, p.title || k,
-        h("input", { name: k, placeholder: p.default ?? "sim" }))),
-      h("button", { id: "connect-go", class: "big primary" }, "Connect"));
-    $("#connect-go").onclick = () => guarded(async () => {
-      const body = {};
-      fields.forEach(([k]) => { const v = c.querySelector(`[name=${k}]`).value; if (v) body[k] = v; });
-      await api("POST", path, body);
-      toast("Connected");
-      await showDevice();
-    });
-  } else {
-    fill(c, h("h3", {}, "Connect a device"), h("p", {}, "The service is using ", h("b", {}, state.config.device),
-      ". To connect a transmitter on a serial URL, restart the service with ",
-      h("code", {}, "laseralign serve --device URL"), " (for example ", h("code", {}, "--device /dev/ttyUSB0"), ")."));
-  }
 }
 
 // ---- new job ------------------------------------------------------------------------------
@@ -224,6 +191,7 @@ async function refreshRun() {
   const prev = state.job;
   const job = await api("GET", `/api/v1/jobs/${state.job.id}`);
   state.job = job;
+  if (job.kind === "live") { go("live"); return; }  // a live levelling job has its own screen
   const sig = `${job.state}/${job.points_done}/${job.current_point}`;
   if (sig !== state.pointsSig || !state.points.length) {
     state.points = await api("GET", `/api/v1/jobs/${job.id}/points`);
@@ -365,12 +333,14 @@ async function poll() {
     state.health = await api("GET", "/api/v1/health");  // link state: ok, or degraded with the reason
     renderLive();
     if (document.body.dataset.screen === "run" && state.job) await refreshRun();
+    if (document.body.dataset.screen === "live") await pollLive();
     await wake.update(state.job);
   } catch (_) { /* the service is restarting; keep trying */ }
 }
 
 function onDoc(doc) {
-  if (doc.type === "job" && state.job && doc.job_id === state.job.id && document.body.dataset.screen === "run") {
+  if (doc.type === "live") onLiveDoc(doc);
+  else if (doc.type === "job" && state.job && doc.job_id === state.job.id && document.body.dataset.screen === "run") {
     if (doc.state !== state.job.state || doc.points_done !== state.job.points_done) guarded(refreshRun);
   } else if (doc.type === "telemetry" && doc.theta_rad && doc.theta_rad.length) {
     const th = doc.theta_rad[doc.theta_rad.length - 1];
@@ -456,6 +426,7 @@ async function main() {
   initResults({ go, toast, state });
   initTraces({ toast, state });
   initAssets({ toast, state });
+  initLive({ toast, state, go, guarded, setUnits, applyUnits });
   // first run: choose the units once
   $$("#setup-units button").forEach((b) => { b.onclick = () => setUnits(b.dataset.units); });
   $("#setup-save").onclick = () => {

@@ -30,3 +30,18 @@ export function fill(el, ...children) {
   append(el, children);
   return el;
 }
+
+// the same for SVG elements (the live screen's plan view): svg("circle", {cx: 1, r: 4}), text as text nodes
+const SVG_NS = "http://www.w3.org/2000/svg";
+export function svg(tag, attrs = {}, ...children) {
+  const el = document.createElementNS(SVG_NS, tag);
+  for (const [k, v] of Object.entries(attrs || {})) {
+    if (v == null || v === false) continue;
+    if (k.startsWith("on")) throw new Error(`svg(): no inline handlers (${k}); use addEventListener`);
+    if (k === "class") el.setAttribute("class", v);
+    else if (k === "dataset") Object.assign(el.dataset, v);
+    else el.setAttribute(k, String(v));
+  }
+  append(el, children);
+  return el;
+}
