@@ -177,9 +177,10 @@ function render() {
   $("#live-soft").hidden = !prompt || final;
   if (prompt) {
     $("#live-soft-text").textContent = prompt;
-    const auto = !soft && job.spec.unattended;
-    $("#live-soft-confirm").disabled = auto;
-    $("#live-soft-confirm").textContent = auto ? "Simulated operator placing…" : "Confirm";
+    const waiting = job.state === "waiting_for_operator";  // else the step is a reading: nothing to confirm
+    const auto = waiting && job.spec.unattended && ctx.state.config.simulated;
+    $("#live-soft-confirm").disabled = !waiting || auto;
+    $("#live-soft-confirm").textContent = !waiting ? "Reading…" : auto ? "Simulated operator…" : "Confirm";
   }
   if (final) $("#live-soft-pick").hidden = true;
 }

@@ -24,7 +24,7 @@ const VERDICT = {
   up: { icon: "▲", text: "raise: add shim" },
   down: { icon: "▼", text: "lower" },
   waiting: { icon: "…", text: "waiting for a reading" },
-  lost: { icon: "✗", text: "no beam on the detector" },
+  lost: { icon: "✗", text: "no beam" },
 };
 
 export function ageText(ageS, staleS) {
@@ -57,6 +57,7 @@ function tile(foot, staleS, ageS) {
 // tiles of every foot; ageOf(foot) gives the age now (the document's age_s plus the time since it came)
 export function renderTiles(box, doc, ageOf) {
   const staleS = staleAfterS(doc);
+  box.classList.toggle("many", doc.feet.length > 4);
   fill(box, doc.feet.map((f) => tile(f, staleS, ageOf(f))));
 }
 
@@ -77,6 +78,19 @@ export function renderAges(box, doc, ageOf) {
 
 const COLOUR = { ok: "#1a7f37", up: "#cf222e", down: "#cf222e", waiting: "#9aa4b1", lost: "#9a6700" };
 
+// convex hull of floor points (Andrew's monotone chain), counter-clockwise
+function hull(points) {
+  const p = [...points].sort((a, b) => a.x_mm - b.x_mm || a.y_mm - b.y_mm);
+  const cross = (o, a, b) => (a.x_mm - o.x_mm) * (b.y_mm - o.y_mm) - (a.y_mm - o.y_mm) * (b.x_mm - o.x_mm);
+  const half = (list) => list.reduce((acc, q) => {
+    while (acc.length >= 2 && cross(acc[acc.length - 2], acc[acc.length - 1], q) <= 0) acc.pop();
+    acc.push(q);
+    return acc;
+  }, []);
+  const lower = half(p), upper = half(p.reverse());
+  return lower.slice(0, -1).concat(upper.slice(0, -1));
+}
+
 // plan view: feet [{x_mm, y_mm, label, ...LiveFootState}], transmitter {x_mm, y_mm, heading_rad} or null;
 // the foot read last gets the beam line
 export function renderPlan(box, feet, transmitter, latest = null) {
@@ -94,8 +108,8 @@ export function renderPlan(box, feet, transmitter, latest = null) {
     items.push(svg("line", { class: "beam", x1: X(transmitter.x_mm), y1: Y(transmitter.y_mm), x2: X(latest.x_mm),
       y2: Y(latest.y_mm), stroke: "#cf222e", "stroke-width": r * 0.25, "stroke-dasharray": `${r} ${r * 0.6}` }));
   }
-  if (feet.length > 2) {  // the machine's outline through the feet in the order given
-    items.push(svg("polygon", { points: feet.map((f) => `${X(f.x_mm)},${Y(f.y_mm)}`).join(" "), fill: "#eef1f4",
+  if (feet.length > 2) {  // the machine's outline: the convex hull of its feet
+    items.push(svg("polygon", { points: hull(feet).map((f) => `${X(f.x_mm)},${Y(f.y_mm)}`).join(" "), fill: "#eef1f4",
       stroke: "#c8cfd8", "stroke-width": r * 0.15 }));
   }
   feet.forEach((f) => {
