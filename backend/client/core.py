@@ -13,7 +13,7 @@ from pydantic import BaseModel, TypeAdapter
 
 from api_schema.automation import DeliveryPublic, WebhookCreate, WebhookPublic, WebhooksPublic
 from api_schema.jobs import FINAL_STATES, GridPoint, JobCreate, JobPublic, JobsPublic, PointPublic
-from api_schema.live import LiveFoot, LiveState
+from api_schema.live import LiveFoot, LiveState, SoftFootRequest
 from api_schema.sim import SimAdjust, SimAdjustDisc, SimAdjustFoot
 from api_schema.workbench import (
     AssetCreate,
@@ -172,9 +172,10 @@ class Routes:
         """End a live job: its final state is recorded as a measurement (one point per foot)."""
         return self._run(Call("POST", f"/api/v1/jobs/{job_id}/stop", model=JobPublic))
 
-    def soft_foot(self, job_id: int, label: str) -> dict:
+    def soft_foot(self, job_id: int, label: str) -> JobPublic:
         """Start the guided soft-foot check of one foot (prompts in LiveState.soft_foot; ``confirm`` each)."""
-        return self._run(Call("POST", f"/api/v1/jobs/{job_id}/soft-foot", body={"label": label}))
+        return self._run(Call("POST", f"/api/v1/jobs/{job_id}/soft-foot", body=SoftFootRequest(label=label),
+                              model=JobPublic))
 
     # ---- workbench: re-evaluation, assets, stations ---------------------------------------
     def evaluate(self, job_id: int, request: EvaluateRequest | dict | None = None,
@@ -245,7 +246,7 @@ class Routes:
     def sim_adjust_foot(self, job_id: int, label: str, delta_mm: float) -> dict:
         """Raise (delta > 0) or lower a foot of a live job: a jack screw turned, a shim added."""
         return self._run(Call("POST", "/api/v1/sim/adjust",
-                              body={"job_id": job_id, "label": label, "delta_mm": delta_mm}))
+                              body=SimAdjustFoot(job_id=job_id, label=label, delta_mm=delta_mm)))
 
     def sim_step_response(self, step_rad: float = 0.4, duration_s: float = 4.0) -> dict:
         return self._run(Call("GET", "/api/v1/sim/step-response",

@@ -4,7 +4,7 @@
 // {"type": "live", "job_id", ...LiveState} documents and falls back to polling GET /jobs/{id}/live.
 import { api, schema, store, units } from "./api.js";
 import { fill, h } from "./dom.js";
-import { renderAges, renderPlan, renderTiles } from "./liveview.js";
+import { renderAges, renderPlan, renderTiles, staleAfterS } from "./liveview.js";
 
 const $ = (sel) => document.querySelector(sel);
 const FINAL = ["completed", "incomplete", "failed", "cancelled"];
@@ -149,7 +149,7 @@ function summary(doc) {
     : doc.all_in_tolerance ? `✓ Level: every foot within ${tol}`
       : `${off} of ${doc.feet.length} feet outside ${tol}`;
   const bits = [head, doc.total_shim_mm != null ? `total shim ${units.height(doc.total_shim_mm)}` : null,
-    doc.cycle_s != null ? `cycle ${doc.cycle_s.toFixed(1)} s` : null, `${doc.cycles} cycles`];
+    doc.cycle_s != null ? `cycle ${doc.cycle_s.toFixed(1)} s` : null, `${doc.cycles} cycle${doc.cycles === 1 ? "" : "s"}`];
   return bits.filter(Boolean).join(" · ");
 }
 
@@ -169,6 +169,7 @@ function render() {
   $("#live-summary").textContent = doc ? summary(doc) : "Starting…";
   $("#live-summary").className = `big-text ${doc && doc.all_in_tolerance ? "level" : ""}`;
   renderTiles($("#live-tiles"), shown, ageOf);
+  renderQuiet();
   renderPlan($("#live-plan"), feet, { x_mm: job.spec.transmitter_x_mm, y_mm: job.spec.transmitter_y_mm,
     heading_rad: job.spec.transmitter_heading_rad }, doc && !final ? latestFoot(doc) : null);
   // one prompt at a time: the soft-foot step, else the job's own (place the detector on foot X)
@@ -183,6 +184,15 @@ function render() {
     $("#live-soft-confirm").textContent = !waiting ? "Reading…" : auto ? "Simulated operator…" : "Confirm";
   }
   if (final) $("#live-soft-pick").hidden = true;
+}
+
+// no document (stream or poll) for longer than a stale value: the tablet has lost the service
+function renderQuiet() {
+  const quietS = (performance.now() - live.receivedAt) / 1000;
+  const lost = live.doc && !FINAL.includes(live.doc.state) && quietS > staleAfterS(live.doc);
+  $("#live-quiet").hidden = !lost;
+  if (lost) $("#live-quiet").textContent = `⚠ No update from the service for ${quietS.toFixed(0)} s: the values `
+    + "below are old. Check the tablet's network.";
 }
 
 export function onLiveDoc(doc) {
@@ -284,6 +294,9 @@ export function initLive(c) {
     b.onclick = () => { ctx.setUnits(b.dataset.units); if (live.job) render(); else previewSetup(); };
   });
   setInterval(() => {  // the age of each value, between documents
-    if (live.doc && document.body.dataset.screen === "live") renderAges($("#live-tiles"), live.doc, ageOf);
+    if (live.doc && document.body.dataset.screen === "live") {
+      renderAges($("#live-tiles"), live.doc, ageOf);
+      renderQuiet();
+    }
   }, 1000);
 }

@@ -27,6 +27,14 @@ const VERDICT = {
   lost: { icon: "✗", text: "no beam" },
 };
 
+// a height as the console prints it, with no sign on a value that rounds to zero ("-0.000 mm")
+export function heightText(mm, signed = false) {
+  if (mm == null || Number.isNaN(mm)) return "—";
+  const digits = units.inch ? 5 : 3;
+  return Number(units.fromMm(mm).toFixed(digits)) === 0 ? `${(0).toFixed(digits)} ${units.len()}`
+    : units.height(mm, signed);
+}
+
 export function ageText(ageS, staleS) {
   if (ageS == null) return { text: "no reading yet", stale: false };
   const a = Math.max(ageS, 0);
@@ -45,13 +53,13 @@ function tile(foot, staleS, ageS) {
         h("span", { class: "arrow", "aria-hidden": "true" }, VERDICT[v].icon),
         h("span", { class: "verdict-text" }, VERDICT[v].text))),
     h("div", { class: "tile-shim" }, h("span", { class: "k" }, "Shim"),
-      h("b", { "data-field": "shim" }, units.height(foot.shim_mm))),
+      h("b", { "data-field": "shim" }, heightText(foot.shim_mm))),
     h("div", { class: "tile-dev" }, h("span", { class: "k" }, "Deviation"),
-      h("b", { "data-field": "deviation" }, units.height(foot.deviation_mm, true))),
+      h("b", { "data-field": "deviation" }, heightText(foot.deviation_mm, true))),
     h("div", { class: "tile-foot" },
       h("span", { "data-field": "age", class: age.stale ? "stale-text" : "" }, age.text),
       foot.soft_foot_mm != null ? h("span", { "data-field": "soft-foot" },
-        `soft foot ${units.height(foot.soft_foot_mm)}`) : null));
+        `soft foot ${heightText(foot.soft_foot_mm, true)}`) : null));
 }
 
 // tiles of every foot; ageOf(foot) gives the age now (the document's age_s plus the time since it came)

@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from api_schema.jobs import GridPoint, JobCreate, JobPublic, PointPublic, RectangularGrid
+from api_schema.live import LiveFoot, LiveState
 from backend.client import AsyncClient, Client, Conflict, Invalid, NotFoundError, Unauthorized
 from tests.frontend.conftest import ServerThread, free_port
 
@@ -29,6 +30,26 @@ def served(tmp_path_factory):
         srv.token = srv.app.state.service.repo.create_token("client-tests", "admin")
         yield srv
         with Client(srv.url, token=srv.token) as c:  # leave nothing running into the shutdown
+            for j in c.jobs(limit=500).data:
+                if j.state not in ("completed", "incomplete", "failed", "cancelled"):
+                    c.cancel(j.id)
+            for j in c.jobs(limit=500).data:
+                c.wait(j.id, timeout_s=120, poll_s=0.05)
+
+
+@pytest.fixture(scope="module")
+def served_live(tmp_path_factory):
+    """A served simulator with four detectors: a live job's four feet, one detector each (its own
+    service: the detectors stay on the feet after a live job)."""
+    from backend.app import create_app
+    from backend.settings import Settings
+
+    db = tmp_path_factory.mktemp("client-live") / "client.sqlite"
+    settings = Settings(db_url=f"sqlite:///{db}", sim_realtime=False, sim_detectors=4)
+    with ServerThread(create_app(settings), free_port()) as srv:
+        srv.token = srv.app.state.service.repo.create_token("client-live-tests", "admin")
+        yield srv
+        with Client(srv.url, token=srv.token) as c:
             for j in c.jobs(limit=500).data:
                 if j.state not in ("completed", "incomplete", "failed", "cancelled"):
                     c.cancel(j.id)
@@ -114,6 +135,53 @@ def test_workbench_routes(client):
         client.asset(10**9)
 
 
+LIVE_FEET = [LiveFoot(x_mm=0, y_mm=0, label="A"), LiveFoot(x_mm=2000, y_mm=0, label="B"),
+             LiveFoot(x_mm=2000, y_mm=1200, label="C"), LiveFoot(x_mm=0, y_mm=1200, label="D")]
+
+
+def _foot(state: LiveState, label: str):
+    return next(f for f in state.feet if f.label == label)
+
+
+def test_live_routes(served_live):
+    with Client(served_live.url, token=served_live.token) as client:
+        _live_routes(client)
+
+
+def _live_routes(client):
+    kw = {"tolerance_mm": 0.05, "unattended": True, "transmitter_x_mm": -1500, "transmitter_y_mm": -1500}
+    job = client.create_live_job(LIVE_FEET, idempotency_key="client-live", **kw)
+    assert job.kind == "live" and client.create_live_job(LIVE_FEET, idempotency_key="client-live", **kw).id == job.id
+    state = client.wait_live(job.id, lambda s: all(f.shim_mm is not None for f in s.feet), timeout_s=300, poll_s=0.05)
+    assert isinstance(state, LiveState) and [f.label for f in state.feet] == ["A", "B", "C", "D"]
+    assert state.state == "running" and state.reference == "minimum-shim"
+    # the foot needing the most shim sinks 0.4 mm: below the plane, the plane stays and its shim grows by 0.4 mm
+    x = max(state.feet, key=lambda f: f.shim_mm)
+    assert x.shim_mm > 0.01, state  # the simulated floor under the feet is not flat
+    cycles = state.cycles
+    assert client.sim_adjust_foot(job.id, x.label, -0.4)["detector"] == x.detector
+    state = client.wait_live(job.id, lambda s: _foot(s, x.label).shim_mm - x.shim_mm > 0.3, timeout_s=300,
+                             poll_s=0.05)
+    assert 0.35 < _foot(state, x.label).shim_mm - x.shim_mm < 0.45, (x, _foot(state, x.label))
+    assert state.cycles - cycles <= 3  # followed within a few cycles (of every foot)
+    with pytest.raises(Invalid, match="Z"):
+        client.soft_foot(job.id, "Z")  # no such foot
+    assert client.soft_foot(job.id, "B").id == job.id  # unattended on the simulator: the steps confirm themselves
+    state = client.wait_live(job.id, lambda s: _foot(s, "B").soft_foot_mm is not None, timeout_s=300, poll_s=0.05)
+    assert abs(_foot(state, "B").soft_foot_mm) < 0.05  # nothing loosened on the simulator: no soft foot
+    assert client.stop(job.id).id == job.id
+    done = client.wait(job.id, timeout_s=120, poll_s=0.05)
+    assert done.state == "completed"
+    assert sorted(p.label for p in client.points(job.id)) == ["A", "B", "C", "D"]
+    assert client.live(job.id).state == "completed"  # the final state stays readable
+    with pytest.raises(Conflict):
+        client.stop(job.id)  # finished
+    other = client.create_job(MEASURE)
+    with pytest.raises(Conflict, match="not a live job"):
+        client.live(other.id)
+    client.wait(other.id, timeout_s=300, poll_s=0.05)
+
+
 def test_webhook_routes(client):
     hook = client.create_webhook("http://127.0.0.1:9/x", ["job.failed"], "secret-123")
     assert client.webhook(hook.id).url == "http://127.0.0.1:9/x"
@@ -151,10 +219,13 @@ def test_async_client(served):
 
 @pytest.mark.parametrize("example", sorted(p.name for p in (ROOT / "examples").glob("*.py")
                                            if not p.name.startswith("_")))
-def test_example_runs(served, example, tmp_path):
+def test_example_runs(request, example, tmp_path):
+    served = request.getfixturevalue("served_live" if example == "run_live_job.py" else "served")
     r = subprocess.run([sys.executable, str(ROOT / "examples" / example), "--base-url", served.url,
                         "--token", served.token], capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert r.returncode == 0, f"{example} exited {r.returncode}\n{r.stdout}\n{r.stderr}"
     assert r.stdout.strip()
     if example == "run_grid.py":
         assert "minimum-zone   flatness" in r.stdout
+    if example == "run_live_job.py":
+        assert "4 of 4 feet recorded" in r.stdout and "total shim" in r.stdout
