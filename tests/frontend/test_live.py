@@ -304,8 +304,11 @@ def test_without_the_stream_the_screen_polls_and_marks_stale_values(browser_page
     expect(page.locator("#live-tiles .tile[data-stale=yes]")).to_have_count(0)
     # the tablet loses the service altogether: the values age on screen and are marked stale
     page.route("**/api/v1/**", lambda route: route.abort())
-    expect(page.locator("#live-tiles .tile[data-stale=yes]")).to_have_count(4)
-    expect(page.locator("#live-tiles .tile[data-label=A] [data-field=age]")).to_contain_text("⚠ stale")
+    # every tile that shows a value is marked stale (a foot the last document had no value for says so)
+    page.wait_for_function("() => { const t = [...document.querySelectorAll('#live-tiles .tile')]"
+                           ".filter((e) => e.dataset.verdict !== 'waiting'); return t.length >= 3"
+                           " && t.every((e) => e.dataset.stale === 'yes'); }")
+    expect(page.locator("#live-tiles .tile[data-stale=yes] [data-field=age]").first).to_contain_text("⚠ stale")
     expect(page.locator("#live-quiet")).to_contain_text("No update from the service")
     page.screenshot(path=str(artifacts / "1280x800-live-6-stale.png"), full_page=True)
     page.unroute("**/api/v1/**")
