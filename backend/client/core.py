@@ -302,11 +302,15 @@ class Client(Routes):
         that ends first returns its last state."""
         deadline = time.monotonic() + timeout_s
         while True:
-            state = self.live(job_id)
-            if until(state) or state.state in FINAL_STATES:
+            try:
+                state = self.live(job_id)
+            except NotFoundError:  # no foot read yet (404 before the first update); a missing job raises below
+                self.job(job_id)
+                state = None
+            if state is not None and (until(state) or state.state in FINAL_STATES):
                 return state
             if time.monotonic() > deadline:
-                raise TimeoutError(f"live job {job_id}: condition not met after {timeout_s} s ({state.cycles} cycles)")
+                raise TimeoutError(f"live job {job_id}: condition not met after {timeout_s} s")
             time.sleep(poll_s)
 
     def wait_ws(self, job_id: int, timeout_s: float = 3600.0) -> JobPublic:
@@ -361,11 +365,15 @@ class AsyncClient(Routes):
     async def wait_live(self, job_id: int, until, timeout_s: float = 600.0, poll_s: float = 0.5) -> LiveState:
         deadline = time.monotonic() + timeout_s
         while True:
-            state = await self.live(job_id)
-            if until(state) or state.state in FINAL_STATES:
+            try:
+                state = await self.live(job_id)
+            except NotFoundError:  # no foot read yet
+                await self.job(job_id)
+                state = None
+            if state is not None and (until(state) or state.state in FINAL_STATES):
                 return state
             if time.monotonic() > deadline:
-                raise TimeoutError(f"live job {job_id}: condition not met after {timeout_s} s ({state.cycles} cycles)")
+                raise TimeoutError(f"live job {job_id}: condition not met after {timeout_s} s")
             await asyncio.sleep(poll_s)
 
     async def aclose(self) -> None:
