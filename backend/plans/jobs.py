@@ -24,6 +24,7 @@ from backend.analysis.wander import WanderEvidence
 from backend.localization.setup import EnteredPose, PoseTracker
 from backend.localization.steps import THESIS_DETECTOR
 from backend.plans import messages as m
+from backend.plans.detector_view import for_detector
 from backend.plans.localize import LocalizeConfig
 from backend.plans.point import (  # noqa: F401 - re-exported for the runner and older callers
     PHASES,
@@ -251,6 +252,8 @@ def job_plan(job: JobPublic, points: list[PointPublic], options: GridOptions | N
         from backend.plans.live import live_plan
 
         return live_plan(job, points)
+    # the other kinds use detector 0 only: readings of other detectors still standing on the floor
+    # (after a live job) must not reach them (backend/plans/detector_view.py)
     if options is not None and job.kind == "flatness_grid":
-        return flatness_grid(job, points, options=options)
-    return PLANS[job.kind](job, points)
+        return for_detector(flatness_grid(job, points, options=options), 0)
+    return for_detector(PLANS[job.kind](job, points), 0)

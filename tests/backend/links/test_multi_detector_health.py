@@ -64,3 +64,29 @@ def test_a_grid_job_with_three_simulated_detectors_measures_what_it_measures_wit
             assert len(c.get("/api/v1/health").json()["devices"]["default"]["detectors"]) == n
             heights[n] = [p["height_mm"] for p in points]
     assert heights[3] == heights[1] and len(heights[1]) == 2
+
+
+def test_a_grid_job_sees_only_detector_0_while_other_detectors_stand_on_the_floor(tmp_path):
+    """After a live job the other detectors stay where they stood; a grid job (detector 0) must
+    not take their beam events or readings as its own (they would end its searches early or read as
+    a blocked beam): same heights as with one detector."""
+    from fastapi.testclient import TestClient
+
+    from backend.app import create_app
+    from backend.settings import Settings
+    from sim.world import Placement
+    from tests.backend.links.helpers import run_job
+
+    heights = {}
+    for n in (1, 3):
+        settings = Settings(device="sim", db_url=f"sqlite:///{tmp_path / f'p{n}.sqlite'}", sim_realtime=False,
+                            sim_tx_x_mm=0.0, sim_tx_y_mm=0.0, sim_detectors=n)
+        with TestClient(create_app(settings)) as c:
+            c.headers["Authorization"] = f"Bearer {c.app.state.service.repo.create_token('t')}"
+            world = c.app.state.service.world()
+            for i in range(1, n):  # beside the grid's points, inside every search window
+                world.place_detector(Placement(3500.0 + 300.0 * i, 700.0), index=i)
+            job, points, _, _ = run_job(c)
+            assert job["state"] == "completed", job
+            heights[n] = [p["height_mm"] for p in points]
+    assert heights[3] == heights[1] and len(heights[1]) == 2
