@@ -92,16 +92,32 @@ class InertiaMismatch(Effect):
 @dataclass(frozen=True)
 class Backlash(Effect):
     """Play between motor and head, total width at the head. The head side (a share of the
-    inertia, ``Drive.head_inertia_fraction``) coasts across the gap with its own bearing
-    damping and meets the motor side in an inelastic, momentum-conserving contact."""
+    inertia, ``head_inertia_fraction``; 0 means the drive's ``Drive.head_inertia_fraction``)
+    coasts across the gap with its own share of the viscous damping (``head_damping_fraction``)
+    and meets the motor side in an inelastic, momentum-conserving contact.
+
+    ``sensor`` says which side of the play the angle sensor reads: ``"motor"`` (the default, the
+    rig's encoder on the motor shaft: the play shows only through the head's inertia) or
+    ``"head"`` (an output-side encoder: the play shows as lost motion at each reversal). An
+    ``encoder_quantization`` effect applied after it sets the location again."""
 
     name: ClassVar[str] = "backlash"
     width_head_rad: float = 2.0e-3
     head_damping_fraction: float = 0.1
+    head_inertia_fraction: float = 0.0
+    sensor: str = "motor"
 
     def apply(self, cfg, drive):
+        if self.sensor not in ("motor", "head"):
+            raise ValueError(f"backlash sensor must be 'motor' or 'head', not {self.sensor!r}")
+        if not 0.0 <= self.head_inertia_fraction < 1.0:
+            raise ValueError(f"head_inertia_fraction must be in [0, 1), not {self.head_inertia_fraction!r}")
         cfg[K.C_BACKLASH] = self.width_head_rad * drive.gear_ratio
         cfg[K.C_BL_BFRAC] = self.head_damping_fraction
+        if self.head_inertia_fraction > 0.0:
+            cfg[K.C_JL_FRAC] = self.head_inertia_fraction
+        if self.sensor == "head":
+            cfg[K.C_ENC_AT_HEAD] = 1.0
 
 
 @dataclass(frozen=True)

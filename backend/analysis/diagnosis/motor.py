@@ -116,30 +116,62 @@ def _shape_all(u, cfg):
 
 
 @njit(cache=True)
-def _predict_segments(cfg, mats, u, shaped, starts, lo, horizon, warmup, x0s, angle0, angle_at_head, out):
+def _predict_segments(cfg, mats, u, shaped, starts, lo, horizon, warmup, x0s, angle0, angle_at_head, meas,
+                      play_offsets, out):
     """For each start k0: state x0s[s] at k0 - warmup, command history from ``shaped`` (back to
     the start lo[s] of its run at most, zero before it); run the
     warm-up (the stable speed dynamics forget the crude initial speed), move the angle to
     angle0[s] (motor-shaft units) keeping speed, current and gear play; then simulate
-    horizon + 1 samples: out[s, j] = sensors at sample k0 + j."""
+    horizon + 1 samples: out[s, j] = sensors at sample k0 + j.
+
+    With a gear play the position of the motor side inside it is not read by the sensor: each
+    of ``play_offsets`` (motor minus head, in half-widths: -1 and 1 are in contact) is tried as
+    the state at k0 - warmup, and the one whose warm-up reproduces the measured angle changes
+    ``meas`` over the warm-up (past samples only) is kept."""
     hist = np.zeros(K.HIST_LEN)
     x = np.zeros(K.N_STATE)
+    xb = np.zeros(K.N_STATE)
     noise = np.zeros(horizon + 1 + warmup)
     buf = np.zeros((horizon + 1, K.N_OUT))
     wbuf = np.zeros((max(warmup, 1), K.N_OUT))
+    half = 0.5 * cfg[K.C_BACKLASH]
+    n_off = play_offsets.shape[0] if (half > 0.0 and warmup > 1) else 1
     for s in range(starts.shape[0]):
         k0 = starts[s]
         kw = k0 - warmup
-        for j in range(K.N_STATE):
-            x[j] = x0s[s, j]
-        x[K.X_K] = kw
         nb = min(kw - lo[s], HIST_BACK)
         for b in range(HIST_BACK + 1):
             hist[(kw - b) % K.HIST_LEN] = 0.0
         for b in range(1, nb + 1):
             hist[(kw - b) % K.HIST_LEN] = shaped[kw - b]
-        if warmup > 0:
-            K.advance(x, hist, cfg, mats, u[kw:k0], noise[:warmup], wbuf)
+        best = 1e300
+        for c in range(n_off):
+            for j in range(K.N_STATE):
+                x[j] = x0s[s, j]
+            x[K.X_K] = kw
+            if n_off > 1:
+                rel = play_offsets[c] * half
+                if angle_at_head:
+                    x[K.X_TM] = x[K.X_TL] + rel
+                else:
+                    x[K.X_TL] = x[K.X_TM] - rel
+                x[K.X_SIDE] = 1.0 if play_offsets[c] >= 1.0 else (-1.0 if play_offsets[c] <= -1.0 else 0.0)
+            if warmup > 0:
+                K.advance(x, hist, cfg, mats, u[kw:k0], noise[:warmup], wbuf)
+            if n_off > 1:
+                sse = 0.0
+                for j in range(1, warmup):
+                    e = (wbuf[j, K.O_THETA_MEAS] - wbuf[0, K.O_THETA_MEAS]) - (meas[kw + j] - meas[kw])
+                    sse += e * e
+                if sse < best:
+                    best = sse
+                    for j in range(K.N_STATE):
+                        xb[j] = x[j]
+            else:
+                for j in range(K.N_STATE):
+                    xb[j] = x[j]
+        for j in range(K.N_STATE):
+            x[j] = xb[j]
         shift = angle0[s] - (x[K.X_TL] if angle_at_head else x[K.X_TM])
         x[K.X_TM] += shift
         x[K.X_TL] += shift
@@ -147,6 +179,9 @@ def _predict_segments(cfg, mats, u, shaped, starts, lo, horizon, warmup, x0s, an
         for j in range(horizon + 1):
             out[s, j, 0] = buf[j, K.O_THETA_MEAS]
             out[s, j, 1] = buf[j, K.O_CURRENT_MEAS]
+
+
+PLAY_OFFSETS = np.array([-1.0, -0.5, 0.0, 0.5, 1.0])
 
 
 @dataclass
@@ -197,6 +232,25 @@ class MotorData:
 
             self._th = per_run(one, self.theta_rad, self.runs)
         return self._th
+
+    @property
+    def last_direction(self) -> np.ndarray:
+        """Sign of the last clearly non-zero causal speed at each sample (0 before any motion in
+        its run): the flank of a gear play in contact after a stop."""
+        if not hasattr(self, "_dir"):
+            w = self.speed_causal_rad_s
+            thr = 0.01 * max(float(np.percentile(np.abs(w), 99)), 1e-12)
+
+            def one(x):
+                sgn = np.where(np.abs(x) > thr, np.sign(x), 0.0)
+                idx = np.where(sgn != 0, np.arange(len(x)), 0)
+                np.maximum.accumulate(idx, out=idx)
+                out = sgn[idx]
+                out[: np.argmax(sgn != 0) if np.any(sgn != 0) else len(x)] = 0.0
+                return out
+
+            self._dir = per_run(one, w, self.runs)
+        return self._dir
 
     @property
     def speed_causal_rad_s(self) -> np.ndarray:
@@ -266,7 +320,9 @@ class Predictor:
         x0[:, K.X_WM] = w_m
         x0[:, K.X_WL] = w_m
         gap = 0.5 * cfg[K.C_BACKLASH]
-        side = np.where(np.abs(w_m) > 1e-3, np.sign(w_m), 0.0) if gap > 0 else np.zeros(len(k))
+        # the side of the play in contact: that of the last clear motion (past samples only; at
+        # rest the motor side stays against the flank it last drove)
+        side = d.last_direction[k] if gap > 0 else np.zeros(len(k))
         if at_head:
             x0[:, K.X_TL] = th * n
             x0[:, K.X_TM] = th * n + side * gap
@@ -296,7 +352,7 @@ class Predictor:
         out = np.zeros((len(starts), self.horizon + 1, 2))
         lo = self.data.run_start(starts)
         _predict_segments(sim_cfg, mats, u, shaped, starts, lo, self.horizon, self.warmup, x0, angle0,
-                          bool(cfg[K.C_ENC_AT_HEAD] > 0), out)
+                          bool(cfg[K.C_ENC_AT_HEAD] > 0), self.data.theta_rad, PLAY_OFFSETS, out)
         return out[:, 1:, 0].ravel() - 0.5 * q_head, out[:, 1:, 1].ravel()
 
     def residuals(self, effects, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -65,7 +65,12 @@ def continuous_specs(name: str, pred: Predictor) -> tuple[list[ParamSpec], dict[
     if name in ("viscous_mismatch", "inertia_mismatch"):
         return [ParamSpec("scale", 1.0, 0.05, 20.0, (0.7, 1.5))], {}
     if name == "backlash":
-        return [ParamSpec("width_head_rad", 1e-2, 0.0, 0.5, (0.2, 1.0))], {"head_damping_fraction": 0.1}
+        # a dead band between two inertias: the width, the head's share of the inertia and of the
+        # viscous damping are free (the sensor side is a grid, ``_backlash_grid``)
+        frac = pred.drive.head_inertia_fraction
+        return [ParamSpec("width_head_rad", 1e-2, 0.0, 0.5, (0.2, 1.0)),
+                ParamSpec("head_inertia_fraction", 1.0, 0.03, 0.9, (frac,)),
+                ParamSpec("head_damping_fraction", 1.0, 0.0, 1.0, (frac,))], {}
     if name == "input_deadzone":
         return [ParamSpec("voltage_v", v, 0.0, 0.9 * v, (0.05, 0.15))], {}
     if name == "input_saturation":
@@ -281,11 +286,19 @@ class EffectFitter:
         return [{"periods_per_rev": p, "_x0": [a / scale, ph]} for _, p, a, ph in scored[:3]]
 
     def _backlash_grid(self, specs, fixed, base=()) -> list[dict]:
-        """The error has a sharp minimum in the play width: a log grid, best two seed local fits."""
+        """The error has a sharp minimum in the play width: a log grid of widths on each side of
+        the play the angle sensor may read (motor or head), the head's shares at the drive's
+        value; the best three (side, width) seed the local fits."""
         widths = np.geomspace(2e-4, 0.2, 31)
-        errs = [self.error(base + (_effect_from("backlash", {"width_head_rad": w}, fixed),)) for w in widths]
-        order = np.argsort(errs)[:2]
-        return [{"_x0": [widths[i] / specs[0].scale]} for i in order]
+        frac = float(specs[1].starts[0])
+        scored = []
+        for sensor in ("motor", "head"):
+            for w in widths:
+                e = _effect_from("backlash", {"width_head_rad": w, "head_inertia_fraction": frac,
+                                              "head_damping_fraction": frac}, {**fixed, "sensor": sensor})
+                scored.append((self.error(base + (e,)), sensor, w))
+        scored.sort(key=lambda s: s[0])
+        return [{"sensor": sensor, "_x0": [w / specs[0].scale, frac, frac]} for _, sensor, w in scored[:3]]
 
     # ---- pairs ------------------------------------------------------------------------------
     def refine(self, fits: tuple[Fit, ...]) -> Fit:

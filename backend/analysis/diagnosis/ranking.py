@@ -21,7 +21,7 @@ MIN_GAIN = 0.05
 EXPLAINED_SHRINK = 0.2
 ALIKE_CORR = 0.9
 
-N_FREE = {"coulomb_friction": 1, "stribeck_friction": 3, "viscous_mismatch": 1, "backlash": 1,
+N_FREE = {"coulomb_friction": 1, "stribeck_friction": 3, "viscous_mismatch": 1, "backlash": 3,
           "input_deadzone": 1, "input_saturation": 1, "input_delay": 1, "encoder_quantization": 2,
           "cogging_torque": 3, "inertia_mismatch": 1, "current_sensor_offset": 1}
 
