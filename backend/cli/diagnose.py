@@ -44,7 +44,7 @@ def _benchmark(args) -> int:
 
     seeds = tuple(args.seeds if args.seed is None else [args.seed])
     rep = run_benchmark(cases=args.cases, seeds=seeds, workers=args.workers, cluster=args.cluster,
-                        duration_s=args.duration_s, progress=progress(args))
+                        duration_s=args.duration_s, generator=args.generator, progress=progress(args))
     if args.json:
         print(rep.model_dump_json(indent=2))
         return 0
@@ -77,6 +77,9 @@ def register(sub) -> None:
     b.add_argument("--seeds", type=int, nargs="+", default=[100, 101, 102], help="seeds (each scored on its own)")
     b.add_argument("--seed", type=int, default=None, help="one seed only (instead of --seeds)")
     b.add_argument("--duration-s", type=float, default=10.0, help="length of each generated log")
+    b.add_argument("--generator", choices=("bench", "gear"), default="bench",
+                   help="log source: bench_plant (default) or gear_plant (a second independent plant: compliant "
+                   "gear, another integrator and effect forms)")
     b.add_argument("--workers", type=int, default=None, help="local processes (default: every core)")
     b.add_argument("--cluster", default=None, help="Dask scheduler address, e.g. tcp://10.0.0.5:8786")
     add_output_flags(b)

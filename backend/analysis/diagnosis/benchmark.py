@@ -20,6 +20,7 @@ import numpy as np
 from api_schema.diagnosis import BenchmarkCase, BenchmarkReport, BenchmarkSeed, Rate
 
 from . import bench_plant as BP
+from . import gear_plant as GP
 from .parallel import run_jobs
 
 CATALOG = ("coulomb_friction", "stribeck_friction", "viscous_mismatch", "backlash", "input_deadzone",
@@ -56,29 +57,40 @@ def case_plan(cases: int, seed: int) -> list[tuple[str, ...]]:
     return [plan[i] for i in rng.permutation(len(plan))]
 
 
-def make_case(index: int, seed: int, names: tuple[str, ...], duration_s: float = DURATION_S):
+GENERATORS = {"bench": BP, "gear": GP}
+GENERATOR_TEXT = {
+    "bench": "bench_plant (independent: solve_ivp, own effect formulas, drive +-10 % off the datasheet, AR(1) "
+             "sensor noise)",
+    "gear": "gear_plant (second independent source: compliant gear, electrical state, fixed 0.1 ms substeps with "
+            "semi-implicit Euler, own effect formulas, drive +-10 % off the datasheet, white noise + ADC steps)"}
+
+
+def make_case(index: int, seed: int, names: tuple[str, ...], duration_s: float = DURATION_S,
+              generator: str = "bench"):
+    G = GENERATORS[generator]
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(index,)))
-    n = int(duration_s / BP.DT_S)
-    u, kinds = BP.excitation(rng, n)
-    drive = BP.true_drive(rng)
-    effects = {nm: BP.draw_effect(nm, rng, float(np.max(np.abs(u)))) for nm in names}
+    n = int(duration_s / G.DT_S)
+    u, kinds = G.excitation(rng, n)
+    drive = G.true_drive(rng)
+    effects = {nm: G.draw_effect(nm, rng, float(np.max(np.abs(u)))) for nm in names}
     noise_a = float(rng.uniform(0.001, 0.006))
-    log = BP.simulate(u, drive, effects, rng, current_noise_a=noise_a)
+    log = G.simulate(u, drive, effects, rng, current_noise_a=noise_a)
     return log, effects, drive, kinds, noise_a
 
 
 def run_case(args) -> BenchmarkCase:
     from .engine import diagnose
 
-    index, seed, names, duration_s = args
-    log, effects, drive, kinds, noise_a = make_case(index, seed, names, duration_s)
-    rep = diagnose(log, BP.model_doc(), nested=True)
+    index, seed, names, duration_s, generator = (*args, "bench")[:5]
+    G = GENERATORS[generator]
+    log, effects, drive, kinds, noise_a = make_case(index, seed, names, duration_s, generator)
+    rep = diagnose(log, G.model_doc(), nested=True)
     truth = list(names)
     top1 = rep.found[0] if rep.found else "nothing"
     correct = (top1 == truth[0]) if len(truth) == 1 else set(truth) <= set(rep.found)
     spurious = sorted(set(rep.found) - set(truth))
     params: dict[str, dict[str, float | str]] = {k: dict(v) for k, v in effects.items()}
-    params["drive_off_nominal"] = {k: drive[k] / BP.DATASHEET[k] for k in
+    params["drive_off_nominal"] = {k: drive[k] / G.DATASHEET[k] for k in
                                    ("resistance_ohm", "torque_constant_nm_per_a", "inertia_kg_m2",
                                     "viscous_damping_nm_s_per_rad")}
     return BenchmarkCase(index=index, seed=seed, true_effects=truth, true_params=params, found=rep.found,
@@ -101,11 +113,13 @@ def _score(results: list[BenchmarkCase], seed: int | None) -> BenchmarkSeed:
 
 
 def run_benchmark(cases: int = 40, seeds: tuple[int, ...] = (100, 101, 102), workers: int | None = None,
-                  cluster=None, duration_s: float = DURATION_S,
+                  cluster=None, duration_s: float = DURATION_S, generator: str = "bench",
                   progress: Callable[[str], None] = lambda s: None) -> BenchmarkReport:
     from . import axis, engine, motor_diagnose, motor_fit  # noqa: F401  (pinned before workers fork)
 
-    jobs = [(i, s, names, duration_s) for s in seeds for i, names in enumerate(case_plan(cases, s))]
+    if generator not in GENERATORS:
+        raise ValueError(f"unknown generator {generator!r}; known: {', '.join(GENERATORS)}")
+    jobs = [(i, s, names, duration_s, generator) for s in seeds for i, names in enumerate(case_plan(cases, s))]
     done = [0]
 
     def tell(i, r):
@@ -123,8 +137,7 @@ def run_benchmark(cases: int = 40, seeds: tuple[int, ...] = (100, 101, 102), wor
             row = confusion.setdefault(r.true_effects[0], {})
             row[r.top1] = row.get(r.top1, 0) + 1
     return BenchmarkReport(
-        cases=cases, seeds=list(seeds), generator="bench_plant (independent: solve_ivp, own effect formulas, "
-        "drive +-10 % off the datasheet, AR(1) sensor noise)", split="nested_blocks",
+        cases=cases, seeds=list(seeds), generator=GENERATOR_TEXT[generator], split="nested_blocks",
         single_cases=pooled.single_top1.n, pair_cases=pooled.pair_both_found.n,
         single_top1_accuracy=pooled.single_top1.rate, pair_both_found_rate=pooled.pair_both_found.rate,
         single_no_spurious_rate=pooled.single_no_spurious.rate, median_shrink=pooled.median_test_shrink,

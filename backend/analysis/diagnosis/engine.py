@@ -103,7 +103,7 @@ def diagnose(log, model, validate=None, *, out_dir: str | Path | None = None, ho
     if isinstance(model, DcMotorGearModel):
         from .motor_diagnose import diagnose_motor
 
-        report, plot_data = diagnose_motor(log, model, vlog, horizon=horizon, block_s=block_s or 2.0,
+        report, plot_data = diagnose_motor(log, model, vlog, horizon=horizon, block_s=block_s or 1.0,
                                            n_pairs=n_pairs, nested=nested, speed_only=speed_only,
                                            progress=progress)
     else:

@@ -263,13 +263,16 @@ class EffectFitter:
         return Fit((name,), params, unc, float(np.sqrt(2 * cost)), effs, drive, {})
 
     def _cogging_grid(self, specs, fixed, base=()) -> list[dict]:
-        """Cogging is strongly non-linear in (periods, phase): a Gauss-Newton step on the
-        linearised torque a sin(p th) + b cos(p th) gives an amplitude per period count p, then
-        8 phases per p are tried; the best three (p, phase) seed the local fits."""
+        """Cogging is strongly non-linear in (periods, phase, amplitude): a detent torque that
+        holds the motor at low speed is far from its small-amplitude linearisation. Per period
+        count p a Gauss-Newton step on the linearised torque a sin(p th) + b cos(p th) gives an
+        amplitude and a phase; that phase and 8 others are tried at that amplitude and at a few
+        fixed shares of the stall torque. The best (p, amplitude, phase) of the three best
+        period counts seed the local fits."""
         r0 = self.residual_vector(base)
         scale = specs[0].scale
         amp = 0.02 * scale
-        scored = []
+        best_per_p = []
         for p in range(1, 17):
             cols = []
             for ph in (0.0, np.pi / 2):
@@ -277,13 +280,19 @@ class EffectFitter:
                                  {**fixed, "periods_per_rev": p})
                 cols.append((self.residual_vector(base + (e,)) - r0) / amp)
             ab, *_ = np.linalg.lstsq(np.column_stack(cols), -r0, rcond=None)
-            a_nm = float(np.clip(np.hypot(*ab), 0.01 * scale, 0.3 * scale))
-            for ph in np.arange(8) * np.pi / 4:
-                e = _effect_from("cogging_torque", {"amplitude_nm": a_nm, "phase_rad": ph},
-                                 {**fixed, "periods_per_rev": p})
-                scored.append((self.error(base + (e,)), p, a_nm, ph))
-        scored.sort()
-        return [{"periods_per_rev": p, "_x0": [a / scale, ph]} for _, p, a, ph in scored[:3]]
+            a_ls = float(np.clip(np.hypot(*ab), 0.01 * scale, 0.3 * scale))
+            ph_ls = float(np.arctan2(ab[1], ab[0]))
+            amps = sorted({a_ls, 0.03 * scale, 0.1 * scale})
+            phases = [ph_ls, *(np.arange(8) * np.pi / 4)]
+            scored = []
+            for a_nm in amps:
+                for ph in phases:
+                    e = _effect_from("cogging_torque", {"amplitude_nm": a_nm, "phase_rad": ph},
+                                     {**fixed, "periods_per_rev": p})
+                    scored.append((self.error(base + (e,)), p, a_nm, float(ph)))
+            best_per_p.append(min(scored))
+        best_per_p.sort()
+        return [{"periods_per_rev": p, "_x0": [a / scale, ph]} for _, p, a, ph in best_per_p[:3]]
 
     def _backlash_grid(self, specs, fixed, base=()) -> list[dict]:
         """The error has a sharp minimum in the play width: a log grid of widths on each side of
@@ -317,8 +326,14 @@ class EffectFitter:
             else:
                 x0 = [float(pub[sp.name]) / sp.scale for sp in specs]
             items.append((name, specs, fx, x0))
-        self.pred.drive = fits[0].drive or self.drive0
-        effs, x, jac, cost = self._local(items, drive_free=bool(self.drive_keys))
+        # the joint fit starts from the drive refitted beside the first effect
+        keep = self.drive0
+        self.drive0 = fits[0].drive or keep
+        self.pred.drive = self.drive0
+        try:
+            effs, x, jac, cost = self._local(items, drive_free=bool(self.drive_keys))
+        finally:
+            self.drive0 = keep
         drive, dsc = self._drive_result(items, x)
         self.pred.drive = drive
         params = {e.name: _public_params(e) for e in effs}
