@@ -189,3 +189,19 @@ def test_effect_listed_twice_is_refused():
 
 def test_params_are_the_parameters_only():
     assert CoulombFriction(torque_nm=1e-4).params() == {"torque_nm": 1e-4}
+
+
+def test_backlash_sensor_side_head_reads_the_lost_motion_motor_side_does_not():
+    width = 4e-3
+    readings = {}
+    for sensor in ("motor", "head"):
+        p = Plant(Rig(effects=(Backlash(width_head_rad=width, sensor=sensor, head_inertia_fraction=0.3),)))
+        p.x[1] = 0.5 * width * NOMINAL.gear_ratio  # at rest on the + flank
+        p.x[5] = 1.0
+        r0 = p.step(0.0).theta_rad
+        readings[sensor] = [p.step(-0.5).theta_rad - r0 for _ in range(4)]
+    # reversing: the motor-side sensor moves at once, the head-side one waits while the play closes
+    assert readings["motor"][-1] < -1e-5
+    assert max(abs(v) for v in readings["head"]) < 0.1 * abs(readings["motor"][-1])
+    with pytest.raises(ValueError, match="sensor"):
+        Rig(effects=(Backlash(sensor="middle"),)).config_vector(0.002)
