@@ -65,7 +65,12 @@ def continuous_specs(name: str, pred: Predictor) -> tuple[list[ParamSpec], dict[
     if name in ("viscous_mismatch", "inertia_mismatch"):
         return [ParamSpec("scale", 1.0, 0.05, 20.0, (0.7, 1.5))], {}
     if name == "backlash":
-        return [ParamSpec("width_head_rad", 1e-2, 0.0, 0.5, (0.2, 1.0))], {"head_damping_fraction": 0.1}
+        # a dead band between two inertias: the width, the head's share of the inertia and of the
+        # viscous damping are free (the sensor side is a grid, ``_backlash_grid``)
+        frac = pred.drive.head_inertia_fraction
+        return [ParamSpec("width_head_rad", 1e-2, 0.0, 0.5, (0.2, 1.0)),
+                ParamSpec("head_inertia_fraction", 1.0, 0.03, 0.9, (frac,)),
+                ParamSpec("head_damping_fraction", 1.0, 0.0, 1.0, (frac,))], {}
     if name == "input_deadzone":
         return [ParamSpec("voltage_v", v, 0.0, 0.9 * v, (0.05, 0.15))], {}
     if name == "input_saturation":
@@ -258,13 +263,16 @@ class EffectFitter:
         return Fit((name,), params, unc, float(np.sqrt(2 * cost)), effs, drive, {})
 
     def _cogging_grid(self, specs, fixed, base=()) -> list[dict]:
-        """Cogging is strongly non-linear in (periods, phase): a Gauss-Newton step on the
-        linearised torque a sin(p th) + b cos(p th) gives an amplitude per period count p, then
-        8 phases per p are tried; the best three (p, phase) seed the local fits."""
+        """Cogging is strongly non-linear in (periods, phase, amplitude): a detent torque that
+        holds the motor at low speed is far from its small-amplitude linearisation. Per period
+        count p a Gauss-Newton step on the linearised torque a sin(p th) + b cos(p th) gives an
+        amplitude and a phase; that phase and 8 others are tried at that amplitude and at a few
+        fixed shares of the stall torque. The best (p, amplitude, phase) of the three best
+        period counts seed the local fits."""
         r0 = self.residual_vector(base)
         scale = specs[0].scale
         amp = 0.02 * scale
-        scored = []
+        best_per_p = []
         for p in range(1, 17):
             cols = []
             for ph in (0.0, np.pi / 2):
@@ -272,20 +280,34 @@ class EffectFitter:
                                  {**fixed, "periods_per_rev": p})
                 cols.append((self.residual_vector(base + (e,)) - r0) / amp)
             ab, *_ = np.linalg.lstsq(np.column_stack(cols), -r0, rcond=None)
-            a_nm = float(np.clip(np.hypot(*ab), 0.01 * scale, 0.3 * scale))
-            for ph in np.arange(8) * np.pi / 4:
-                e = _effect_from("cogging_torque", {"amplitude_nm": a_nm, "phase_rad": ph},
-                                 {**fixed, "periods_per_rev": p})
-                scored.append((self.error(base + (e,)), p, a_nm, ph))
-        scored.sort()
-        return [{"periods_per_rev": p, "_x0": [a / scale, ph]} for _, p, a, ph in scored[:3]]
+            a_ls = float(np.clip(np.hypot(*ab), 0.01 * scale, 0.3 * scale))
+            ph_ls = float(np.arctan2(ab[1], ab[0]))
+            amps = sorted({a_ls, 0.03 * scale, 0.1 * scale})
+            phases = [ph_ls, *(np.arange(8) * np.pi / 4)]
+            scored = []
+            for a_nm in amps:
+                for ph in phases:
+                    e = _effect_from("cogging_torque", {"amplitude_nm": a_nm, "phase_rad": ph},
+                                     {**fixed, "periods_per_rev": p})
+                    scored.append((self.error(base + (e,)), p, a_nm, float(ph)))
+            best_per_p.append(min(scored))
+        best_per_p.sort()
+        return [{"periods_per_rev": p, "_x0": [a / scale, ph]} for _, p, a, ph in best_per_p[:3]]
 
     def _backlash_grid(self, specs, fixed, base=()) -> list[dict]:
-        """The error has a sharp minimum in the play width: a log grid, best two seed local fits."""
+        """The error has a sharp minimum in the play width: a log grid of widths on each side of
+        the play the angle sensor may read (motor or head), the head's shares at the drive's
+        value; the best three (side, width) seed the local fits."""
         widths = np.geomspace(2e-4, 0.2, 31)
-        errs = [self.error(base + (_effect_from("backlash", {"width_head_rad": w}, fixed),)) for w in widths]
-        order = np.argsort(errs)[:2]
-        return [{"_x0": [widths[i] / specs[0].scale]} for i in order]
+        frac = float(specs[1].starts[0])
+        scored = []
+        for sensor in ("motor", "head"):
+            for w in widths:
+                e = _effect_from("backlash", {"width_head_rad": w, "head_inertia_fraction": frac,
+                                              "head_damping_fraction": frac}, {**fixed, "sensor": sensor})
+                scored.append((self.error(base + (e,)), sensor, w))
+        scored.sort(key=lambda s: s[0])
+        return [{"sensor": sensor, "_x0": [w / specs[0].scale, frac, frac]} for _, sensor, w in scored[:3]]
 
     # ---- pairs ------------------------------------------------------------------------------
     def refine(self, fits: tuple[Fit, ...]) -> Fit:
@@ -304,8 +326,14 @@ class EffectFitter:
             else:
                 x0 = [float(pub[sp.name]) / sp.scale for sp in specs]
             items.append((name, specs, fx, x0))
-        self.pred.drive = fits[0].drive or self.drive0
-        effs, x, jac, cost = self._local(items, drive_free=bool(self.drive_keys))
+        # the joint fit starts from the drive refitted beside the first effect
+        keep = self.drive0
+        self.drive0 = fits[0].drive or keep
+        self.pred.drive = self.drive0
+        try:
+            effs, x, jac, cost = self._local(items, drive_free=bool(self.drive_keys))
+        finally:
+            self.drive0 = keep
         drive, dsc = self._drive_result(items, x)
         self.pred.drive = drive
         params = {e.name: _public_params(e) for e in effs}
