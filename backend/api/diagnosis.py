@@ -34,9 +34,9 @@ MAX_CSV_CHARS = 50_000_000
 def _write_runs(d: Path, stem: str, csv: str | list[str]) -> list[Path]:
     texts = [csv] if isinstance(csv, str) else list(csv)
     if not texts or any(not t for t in texts):
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, f"{stem}_csv: an empty log")
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"{stem}_csv: an empty log")
     if sum(len(t) for t in texts) > MAX_CSV_CHARS:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, f"{stem}_csv: more than {MAX_CSV_CHARS} characters")
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, f"{stem}_csv: more than {MAX_CSV_CHARS} characters")
     paths = []
     for k, t in enumerate(texts):
         p = d / f"{stem}_run{k + 1}.csv"

@@ -29,7 +29,7 @@ def _call(fn, *args):
     except JobError as exc:
         raise HTTPException(status.HTTP_409_CONFLICT, str(exc)) from None
     except LookupError as exc:  # an unknown foot label
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, str(exc)) from None
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, str(exc)) from None
 
 
 @router.post("", response_model=JobPublic, status_code=status.HTTP_201_CREATED,

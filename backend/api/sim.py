@@ -42,7 +42,7 @@ def truth(service: Service, job_id: Annotated[int | None, Query(ge=1, le=MAX_ID)
 def _adjust_foot(body: SimAdjustFoot, service) -> dict:
     job = service.repo.job(body.job_id)  # NotFound: 404
     if job.kind != "live":
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY,
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT,
                             f"job {body.job_id} is a {job.kind} job: the foot form raises a foot of a live job")
     labels = [f.label for f in job.spec.feet or []]
     if body.label not in labels:
