@@ -46,21 +46,21 @@ def _window_speeds_rad_s(case_seed: int, identify: bool = True, drive_model=None
 @pytest.mark.parametrize("case_seed", [102, 105, 109])
 def test_slow_sweep_holds_its_speed_on_a_perturbed_drive(case_seed):
     w = _window_speeds_rad_s(case_seed)
-    assert np.all(np.abs(w / SWEEP_RAD_S - 1.0) <= SPEED_BAND), (w.min(), w.max())
+    assert np.all(np.abs(w / SWEEP_RAD_S - 1.0) <= SPEED_BAND), f"50 ms windows {w.min():.4f}..{w.max():.4f} rad/s"
 
 
 @pytest.mark.xfail(strict=True, reason="without the commissioning identification best runs on the nominal "
                    "model and the thesis friction: seed 105's drive stick-slips (known limit, docs/controllers.md)")
 def test_slow_sweep_without_the_commissioning_model_stick_slips():
     w = _window_speeds_rad_s(105, identify=False)
-    assert np.all(np.abs(w / SWEEP_RAD_S - 1.0) <= SPEED_BAND), (w.min(), w.max())
+    assert np.all(np.abs(w / SWEEP_RAD_S - 1.0) <= SPEED_BAND), f"50 ms windows {w.min():.4f}..{w.max():.4f} rad/s"
 
 
 @pytest.mark.xfail(strict=True, reason="a stale model (identified on the nominal rig, the drive now +-20 % off) "
                    "brings the stick-slip back: the fix is the identification, not a robust law (docs/controllers.md)")
 def test_slow_sweep_with_a_stale_model_stick_slips():
     w = _window_speeds_rad_s(7, drive_model=commissioning_model(reference_rig()))  # K_T x 1.16, J x 1.11
-    assert np.all(np.abs(w / SWEEP_RAD_S - 1.0) <= SPEED_BAND), (w.min(), w.max())
+    assert np.all(np.abs(w / SWEEP_RAD_S - 1.0) <= SPEED_BAND), f"50 ms windows {w.min():.4f}..{w.max():.4f} rad/s"
 
 
 @pytest.mark.parametrize(("case_seed", "step_rad"), [(102, 1e-4), (105, -3e-4), (106, 1e-4), (106, -1e-3), (109, 2e-3)])
