@@ -107,14 +107,8 @@ class WanderEvidence:
         (``correlation_time_s``) if that is longer."""
         return max(self.assumed_tau_s, float(np.median(self.taus_s))) if self.taus_s else self.assumed_tau_s
 
-    def c_upper(self) -> float | None:
-        """One-sided ``UPPER_LEVEL`` bound of C = sigma_c^2 / L^3 (mm^2 / m^3); None without evidence
-        (or after a change). Each window's ratio r = B n_b / W is (1 + C g) chi2_(m-1) / (m - 1) with
-        g = L^3 (f(b) - f(T)) n_b / W; the statistic S = sum (m - 1) g r (far, long windows weigh most)
-        is taken as a scaled chi-square (Satterthwaite) and C_up is the largest C whose lower
-        quantile of S does not exceed the observed S."""
-        if not self.windows or self.changed:
-            return None
+    def _statistic(self):
+        """(weights wt, sensitivities g, dof, observed S) of the pooled statistic (``c_at``)."""
         arr = np.array(self.windows, float)
         dof, r = arr[:, 0], arr[:, 1]
         tau = self.tau_s
@@ -122,22 +116,54 @@ class WanderEvidence:
                         for t in arr[:, 3]])
         g = arr[:, 2] * vis
         wt = dof * g
-        s_obs = float(np.sum(wt * r))
+        return wt, g, dof, float(np.sum(wt * r))
 
-        def lower_quantile(c: float) -> float:
+    def c_at(self, level: float) -> float | None:
+        """The C whose ``level`` quantile of S equals the observed S (0 if even C = 0 puts it above);
+        None without evidence (or after a change). Each window's ratio r = B n_b / W is
+        (1 + C g) chi2_(m-1) / (m - 1) with g = L^3 (f(b) - f(T)) n_b / W; the statistic
+        S = sum (m - 1) g r (far, long windows weigh most) is taken as a scaled chi-square
+        (Satterthwaite). ``level`` = 1 - UPPER_LEVEL gives the one-sided upper bound (``c_upper``),
+        0.5 the median-unbiased estimate (``c_estimate``)."""
+        if not self.windows or self.changed:
+            return None
+        wt, g, dof, s_obs = self._statistic()
+
+        def quantile(c: float) -> float:
             mean = 1.0 + c * g
             e, var = float(np.sum(wt * mean)), float(np.sum(wt ** 2 * 2.0 * mean ** 2 / dof))
-            return var / (2.0 * e) * float(chi2.ppf(1.0 - UPPER_LEVEL, 2.0 * e * e / var))
+            return var / (2.0 * e) * float(chi2.ppf(level, 2.0 * e * e / var))
 
-        if lower_quantile(0.0) >= s_obs:
+        if quantile(0.0) >= s_obs:
             return 0.0
         lo, hi = 0.0, max(s_obs / float(np.sum(wt * g)), 1e-12)
-        while lower_quantile(hi) < s_obs:
+        while quantile(hi) < s_obs:
             lo, hi = hi, 2.0 * hi
         for _ in range(60):
             mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if lower_quantile(mid) < s_obs else (lo, mid)
+            lo, hi = (mid, hi) if quantile(mid) < s_obs else (lo, mid)
         return hi
+
+    def c_upper(self) -> float | None:
+        """One-sided ``UPPER_LEVEL`` bound of C = sigma_c^2 / L^3 (mm^2 / m^3), for choosing the
+        window (``c_at``)."""
+        return self.c_at(1.0 - UPPER_LEVEL)
+
+    def c_estimate(self) -> tuple[float, float] | None:
+        """(C's median-unbiased estimate, its standard uncertainty) for the reported u (GUM type A:
+        the best estimate, its uncertainty in the degrees of freedom, ``averaging.reported_uncertainty``).
+        The standard uncertainty is sd(S) at the estimate over dS/dC = sum wt g."""
+        c = self.c_at(0.5)
+        if c is None:
+            return None
+        wt, g, dof, _ = self._statistic()
+        sd_s = math.sqrt(float(np.sum(wt ** 2 * 2.0 * (1.0 + c * g) ** 2 / dof)))
+        return c, sd_s / float(np.sum(wt * g))
+
+    def correlated_estimate_mm2(self, distance_m: float) -> tuple[float, float] | None:
+        """(estimated wander variance at ``distance_m``, its standard uncertainty), mm^2."""
+        est = self.c_estimate()
+        return None if est is None else (est[0] * distance_m ** 3, est[1] * distance_m ** 3)
 
     def correlated_var_mm2(self, distance_m: float) -> float | None:
         c = self.c_upper()

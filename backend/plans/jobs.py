@@ -132,8 +132,8 @@ class _Job:
     def rule_for(self, distance_m: float) -> AveragingRule:
         """The averaging rule at ``distance_m`` from the wander seen so far (backend/analysis/wander.py):
         without evidence (or after a change) a long window that gathers it; then the shortest window
-        the evidence allows, never longer than the gate's window_s, the evidence's wander variance
-        counted in the window's uncertainty."""
+        the evidence allows, never longer than the gate's window_s, closed on the evidence's upper
+        bound of the wander variance and reported with its estimate (``averaging.reported_uncertainty``)."""
         q, spec = self.spec.quality, self.cfg.spec
         longest = max(q.max_window_s, q.window_s)
         var_c = self.evidence.correlated_var_mm2(distance_m)
@@ -144,9 +144,11 @@ class _Job:
         t = self.evidence.window_s(distance_m, q.target_u_mm, q.window_s)
         if t >= q.window_s:  # the floor needs the full window: issue 11's rule on the window's own data
             return AveragingRule(q.target_u_mm, q.window_s, longest, white_noise_mm=spec.noise_h_mm)
+        c_est, c_u = self.evidence.correlated_estimate_mm2(distance_m)
         return AveragingRule(q.target_u_mm, t, longest, white_noise_mm=spec.noise_h_mm,
                              assumed_correlation_s=self.evidence.tau_s, correlated_var_mm2=var_c, min_n_eff=2.0,
-                             chunk_s=min(AveragingRule.chunk_s, max(t, 0.1)))
+                             chunk_s=min(AveragingRule.chunk_s, max(t, 0.1)),
+                             correlated_estimate_mm2=c_est, correlated_estimate_u_mm2=c_u)
 
     def guarded(self, make_step):
         """Run the step ``make_step()``; a RecheckPose thrown into it runs the restart check and

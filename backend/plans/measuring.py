@@ -11,8 +11,8 @@ from backend.analysis.averaging import (
     MeanEstimate,
     WarmupRule,
     averaging_done,
+    reported_uncertainty,
     warmed_up,
-    window_uncertainty,
 )
 from backend.localization.log import ArrivalLog
 from backend.localization.steps import DetectorSpec, now, wait
@@ -49,7 +49,7 @@ def averaged_readings(log: ArrivalLog, spec: DetectorSpec, rule: AveragingRule, 
             break
         if averaging_done(v, elapsed, rule):
             break
-    est = window_uncertainty(v, max(t_safe - t_mark, 1e-3), rule) if v.size >= 3 else None
+    est = reported_uncertainty(v, max(t_safe - t_mark, 1e-3), rule) if v.size >= 3 else None
     return h, v, est, 0.5 * (t_mark + t_safe)
 
 

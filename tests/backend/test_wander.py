@@ -5,8 +5,14 @@ import math
 import numpy as np
 import pytest
 
-from backend.analysis.averaging import AveragingRule, window_uncertainty
-from backend.analysis.wander import WanderEvidence, block_statistics, correlation_time_s
+from backend.analysis.averaging import AveragingRule, ou_mean_variance_factor, reported_uncertainty, window_uncertainty
+from backend.analysis.wander import (
+    CANDIDATE_WINDOWS_S,
+    MARGIN,
+    WanderEvidence,
+    block_statistics,
+    correlation_time_s,
+)
 
 RATE_HZ, WHITE_MM = 100.0, 0.01
 
@@ -79,3 +85,63 @@ def test_the_evidence_enters_the_windows_uncertainty():
                                                           correlated_var_mm2=1e-5))
     assert with_prior.u_mm > plain.u_mm
     assert with_prior.u_mm >= math.sqrt(1e-5 * 0.7)
+
+
+def _short_rule(ev, distance_m, target_u_mm=0.004):
+    """The rule a grid job gives a short window (backend/plans/jobs.py, _Job.rule_for)."""
+    t = ev.window_s(distance_m, target_u_mm, 3.0)
+    c_est, c_u = ev.correlated_estimate_mm2(distance_m)
+    return t, AveragingRule(target_u_mm, t, 12.0, white_noise_mm=WHITE_MM, min_n_eff=2.0,
+                            correlated_var_mm2=ev.correlated_var_mm2(distance_m),
+                            correlated_estimate_mm2=c_est, correlated_estimate_u_mm2=c_u)
+
+
+def test_the_window_is_chosen_on_the_bound_and_its_u_reported_from_the_estimate():
+    ev = WanderEvidence(WHITE_MM, RATE_HZ)
+    ev.add_window(readings(1, 6.0), 10.0)
+    c_up, (c_est, c_u) = ev.c_upper(), ev.c_estimate()
+    assert 0.0 <= c_est < c_up and c_u > 0.0
+    t, rule = _short_rule(ev, 10.0)
+    goal = (MARGIN * 0.004) ** 2
+
+    def u2(c, w):
+        return WHITE_MM ** 2 / (RATE_HZ * w) + c * 1000.0 * ou_mean_variance_factor(w, ev.tau_s)
+    # the shortest candidate whose bound-based u meets the goal, though the estimate allows shorter
+    assert t == min(w for w in CANDIDATE_WINDOWS_S if u2(c_up, w) <= goal)
+    assert u2(c_est, CANDIDATE_WINDOWS_S[0]) <= goal < u2(c_up, CANDIDATE_WINDOWS_S[0])
+    v = readings(50, t)
+    f = ou_mean_variance_factor(t, ev.tau_s)
+    closed_on = window_uncertainty(v, t, rule)  # what averaging_done compares with the target
+    reported = reported_uncertainty(v, t, rule)
+    bound2 = WHITE_MM ** 2 / v.size + c_up * 1000.0 * f
+    assert closed_on.u_mm ** 2 >= bound2 * (1 - 1e-9)  # the bound (or Zhang's u if larger) closes it
+    assert reported.u_mm ** 2 == pytest.approx(WHITE_MM ** 2 / v.size + c_est * 1000.0 * f, rel=1e-9)
+    assert reported.u_mm ** 2 < bound2
+    # the estimate's uncertainty sets the degrees of freedom (GUM G.4.1): nu = 2 (u^2 / (f u(C) L^3))^2
+    assert reported.n_eff - 1.0 == pytest.approx(2.0 * (reported.u_mm ** 2 / (f * c_u * 1000.0)) ** 2, rel=1e-6)
+    # without the estimate (an older rule) the report is the closing figure
+    plain = AveragingRule(0.004, t, 12.0, white_noise_mm=WHITE_MM, correlated_var_mm2=rule.correlated_var_mm2)
+    assert reported_uncertainty(v, t, plain) == window_uncertainty(v, t, plain)
+
+
+def test_a_short_window_with_excess_spread_reports_its_own_wander():
+    ev = WanderEvidence(WHITE_MM, RATE_HZ)
+    ev.add_window(readings(1, 6.0), 10.0)
+    t, rule = _short_rule(ev, 10.0)
+    v = readings(51, max(t, 0.3)) + np.random.default_rng(52).normal(0.0, 0.03, int(max(t, 0.3) * RATE_HZ))
+    assert reported_uncertainty(v, max(t, 0.3), rule).u_mm > 2.0 * reported_uncertainty(readings(51, t), t, rule).u_mm
+
+
+def test_the_estimate_is_median_unbiased_and_its_uncertainty_matches_its_scatter():
+    sigma_c, distance_m = 0.004, 10.0  # a modest wander at 10 m, seen by one 6 s window per job
+    est, unc = [], []
+    for seed in range(40):
+        ev = WanderEvidence(WHITE_MM, RATE_HZ)
+        ev.add_window(readings(300 + seed, 6.0, sigma_c), distance_m)
+        c, u = ev.correlated_estimate_mm2(distance_m)
+        est.append(c)
+        unc.append(u)
+        assert c <= ev.correlated_var_mm2(distance_m)
+    above = np.mean(np.array(est) >= sigma_c ** 2)
+    assert 0.3 <= above <= 0.7  # the 97.5 % bound would be above in ~39 of 40
+    assert 0.6 <= np.std(est, ddof=1) / np.median(unc) <= 1.6
