@@ -96,10 +96,9 @@ class AveragingRule:
     assumed_correlation_s: float = 0.3  # correlation time assumed for what exceeds it (beam wander)
     # the wander variance the job's earlier long windows allow here (analysis/wander.py); None: no evidence
     correlated_var_mm2: float | None = None
-    # the evidence's best estimate of that variance and its standard uncertainty (mm^2): the reported
-    # u (``reported_uncertainty``); the bound above only decides when the window may close
+    # the evidence's expected value of that variance (mm^2): the reported u (``reported_uncertainty``);
+    # the bound above only decides when the window may close
     correlated_estimate_mm2: float | None = None
-    correlated_estimate_u_mm2: float = 0.0
 
     def __post_init__(self) -> None:
         if not (self.target_u_mm > 0 and 0 < self.min_window_s <= self.max_window_s and self.chunk_s > 0):
@@ -144,11 +143,13 @@ def reported_uncertainty(v_mm: ArrayLike, window_s: float, rule: AveragingRule) 
 
     Without the job's evidence (``rule.correlated_estimate_mm2`` None) this is
     ``window_uncertainty``. With it, the window was chosen and closed with the evidence's 97.5 %
-    upper bound, but a standard uncertainty is a best estimate (GUM 4.2, type A): u^2 = sigma_w^2 / n
-    + sigma_c^2 f with sigma_c^2 the evidence's median-unbiased estimate (the window's own excess if
-    its spread is beyond the white noise at 99 % and larger), and the estimate's own uncertainty
-    u(sigma_c^2) in the degrees of freedom: nu = 2 (u^2 / (f u(sigma_c^2)))^2 (GUM G.4.1 with
-    G.4.2's nu of a variance, the data sheet's white noise taken as exact); n_eff = nu + 1."""
+    upper bound, but a standard uncertainty is a best estimate (GUM 4.2, type A):
+    u^2 = sigma_w^2 / n + sigma_c^2 f with sigma_c^2 the evidence's expected wander variance
+    (``WanderEvidence.c_expected``: its own uncertainty integrated), or the window's own excess if
+    its spread is beyond the white noise at 99 % and that is larger. n_eff = n: the white part is
+    the data sheet's (exact) and the wander's uncertainty is already in the expectation, so no
+    t widening (the budget's ``t_inflation`` scales the whole term and would widen the white part).
+    """
     if rule.correlated_estimate_mm2 is None:
         return window_uncertainty(v_mm, window_s, rule)
     est = mean_with_uncertainty(v_mm)
@@ -160,9 +161,7 @@ def reported_uncertainty(v_mm: ArrayLike, window_s: float, rule: AveragingRule) 
         n_eff = max(min(est.spread_mm**2 / u2 + 1.0, est.n_eff), 1.0)
         return MeanEstimate(est.mean_mm, est.spread_mm, est.n, n_eff, math.sqrt(u2))
     u2 = rule.white_noise_mm**2 / est.n + rule.correlated_estimate_mm2 * f
-    du2 = f * rule.correlated_estimate_u_mm2
-    nu = 2.0 * (u2 / du2) ** 2 if du2 > 0 else math.inf
-    return MeanEstimate(est.mean_mm, est.spread_mm, est.n, float(min(nu + 1.0, 1e6)), math.sqrt(u2))
+    return MeanEstimate(est.mean_mm, est.spread_mm, est.n, float(est.n), math.sqrt(u2))
 
 
 def averaging_done(v_mm: ArrayLike, elapsed_s: float, rule: AveragingRule) -> bool:

@@ -42,6 +42,7 @@ CANDIDATE_WINDOWS_S = (0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0)
 MARGIN = 0.9  # the window's predicted u must stay this far below the target
 UPPER_LEVEL = 0.975
 CHANGE_LEVEL = 0.99
+EXPECTATION_LEVELS = 40
 
 
 def block_statistics(v_mm, rate_hz: float, block_s: float = BLOCK_S) -> tuple[float, float, int, int] | None:
@@ -80,6 +81,7 @@ class WanderEvidence:
     windows: list = field(default_factory=list)  # (m - 1, B n_b / W, L^3 n_b / W, T) per long window
     changed: bool = False
     taus_s: list = field(default_factory=list)
+    _expected: tuple | None = field(default=None, repr=False, compare=False)
 
     def add_window(self, v_mm, distance_m: float) -> None:
         """A measuring window's readings at ``distance_m``: long ones add evidence, short ones are
@@ -124,7 +126,7 @@ class WanderEvidence:
         (1 + C g) chi2_(m-1) / (m - 1) with g = L^3 (f(b) - f(T)) n_b / W; the statistic
         S = sum (m - 1) g r (far, long windows weigh most) is taken as a scaled chi-square
         (Satterthwaite). ``level`` = 1 - UPPER_LEVEL gives the one-sided upper bound (``c_upper``),
-        0.5 the median-unbiased estimate (``c_estimate``)."""
+        0.5 the median-unbiased estimate."""
         if not self.windows or self.changed:
             return None
         wt, g, dof, s_obs = self._statistic()
@@ -149,21 +151,25 @@ class WanderEvidence:
         window (``c_at``)."""
         return self.c_at(1.0 - UPPER_LEVEL)
 
-    def c_estimate(self) -> tuple[float, float] | None:
-        """(C's median-unbiased estimate, its standard uncertainty) for the reported u (GUM type A:
-        the best estimate, its uncertainty in the degrees of freedom, ``averaging.reported_uncertainty``).
-        The standard uncertainty is sd(S) at the estimate over dS/dC = sum wt g."""
-        c = self.c_at(0.5)
-        if c is None:
+    def c_expected(self) -> float | None:
+        """C's expected value given the evidence, for the reported u (a standard uncertainty is a
+        best estimate, GUM 4.2, not a bound): the mean of C's confidence distribution, whose
+        q-quantile is ``c_at(1 - q)`` (midpoint rule over ``EXPECTATION_LEVELS`` levels). Unlike
+        the median (``c_at(0.5)``) it carries the estimate's own uncertainty, so the window's
+        u^2 = sigma_w^2 / n + E[C] L^3 f is the variance of its error averaged over what the
+        evidence allows. Cached per state of the evidence."""
+        if not self.windows or self.changed:
             return None
-        wt, g, dof, _ = self._statistic()
-        sd_s = math.sqrt(float(np.sum(wt ** 2 * 2.0 * (1.0 + c * g) ** 2 / dof)))
-        return c, sd_s / float(np.sum(wt * g))
+        key = (len(self.windows), self.tau_s)
+        if self._expected is None or self._expected[0] != key:
+            levels = (np.arange(EXPECTATION_LEVELS) + 0.5) / EXPECTATION_LEVELS
+            self._expected = (key, float(np.mean([self.c_at(float(q)) for q in levels])))
+        return self._expected[1]
 
-    def correlated_estimate_mm2(self, distance_m: float) -> tuple[float, float] | None:
-        """(estimated wander variance at ``distance_m``, its standard uncertainty), mm^2."""
-        est = self.c_estimate()
-        return None if est is None else (est[0] * distance_m ** 3, est[1] * distance_m ** 3)
+    def correlated_estimate_mm2(self, distance_m: float) -> float | None:
+        """The expected wander variance at ``distance_m`` (mm^2, ``c_expected``)."""
+        c = self.c_expected()
+        return None if c is None else c * distance_m ** 3
 
     def correlated_var_mm2(self, distance_m: float) -> float | None:
         c = self.c_upper()

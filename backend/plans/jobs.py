@@ -144,11 +144,10 @@ class _Job:
         t = self.evidence.window_s(distance_m, q.target_u_mm, q.window_s)
         if t >= q.window_s:  # the floor needs the full window: issue 11's rule on the window's own data
             return AveragingRule(q.target_u_mm, q.window_s, longest, white_noise_mm=spec.noise_h_mm)
-        c_est, c_u = self.evidence.correlated_estimate_mm2(distance_m)
         return AveragingRule(q.target_u_mm, t, longest, white_noise_mm=spec.noise_h_mm,
                              assumed_correlation_s=self.evidence.tau_s, correlated_var_mm2=var_c, min_n_eff=2.0,
                              chunk_s=min(AveragingRule.chunk_s, max(t, 0.1)),
-                             correlated_estimate_mm2=c_est, correlated_estimate_u_mm2=c_u)
+                             correlated_estimate_mm2=self.evidence.correlated_estimate_mm2(distance_m))
 
     def guarded(self, make_step):
         """Run the step ``make_step()``; a RecheckPose thrown into it runs the restart check and

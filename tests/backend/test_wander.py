@@ -90,17 +90,16 @@ def test_the_evidence_enters_the_windows_uncertainty():
 def _short_rule(ev, distance_m, target_u_mm=0.004):
     """The rule a grid job gives a short window (backend/plans/jobs.py, _Job.rule_for)."""
     t = ev.window_s(distance_m, target_u_mm, 3.0)
-    c_est, c_u = ev.correlated_estimate_mm2(distance_m)
     return t, AveragingRule(target_u_mm, t, 12.0, white_noise_mm=WHITE_MM, min_n_eff=2.0,
                             correlated_var_mm2=ev.correlated_var_mm2(distance_m),
-                            correlated_estimate_mm2=c_est, correlated_estimate_u_mm2=c_u)
+                            correlated_estimate_mm2=ev.correlated_estimate_mm2(distance_m))
 
 
 def test_the_window_is_chosen_on_the_bound_and_its_u_reported_from_the_estimate():
     ev = WanderEvidence(WHITE_MM, RATE_HZ)
     ev.add_window(readings(1, 6.0), 10.0)
-    c_up, (c_est, c_u) = ev.c_upper(), ev.c_estimate()
-    assert 0.0 <= c_est < c_up and c_u > 0.0
+    c_up, c_exp = ev.c_upper(), ev.c_expected()
+    assert 0.0 <= ev.c_at(0.5) <= c_exp < 0.5 * c_up
     t, rule = _short_rule(ev, 10.0)
     goal = (MARGIN * 0.004) ** 2
 
@@ -108,17 +107,16 @@ def test_the_window_is_chosen_on_the_bound_and_its_u_reported_from_the_estimate(
         return WHITE_MM ** 2 / (RATE_HZ * w) + c * 1000.0 * ou_mean_variance_factor(w, ev.tau_s)
     # the shortest candidate whose bound-based u meets the goal, though the estimate allows shorter
     assert t == min(w for w in CANDIDATE_WINDOWS_S if u2(c_up, w) <= goal)
-    assert u2(c_est, CANDIDATE_WINDOWS_S[0]) <= goal < u2(c_up, CANDIDATE_WINDOWS_S[0])
+    assert u2(c_exp, CANDIDATE_WINDOWS_S[0]) <= goal < u2(c_up, CANDIDATE_WINDOWS_S[0])
     v = readings(50, t)
     f = ou_mean_variance_factor(t, ev.tau_s)
     closed_on = window_uncertainty(v, t, rule)  # what averaging_done compares with the target
     reported = reported_uncertainty(v, t, rule)
     bound2 = WHITE_MM ** 2 / v.size + c_up * 1000.0 * f
     assert closed_on.u_mm ** 2 >= bound2 * (1 - 1e-9)  # the bound (or Zhang's u if larger) closes it
-    assert reported.u_mm ** 2 == pytest.approx(WHITE_MM ** 2 / v.size + c_est * 1000.0 * f, rel=1e-9)
-    assert reported.u_mm ** 2 < bound2
-    # the estimate's uncertainty sets the degrees of freedom (GUM G.4.1): nu = 2 (u^2 / (f u(C) L^3))^2
-    assert reported.n_eff - 1.0 == pytest.approx(2.0 * (reported.u_mm ** 2 / (f * c_u * 1000.0)) ** 2, rel=1e-6)
+    assert reported.u_mm ** 2 == pytest.approx(WHITE_MM ** 2 / v.size + c_exp * 1000.0 * f, rel=1e-9)
+    assert reported.u_mm ** 2 < 0.75 * bound2
+    assert reported.n_eff == v.size  # no t widening of the data sheet's white part
     # without the estimate (an older rule) the report is the closing figure
     plain = AveragingRule(0.004, t, 12.0, white_noise_mm=WHITE_MM, correlated_var_mm2=rule.correlated_var_mm2)
     assert reported_uncertainty(v, t, plain) == window_uncertainty(v, t, plain)
@@ -132,16 +130,18 @@ def test_a_short_window_with_excess_spread_reports_its_own_wander():
     assert reported_uncertainty(v, max(t, 0.3), rule).u_mm > 2.0 * reported_uncertainty(readings(51, t), t, rule).u_mm
 
 
-def test_the_estimate_is_median_unbiased_and_its_uncertainty_matches_its_scatter():
-    sigma_c, distance_m = 0.004, 10.0  # a modest wander at 10 m, seen by one 6 s window per job
-    est, unc = [], []
+def test_the_reported_wander_variance_matches_the_truth_on_average_where_the_bound_doubles_it():
+    sigma_c, distance_m, t = 0.002, 10.0, 0.3  # a small wander at 10 m, seen by one 6 s window per job
+    f = ou_mean_variance_factor(t, 0.3)
+    true_var, reported, bound, median = [], [], [], []
     for seed in range(40):
         ev = WanderEvidence(WHITE_MM, RATE_HZ)
         ev.add_window(readings(300 + seed, 6.0, sigma_c), distance_m)
-        c, u = ev.correlated_estimate_mm2(distance_m)
-        est.append(c)
-        unc.append(u)
-        assert c <= ev.correlated_var_mm2(distance_m)
-    above = np.mean(np.array(est) >= sigma_c ** 2)
-    assert 0.3 <= above <= 0.7  # the 97.5 % bound would be above in ~39 of 40
-    assert 0.6 <= np.std(est, ddof=1) / np.median(unc) <= 1.6
+        white = WHITE_MM ** 2 / (RATE_HZ * t)
+        true_var.append(white + sigma_c ** 2 * f)
+        reported.append(white + ev.correlated_estimate_mm2(distance_m) * f)
+        bound.append(white + ev.correlated_var_mm2(distance_m) * f)
+        median.append(ev.c_at(0.5) * distance_m ** 3)
+    assert 0.8 <= np.mean(true_var) / np.mean(reported) <= 1.25
+    assert np.mean(true_var) / np.mean(bound) < 0.7
+    assert 0.3 <= np.mean(np.array(median) >= sigma_c ** 2) <= 0.7  # c_at(0.5) is median-unbiased
