@@ -42,6 +42,7 @@ CANDIDATE_WINDOWS_S = (0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0)
 MARGIN = 0.9  # the window's predicted u must stay this far below the target
 UPPER_LEVEL = 0.975
 CHANGE_LEVEL = 0.99
+EXPECTATION_LEVELS = 40
 
 
 def block_statistics(v_mm, rate_hz: float, block_s: float = BLOCK_S) -> tuple[float, float, int, int] | None:
@@ -80,6 +81,7 @@ class WanderEvidence:
     windows: list = field(default_factory=list)  # (m - 1, B n_b / W, L^3 n_b / W, T) per long window
     changed: bool = False
     taus_s: list = field(default_factory=list)
+    _expected: tuple | None = field(default=None, repr=False, compare=False)
 
     def add_window(self, v_mm, distance_m: float) -> None:
         """A measuring window's readings at ``distance_m``: long ones add evidence, short ones are
@@ -107,14 +109,8 @@ class WanderEvidence:
         (``correlation_time_s``) if that is longer."""
         return max(self.assumed_tau_s, float(np.median(self.taus_s))) if self.taus_s else self.assumed_tau_s
 
-    def c_upper(self) -> float | None:
-        """One-sided ``UPPER_LEVEL`` bound of C = sigma_c^2 / L^3 (mm^2 / m^3); None without evidence
-        (or after a change). Each window's ratio r = B n_b / W is (1 + C g) chi2_(m-1) / (m - 1) with
-        g = L^3 (f(b) - f(T)) n_b / W; the statistic S = sum (m - 1) g r (far, long windows weigh most)
-        is taken as a scaled chi-square (Satterthwaite) and C_up is the largest C whose lower
-        quantile of S does not exceed the observed S."""
-        if not self.windows or self.changed:
-            return None
+    def _statistic(self):
+        """(weights wt, sensitivities g, dof, observed S) of the pooled statistic (``c_at``)."""
         arr = np.array(self.windows, float)
         dof, r = arr[:, 0], arr[:, 1]
         tau = self.tau_s
@@ -122,22 +118,58 @@ class WanderEvidence:
                         for t in arr[:, 3]])
         g = arr[:, 2] * vis
         wt = dof * g
-        s_obs = float(np.sum(wt * r))
+        return wt, g, dof, float(np.sum(wt * r))
 
-        def lower_quantile(c: float) -> float:
+    def c_at(self, level: float) -> float | None:
+        """The C whose ``level`` quantile of S equals the observed S (0 if even C = 0 puts it above);
+        None without evidence (or after a change). Each window's ratio r = B n_b / W is
+        (1 + C g) chi2_(m-1) / (m - 1) with g = L^3 (f(b) - f(T)) n_b / W; the statistic
+        S = sum (m - 1) g r (far, long windows weigh most) is taken as a scaled chi-square
+        (Satterthwaite). ``level`` = 1 - UPPER_LEVEL gives the one-sided upper bound (``c_upper``),
+        0.5 the median-unbiased estimate."""
+        if not self.windows or self.changed:
+            return None
+        wt, g, dof, s_obs = self._statistic()
+
+        def quantile(c: float) -> float:
             mean = 1.0 + c * g
             e, var = float(np.sum(wt * mean)), float(np.sum(wt ** 2 * 2.0 * mean ** 2 / dof))
-            return var / (2.0 * e) * float(chi2.ppf(1.0 - UPPER_LEVEL, 2.0 * e * e / var))
+            return var / (2.0 * e) * float(chi2.ppf(level, 2.0 * e * e / var))
 
-        if lower_quantile(0.0) >= s_obs:
+        if quantile(0.0) >= s_obs:
             return 0.0
         lo, hi = 0.0, max(s_obs / float(np.sum(wt * g)), 1e-12)
-        while lower_quantile(hi) < s_obs:
+        while quantile(hi) < s_obs:
             lo, hi = hi, 2.0 * hi
         for _ in range(60):
             mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if lower_quantile(mid) < s_obs else (lo, mid)
+            lo, hi = (mid, hi) if quantile(mid) < s_obs else (lo, mid)
         return hi
+
+    def c_upper(self) -> float | None:
+        """One-sided ``UPPER_LEVEL`` bound of C = sigma_c^2 / L^3 (mm^2 / m^3), for choosing the
+        window (``c_at``)."""
+        return self.c_at(1.0 - UPPER_LEVEL)
+
+    def c_expected(self) -> float | None:
+        """C's expected value given the evidence, for the reported u (a standard uncertainty is a
+        best estimate, GUM 4.2, not a bound): the mean of C's confidence distribution, whose
+        q-quantile is ``c_at(1 - q)`` (midpoint rule over ``EXPECTATION_LEVELS`` levels). Unlike
+        the median (``c_at(0.5)``) it carries the estimate's own uncertainty, so the window's
+        u^2 = sigma_w^2 / n + E[C] L^3 f is the variance of its error averaged over what the
+        evidence allows. Cached per state of the evidence."""
+        if not self.windows or self.changed:
+            return None
+        key = (len(self.windows), self.tau_s)
+        if self._expected is None or self._expected[0] != key:
+            levels = (np.arange(EXPECTATION_LEVELS) + 0.5) / EXPECTATION_LEVELS
+            self._expected = (key, float(np.mean([self.c_at(float(q)) for q in levels])))
+        return self._expected[1]
+
+    def correlated_estimate_mm2(self, distance_m: float) -> float | None:
+        """The expected wander variance at ``distance_m`` (mm^2, ``c_expected``)."""
+        c = self.c_expected()
+        return None if c is None else c * distance_m ** 3
 
     def correlated_var_mm2(self, distance_m: float) -> float | None:
         c = self.c_upper()
