@@ -11,7 +11,7 @@ from api_schema.workbench import AssetCreate, AssetJob, AssetPublic, AssetsPubli
 from backend.api.deps import MAX_ID, Auth, Service
 from backend.api.idempotency import IdempotencyKey, idempotent
 from backend.jobs.compare import CompareError, compare_points
-from backend.jobs.results import job_results
+from backend.jobs.results import job_inputs, job_results
 from backend.storage.repo import NotFound
 from backend.storage.workbench import Workbench
 
@@ -28,8 +28,7 @@ def _404(fn, *args):
 
 def job_summary(service, job_id: int) -> AssetJob:
     job = service.repo.job(job_id)
-    res = job_results(service.repo.points(job_id), job.spec.tolerance_mm,
-                      revisits=(job.result or {}).get("drift_revisits"), correct=job.spec.drift_correct)
+    res = job_results(service.repo.points(job_id), job.spec.tolerance_mm, **job_inputs(job))
     refs = res.get("references", {})
     mz, ls = refs.get("minimum-zone"), refs.get("least-squares")
     return AssetJob(id=job.id, state=job.state, created_at=job.created_at, n_measured=res["n_measured"],

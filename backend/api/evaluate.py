@@ -10,6 +10,7 @@ from api_schema.workbench import EvaluateRequest, MergeRequest
 from backend.api.deps import Auth, JobId, Service
 from backend.api.idempotency import IdempotencyKey, idempotent
 from backend.jobs.evaluate import EvaluationError, evaluate_job
+from backend.jobs.results import job_inputs
 from backend.jobs.stations import MergeError, merge_stations
 from backend.storage.repo import NotFound
 from backend.storage.workbench import Workbench
@@ -29,8 +30,7 @@ def evaluation_of(service, job_id: int, req: EvaluateRequest) -> dict:
     job = _job(service, job_id)
     tol = req.tolerance_mm if req.tolerance_mm is not None else job.spec.tolerance_mm
     try:
-        doc = evaluate_job(service.repo.points(job_id), service.repo.readings(job_id), req, tol,
-                           revisits=(job.result or {}).get("drift_revisits"), correct=job.spec.drift_correct)
+        doc = evaluate_job(service.repo.points(job_id), service.repo.readings(job_id), req, tol, **job_inputs(job))
     except EvaluationError as exc:
         raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT, str(exc)) from None
     return {"job_id": job_id, "state": job.state, **doc}

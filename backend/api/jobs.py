@@ -14,7 +14,7 @@ from backend.api.csv_export import csv_text
 from backend.api.deps import MAX_ID, Auth, JobId, Service
 from backend.api.idempotency import IdempotencyKey, idempotent
 from backend.jobs.live import live_document
-from backend.jobs.results import job_results
+from backend.jobs.results import job_inputs, job_results
 from backend.jobs.runner import JobError
 from backend.storage.repo import NotFound
 
@@ -108,11 +108,8 @@ def get_results(job_id: JobId, service: Service,
                 tolerance_mm: Annotated[float | None, Query(gt=0, le=1e6)] = None) -> dict:
     job = _call(service.repo.job, job_id)
     tol = tolerance_mm if tolerance_mm is not None else job.spec.tolerance_mm
-    revisits = (job.result or {}).get("drift_revisits")
     return {"job_id": job_id, "state": job.state, "tolerance_mm": tol,
-            **job_results(service.repo.points(job_id), tol, revisits=revisits, correct=job.spec.drift_correct,
-                         point_stats=(job.result or {}).get("point_stats"),
-                         placement_radius_mm=job.spec.operator.placement_error_mm)}
+            **job_results(service.repo.points(job_id), tol, **job_inputs(job))}
 
 
 @router.get("/{job_id}/traces")
@@ -131,6 +128,4 @@ def export(job_id: JobId, service: Service, format: Literal["csv", "json"] = "js
                                  headers={"Content-Disposition": f'attachment; filename="job-{job_id}.csv"'})
     return {"job": job.model_dump(), "points": [p.model_dump() for p in points],
             "readings": service.repo.readings(job_id),
-            "results": job_results(points, job.spec.tolerance_mm, revisits=(job.result or {}).get("drift_revisits"),
-                                   correct=job.spec.drift_correct, point_stats=(job.result or {}).get("point_stats"),
-                                   placement_radius_mm=job.spec.operator.placement_error_mm)}
+            "results": job_results(points, job.spec.tolerance_mm, **job_inputs(job))}

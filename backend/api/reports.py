@@ -10,7 +10,7 @@ from fastapi.responses import Response
 
 from api_schema.flatness import FlatnessReference
 from backend.api.deps import MAX_ID, JobId, Service
-from backend.jobs.results import job_results
+from backend.jobs.results import job_inputs, job_results
 from backend.reports.pdf import job_report_pdf
 from backend.storage.repo import NotFound
 from backend.storage.workbench import Workbench
@@ -41,8 +41,7 @@ def report_pdf(job_id: JobId, request: Request, service: Service, reference: Fla
         result, reference = chosen, chosen["reference"]
     else:
         result = {"tolerance_mm": job.spec.tolerance_mm,
-                  **job_results(points, job.spec.tolerance_mm, revisits=(job.result or {}).get("drift_revisits"),
-                                correct=job.spec.drift_correct)}
+                  **job_results(points, job.spec.tolerance_mm, **job_inputs(job))}
     pdf = job_report_pdf({"job": job, "asset": asset, "points": points, "result": result, "reference": reference,
                           "evaluation_id": evaluation, "evaluations": evaluations,
                           "instrument": {"device": request.app.state.settings.device},

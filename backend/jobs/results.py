@@ -72,6 +72,16 @@ def _drift_inputs(points: list[PointPublic], revisits: list, point_stats: dict |
             [first.height_mm] + [float(r[1]) for r in revisits], [u0] * (len(revisits) + 1))
 
 
+def job_inputs(job) -> dict:
+    """What a stored job gives ``job_results`` beside its points: the drift revisits, drift
+    correction, the points' averaging statistics and the placement radius. Every route that shows a
+    job's result (results, export, report.pdf, evaluate, asset history) passes these, so they all
+    show the same uncertainty."""
+    result = job.result or {}
+    return {"revisits": result.get("drift_revisits"), "correct": job.spec.drift_correct,
+            "point_stats": result.get("point_stats"), "placement_radius_mm": job.spec.operator.placement_error_mm}
+
+
 def job_results(points: list[PointPublic], tolerance_mm: float | None,
                 ref_points: tuple[int, int, int] | None = None, revisits: list | None = None,
                 correct: bool = False, point_stats: dict | None = None, placement_radius_mm: float | None = None,
