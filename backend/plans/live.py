@@ -46,6 +46,7 @@ from backend.plans.revisit import (
     visit,
 )
 
+SOFT_FOOT_SETTLE_S = 0.5  # after the operator confirms a soft-foot step, before the reading
 LOST = "detector lost"
 NEVER_READ = "never read"
 KEEP_READINGS_S = 2.0  # readings older than this (sample time) are dropped from the cycle's buffer
@@ -200,6 +201,9 @@ class _Live:
                 yield from self.emit(t)
                 yield m.AskOperator(i, f.x_mm, f.y_mm, text, detector=i, place=False)
                 yield m.Checkpoint()
+                # a loosened (or re-tightened) foot springs and settles; and the readings of the dwell
+                # must all be sampled after the change, not partly before the operator's pause
+                yield m.Wait(SOFT_FOOT_SETTLE_S)
             if len(heights) >= 2:
                 f.soft_foot_mm = heights[1] - heights[0]
                 check.update(ok=True, soft_foot_mm=f.soft_foot_mm, heights_mm=heights)
