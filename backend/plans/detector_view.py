@@ -43,19 +43,12 @@ def tag(msg, index: int):
 def for_detector(plan, index: int, sink: list | None = None):
     """Pass ``plan`` through for detector ``index`` (module docstring); returns its value. An
     exception thrown in (Cancelled) is forwarded so the sub-plan's clean-up runs."""
-    answer, thrown = None, None
-    while True:
-        try:
-            msg = plan.send(answer) if thrown is None else plan.throw(thrown)
-        except StopIteration as stop:
-            return stop.value
-        thrown = None
-        try:
-            answer = yield tag(msg, index)
-        except Exception as exc:  # forwarded; the sub-plan re-raises what it does not handle
-            answer, thrown = None, exc
-            continue
+
+    def incoming(answer):
         if isinstance(answer, m.Arrivals):
             if sink is not None:
                 sink.extend(answer.readings)
-            answer = only(answer, index)
+            return only(answer, index)
+        return answer
+
+    return (yield from m.relay(plan, lambda msg: tag(msg, index), incoming))

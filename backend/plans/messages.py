@@ -180,3 +180,24 @@ class UpdateResult:
     restart does not lose it."""
 
     values: dict
+
+
+def relay(plan, outgoing=None, incoming=None):
+    """Run the sub-plan ``plan`` inside a plan: every message it yields goes out (through
+    ``outgoing(msg)`` if given), every answer comes back to it (through ``incoming(answer)``);
+    returns its value. An exception thrown in (Cancelled, RecheckPose) is forwarded to the
+    sub-plan, so its clean-up (laser off in a ``finally``) runs and what it still yields goes out."""
+    answer, thrown = None, None
+    while True:
+        try:
+            msg = plan.send(answer) if thrown is None else plan.throw(thrown)
+        except StopIteration as stop:
+            return stop.value
+        thrown = None
+        try:
+            answer = yield (msg if outgoing is None else outgoing(msg))
+        except Exception as exc:  # forwarded; the sub-plan re-raises what it does not handle
+            answer, thrown = None, exc
+            continue
+        if incoming is not None:
+            answer = incoming(answer)

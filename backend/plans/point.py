@@ -57,23 +57,15 @@ class TraceLog(ArrivalLog):
 
 
 def recording(plan, log: ArrivalLog):
-    """Pass a sub-plan through unchanged while keeping every answer it receives in ``log``. An
-    exception thrown in (Cancelled, RecheckPose) is forwarded to the sub-plan, so its clean-up
-    (laser off in a ``finally``) runs and what it still yields goes to the runner."""
-    answer, thrown = None, None
-    while True:
-        try:
-            msg = plan.send(answer) if thrown is None else plan.throw(thrown)
-        except StopIteration as stop:
-            return stop.value
-        thrown = None
-        try:
-            answer = yield msg
-        except Exception as exc:  # forwarded; the sub-plan re-raises what it does not handle
-            answer, thrown = None, exc
-            continue
+    """Pass a sub-plan through unchanged while keeping every answer it receives in ``log``
+    (``messages.relay``: exceptions thrown in are forwarded, so its clean-up runs)."""
+
+    def incoming(answer):
         if isinstance(answer, m.Arrivals):
             log.add(answer)
+        return answer
+
+    return (yield from m.relay(plan, incoming=incoming))
 
 
 def trace_documents(log: TraceLog, point: PointPublic, t0_s: float, status: str, result: dict) -> list:
