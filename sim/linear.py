@@ -14,10 +14,14 @@ The thesis prints the last row as -K_T/alpha and -beta/(-alpha): both signs are 
 
 from __future__ import annotations
 
-import control as ct
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from sim.params import CONTROL_PERIOD_S, NOMINAL, DriveParams
+
+if TYPE_CHECKING:
+    import control as ct
 
 
 def state_space_matrices(p: DriveParams = NOMINAL) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -39,17 +43,23 @@ def state_space_matrices(p: DriveParams = NOMINAL) -> tuple[np.ndarray, np.ndarr
 
 
 def continuous_model(p: DriveParams = NOMINAL) -> ct.StateSpace:
+    import control as ct  # lazy: python-control (with matplotlib) costs ~1 s of every import of sim
+
     return ct.ss(*state_space_matrices(p), inputs=["voltage_v"], outputs=["current_a", "theta_rad"],
                  states=["current_a", "theta_rad", "omega_rad_s"])
 
 
 def discrete_model(p: DriveParams = NOMINAL, dt_s: float = CONTROL_PERIOD_S) -> ct.StateSpace:
     """Zero-order-hold discretization at the control rate (thesis §3.1, 500 Hz) with python-control."""
+    import control as ct  # lazy: python-control (with matplotlib) costs ~1 s of every import of sim
+
     return ct.c2d(continuous_model(p), dt_s, method="zoh")
 
 
 def velocity_transfer_function_head(p: DriveParams = NOMINAL) -> ct.TransferFunction:
     """omega_H / V_T of eq 3.5 with reflected J and b: K_T / (N (J L s^2 + (J R + L b) s + R b + K_T K_w))."""
+    import control as ct  # lazy: python-control (with matplotlib) costs ~1 s of every import of sim
+
     j, b = p.inertia_kg_m2, p.viscous_damping_nm_s_per_rad
     num = [p.torque_constant_nm_per_a / p.gear_ratio]
     den = [j * p.inductance_h, j * p.resistance_ohm + p.inductance_h * b,

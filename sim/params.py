@@ -27,6 +27,10 @@ from dataclasses import dataclass, replace
 CONTROL_RATE_HZ = 500.0
 CONTROL_PERIOD_S = 1.0 / CONTROL_RATE_HZ
 
+# a plain PI position loop on the reference rig: the health check's step response and `bench sim`
+KP_V_PER_RAD = 20.0
+KI_V_PER_RAD_S = 20.0
+
 # Table 3.1 (measured / datasheet / CAD values we keep)
 R_OHM = 2.616
 L_H = 0.0336e-3

@@ -22,7 +22,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.stats import chi2
 
 
 def autocorrelation(x: ArrayLike, max_lag: int) -> np.ndarray:
@@ -113,6 +112,13 @@ def ou_mean_variance_factor(window_s: float, tau_s: float) -> float:
     return float(min(2.0 * r * (1.0 - r * (1.0 - math.exp(-1.0 / r))), 1.0))
 
 
+def _white_only(est: MeanEstimate, rule: AveragingRule) -> bool:
+    """The window's spread is consistent with the data sheet's white noise alone (chi-square, 99 %)."""
+    from scipy.stats import chi2  # lazy: scipy.stats costs ~0.5 s of every service start
+
+    return est.spread_mm**2 <= rule.white_noise_mm**2 * chi2.ppf(0.99, est.n - 1) / (est.n - 1)
+
+
 def window_uncertainty(v_mm: ArrayLike, window_s: float, rule: AveragingRule) -> MeanEstimate:
     """The mean's estimate with u = max(Zhang's s / sqrt(n_eff - 1), a correlated-part bound).
 
@@ -129,7 +135,7 @@ def window_uncertainty(v_mm: ArrayLike, window_s: float, rule: AveragingRule) ->
     if rule.correlated_var_mm2 is not None:
         # the job's evidence replaces the short window's own (noisy, x 1/(1 - f)) excess while the
         # window's spread is consistent with white noise (chi-square, 99 %); else the larger counts
-        white_only = est.spread_mm**2 <= rule.white_noise_mm**2 * chi2.ppf(0.99, est.n - 1) / (est.n - 1)
+        white_only = _white_only(est, rule)
         sigma_c2 = rule.correlated_var_mm2 if white_only else max(sigma_c2, rule.correlated_var_mm2)
     bound = math.sqrt(rule.white_noise_mm**2 / est.n + sigma_c2 * f)
     if bound <= est.u_mm:
@@ -154,7 +160,7 @@ def reported_uncertainty(v_mm: ArrayLike, window_s: float, rule: AveragingRule) 
         return window_uncertainty(v_mm, window_s, rule)
     est = mean_with_uncertainty(v_mm)
     f = ou_mean_variance_factor(window_s, rule.assumed_correlation_s)
-    white_only = est.spread_mm**2 <= rule.white_noise_mm**2 * chi2.ppf(0.99, est.n - 1) / (est.n - 1)
+    white_only = _white_only(est, rule)
     own = max(est.spread_mm**2 - rule.white_noise_mm**2, 0.0) / max(1.0 - f, 1e-3)
     if not white_only and own > rule.correlated_estimate_mm2:  # the floor changed: the window's own data
         u2 = rule.white_noise_mm**2 / est.n + own * f

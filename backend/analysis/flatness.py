@@ -33,7 +33,6 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import linprog
 
 Reference = Literal["least-squares", "three-point", "minimum-zone"]
 REFERENCES: tuple[str, ...] = ("least-squares", "three-point", "minimum-zone")
@@ -247,6 +246,8 @@ def fit_minimum_zone(
     xs, ys, rn = A[:, 0] / s, A[:, 1] / s, r / sz
     lower_rows = np.column_stack([xs, ys, np.ones(n), np.zeros(n)])  # plane_i <= r_i
     upper_rows = np.column_stack([-xs, -ys, -np.ones(n), -np.ones(n)])  # r_i - plane_i <= w
+    from scipy.optimize import linprog  # lazy: scipy.optimize costs ~1 s of every service start
+
     res = linprog(
         c=[0.0, 0.0, 0.0, 1.0],
         A_ub=np.vstack([lower_rows, upper_rows]),

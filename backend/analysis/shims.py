@@ -40,7 +40,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import linprog
 
 from backend.analysis.flatness import (
     Plane,
@@ -53,6 +52,12 @@ from backend.analysis.flatness import (
 SHIM_REFERENCES: tuple[str, ...] = ("minimum-shim", "least-squares", "three-point")
 DEFAULT_MAX_PIECES = 4
 LP_TOL_MM = 1e-12  # slack on the least total in the tie-break LP
+
+
+def _linprog(**kwargs):
+    from scipy.optimize import linprog  # lazy: scipy.optimize costs ~1 s of every service start
+
+    return linprog(**kwargs)
 
 
 @dataclass(frozen=True)
@@ -80,7 +85,7 @@ def minimum_shim_plane(x_mm: ArrayLike, y_mm: ArrayLike, height_mm: ArrayLike) -
     scale = max(float(np.ptp(x)), float(np.ptp(y)))  # slopes in mm per `scale` keep HiGHS well scaled
     A = np.column_stack([(x - mx) / scale, (y - my) / scale, np.ones_like(x)])
     # stage 1: minimise the height over the centroid, every foot on or below the plane
-    res = linprog(c=[0.0, 0.0, 1.0], A_ub=-A, b_ub=-h, bounds=[(None, None)] * 3, method="highs")
+    res = _linprog(c=[0.0, 0.0, 1.0], A_ub=-A, b_ub=-h, bounds=[(None, None)] * 3, method="highs")
     if res.status != 0:  # pragma: no cover - bounded and feasible for any non-collinear layout
         raise ValueError(f"minimum-shim LP failed: {res.message}")
     c_star = float(res.x[2])
@@ -93,7 +98,7 @@ def minimum_shim_plane(x_mm: ArrayLike, y_mm: ArrayLike, height_mm: ArrayLike) -
          [0.0, 0.0, 1.0, 0.0, 0.0]],  # c <= c* (+ round-off slack)
     ])
     b2 = np.concatenate([-h, [0.0, 0.0, 0.0, 0.0, c_star + LP_TOL_MM]])
-    res2 = linprog(c=[0.0, 0.0, 0.0, 1.0, 1.0], A_ub=A2, b_ub=b2, bounds=[(None, None)] * 5, method="highs")
+    res2 = _linprog(c=[0.0, 0.0, 0.0, 1.0, 1.0], A_ub=A2, b_ub=b2, bounds=[(None, None)] * 5, method="highs")
     coef = res2.x[:3] if res2.status == 0 else res.x
     a, b = float(coef[0]) / scale, float(coef[1]) / scale
     return Plane(a=a, b=b, c_mm=float(coef[2]) - a * mx - b * my)

@@ -8,7 +8,7 @@ import numpy as np
 from fastapi import APIRouter, Depends, Query, Request
 
 from api_schema.sim import DeviceHealth, HealthPublic, StepResponsePublic
-from backend.bench.sim import KI_V_PER_RAD_S, KP_V_PER_RAD
+from sim.params import KI_V_PER_RAD_S, KP_V_PER_RAD
 from sim.plant import Plant
 from sim.rig import reference_rig
 

@@ -11,7 +11,6 @@ from fastapi.responses import Response
 from api_schema.flatness import FlatnessReference
 from backend.api.deps import MAX_ID, JobId, Service
 from backend.jobs.results import job_inputs, job_results
-from backend.reports.pdf import job_report_pdf
 from backend.storage.repo import NotFound
 from backend.storage.workbench import Workbench
 
@@ -42,6 +41,8 @@ def report_pdf(job_id: JobId, request: Request, service: Service, reference: Fla
     else:
         result = {"tolerance_mm": job.spec.tolerance_mm,
                   **job_results(points, job.spec.tolerance_mm, **job_inputs(job))}
+    from backend.reports.pdf import job_report_pdf  # lazy: reportlab and matplotlib load on first report
+
     pdf = job_report_pdf({"job": job, "asset": asset, "points": points, "result": result, "reference": reference,
                           "evaluation_id": evaluation, "evaluations": evaluations,
                           "instrument": {"device": request.app.state.settings.device},

@@ -17,12 +17,9 @@ import numpy as np
 
 from sim.batch import run_pi_batch
 from sim.linear import continuous_model
-from sim.params import CONTROL_PERIOD_S
+from sim.params import CONTROL_PERIOD_S, KI_V_PER_RAD_S, KP_V_PER_RAD
 from sim.plant import Plant
 from sim.rig import reference_rig
-
-KP_V_PER_RAD = 20.0
-KI_V_PER_RAD_S = 20.0
 
 
 def bench_reference(seconds: float, dt_s: float = CONTROL_PERIOD_S) -> np.ndarray:

@@ -49,7 +49,6 @@ from __future__ import annotations
 
 import math
 
-import control as ct
 import numpy as np
 
 from sim.control.base import DT_S, ControlInput, clamp, shortest_path_error_rad, sign
@@ -193,6 +192,8 @@ class BestController:
         # Current-estimator gains: eigenvalues of (I - L C) Phi placed at observer_poles.
         phi = np.array([[1.0, self._c_th, self._d_th], [0.0, a_w, self._b_w], [0.0, 0.0, 1.0]])
         c_row = np.array([[1.0, 0.0, 0.0]])
+        import control as ct  # lazy: python-control costs ~1 s of an import
+
         gain = ct.place(phi.T, (c_row @ phi).T, list(observer_poles))
         self.l1, self.l2, self.l3 = (float(v) for v in np.asarray(gain).ravel())
         self.reset(0.0)

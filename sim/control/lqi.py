@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import math
 
-import control as ct
 import numpy as np
 
 from sim.control.base import DT_S, ControlInput, clamp, shortest_path_error_rad
@@ -49,6 +48,8 @@ def lqi_gains(drive: DriveParams = NOMINAL, q: np.ndarray = Q_EQ_4_31, r: float 
     """K, S, E of ``control.dlqr`` on the augmented model (eq 4.24-4.25, 4.29, 4.31).
     K = [K_i_a, K_theta, K_omega, K_int] with u = -K [i, theta, omega, x_i]."""
     a_aug, b_aug = augmented_model(drive, dt_s)
+    import control as ct  # lazy: python-control costs ~1 s of an import
+
     k, s, e = ct.dlqr(a_aug, b_aug, q, np.atleast_2d(r))
     return np.asarray(k).ravel(), np.asarray(s), np.asarray(e)
 
