@@ -30,7 +30,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.signal import lfilter
 
 BEAM_RADIUS_M = 1.5e-3  # W0: half the 3 mm 1/e^2 spot diameter of sim.optics.Detector
 
@@ -219,6 +218,8 @@ class PlacementDisturbance:
         a = np.exp(-dt / turb.correlation_time_s)
         if t_s.size > 1 and np.allclose(a, a[0], rtol=0, atol=1e-12):  # even steps: one linear filter
             b = self.sigma_axis_mm * math.sqrt(1.0 - a[0] ** 2)
+            from scipy.signal import lfilter  # lazy: scipy.signal costs ~1 s of every simulator start
+
             out, _ = lfilter([b], [1.0, -a[0]], xi, axis=0, zi=(a[0] * self._state)[None, :])
         else:
             x = self._state

@@ -50,6 +50,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.signal import place_poles
 
 from sim.control.base import DT_S, ControlInput, clamp, shortest_path_error_rad, sign
 from sim.control.friction import THESIS_FRICTION, FrictionEstimate
@@ -192,9 +193,9 @@ class BestController:
         # Current-estimator gains: eigenvalues of (I - L C) Phi placed at observer_poles.
         phi = np.array([[1.0, self._c_th, self._d_th], [0.0, a_w, self._b_w], [0.0, 0.0, 1.0]])
         c_row = np.array([[1.0, 0.0, 0.0]])
-        import control as ct  # lazy: python-control costs ~1 s of an import
-
-        gain = ct.place(phi.T, (c_row @ phi).T, list(observer_poles))
+        # scipy's pole placement (what python-control's ``place`` calls): building a controller
+        # does not load python-control (~1 s of every simulator start)
+        gain = place_poles(phi.T, (c_row @ phi).T, list(observer_poles)).gain_matrix
         self.l1, self.l2, self.l3 = (float(v) for v in np.asarray(gain).ravel())
         self.reset(0.0)
 
