@@ -21,11 +21,12 @@ Per point i the height h_i = -mean(v) has these independent contributions (stand
   grid's heights (docs/measurement.md shows the neighbour slope is uncorrelated with the true one
   on a 3 x 3 grid), so that part is an input, the floor class or a pilot survey on a dense grid.
 * ``psd_linearity``: the data sheet's non-linearity, bound NL (|v| / half height)^3 at the reading
-  v, rectangular: / sqrt(3).
+  v, rectangular: / sqrt(3); the Monte Carlo draws it uniform.
 * ``detector_tilt``: the mast of length M tilted by beta (N(0, sigma) per axis, the levelling vial's
   tolerance) lowers the PSD by M (1 - cos beta) ~ M beta^2 / 2: an exponential-like error of mean
   and standard deviation M sigma^2; the mean is common to all points (no effect on flatness), the
-  spread counts.
+  spread counts. The Monte Carlo draws it as that one-sided exponential, not a normal of the same
+  variance (GUM-S1 5.3: its tail is longer; on the factory preset it is the second term).
 * ``psd_scale``: one relative scale error for the whole job, N(0, u_s): fully correlated, it
   scales the deviations, h_i - mean(h) -> (1 + e)(h_i - mean(h)).
 
@@ -88,6 +89,11 @@ class PointBudget:
     # the placement term's parts: (what the neighbours show, the floor class's sub-grid part at rms,
     # relative per-floor factors): the Monte Carlo redraws the sub-grid part's factor per draw
     placement_mix: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None = None
+    # the distribution each independent term is drawn from in the Monte Carlo (GUM-S1 5.3:
+    # propagate the distributions, not only the variances); a term not named is normal.
+    # "rectangular": a bound / sqrt(3) (uniform, GUM 4.3.7); "exponential_low": a one-sided error
+    # of mean and standard deviation u that lowers the height (the mast's cosine error)
+    shapes: dict[str, str] = field(default_factory=dict)
 
     @property
     def u_mm(self) -> NDArray[np.float64]:
@@ -205,10 +211,11 @@ def point_budget(x_mm: ArrayLike, y_mm: ArrayLike, height_mm: ArrayLike, u_repea
         "psd_linearity": nl,
         "detector_tilt": np.full(h.size, spec.mast_mm * spec.tilt_sigma_rad**2),
     }
+    shapes = {"psd_linearity": "rectangular", "detector_tilt": "exponential_low"}
     correlated = {} if u_drift_rate_mm is None else {"drift": np.asarray(u_drift_rate_mm, float) * np.ones(h.size)}
     factors = np.asarray(spec.local_slope_factors, float)
     mix = (slope * half_r, sub * half_r, factors) if factors.size and spec.local_slope_rms_mm_per_m > 0 else None
-    return PointBudget(terms, spec.psd_scale_u, correlated, mix)
+    return PointBudget(terms, spec.psd_scale_u, correlated, mix, shapes)
 
 
 @dataclass(frozen=True)
@@ -222,6 +229,15 @@ class FlatnessMC:
     budget_mm: dict[str, float] = field(default_factory=dict)
 
 
+def _standardised(shape: str, rng: np.random.Generator, n: int) -> NDArray[np.float64]:
+    """n draws of zero mean and unit variance from ``shape`` (``PointBudget.shapes``)."""
+    if shape == "rectangular":
+        return rng.uniform(-math.sqrt(3.0), math.sqrt(3.0), n)
+    if shape == "exponential_low":  # -M (1 - cos beta), beta ~ N(0, s) per axis: -M s^2 Exp(1); centred
+        return 1.0 - rng.exponential(1.0, n)
+    raise ValueError(f"unknown distribution {shape!r}")
+
+
 def monte_carlo_flatness(evaluate: Callable[[NDArray], float], height_mm: ArrayLike, budget: PointBudget,
                          sensitivity: NDArray | None = None, n_samples: int = 1000, seed: int = 0) -> FlatnessMC:
     """GUM-S1 propagation through ``evaluate`` (heights -> flatness; the same evaluation that made
@@ -230,7 +246,9 @@ def monte_carlo_flatness(evaluate: Callable[[NDArray], float], height_mm: ArrayL
         raise ValueError("n_samples must be >= 20 for a 95 % coverage interval")
     h = np.asarray(height_mm, float)
     w0 = float(evaluate(h))
-    u = budget.u_mm
+    shaped = {k: np.asarray(v, float) * np.ones(h.size) for k, v in budget.terms.items()
+              if budget.shapes.get(k, "normal") != "normal"}
+    u = np.sqrt(np.maximum(budget.u_mm ** 2 - sum(v ** 2 for v in shaped.values()), 0.0))  # the normal terms
     rng = np.random.default_rng(seed)
     centred = h - h.mean()
     draws = np.empty(n_samples)
@@ -242,6 +260,8 @@ def monte_carlo_flatness(evaluate: Callable[[NDArray], float], height_mm: ArrayL
             c = mix[2][rng.integers(mix[2].size)]
             u = np.sqrt(u_other2 + mix[0] ** 2 + (c * mix[1]) ** 2)
         hk = h + u * rng.standard_normal(h.size) + budget.psd_scale_u * rng.standard_normal() * centred
+        for name, v in shaped.items():
+            hk = hk + v * _standardised(budget.shapes[name], rng, h.size)
         for c in budget.correlated.values():
             hk = hk + c * rng.standard_normal()
         draws[k] = evaluate(hk)

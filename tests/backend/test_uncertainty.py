@@ -188,6 +188,28 @@ def test_marginal_only_when_the_tolerance_is_inside_the_coverage_interval():
     assert rep.budget_mm["repeatability"] > 0 and rep.expanded_uncertainty_mm >= 1.5 * rep.u_flatness_mm
 
 
+def test_mast_tilt_is_drawn_one_sided_and_its_longer_tail_widens_the_interval():
+    """GUM-S1 propagates distributions: the mast's cosine error -M s^2 Exp(1) is drawn as such, not
+    as a normal of the same variance. Two points: the flatness error is a difference of two such
+    errors (a Laplace law), whose 95 % quantile is 2.12 sigma against the normal's 1.96 sigma."""
+    x, y, h = np.array([0.0, 2500.0, 5000.0]), np.zeros(3), np.array([0.0, 0.25, 0.5])  # max - min: points 0, 2
+    spec = InstrumentSpec(tilt_sigma_rad=0.004, psd_scale_u=0.0, placement_radius_mm=0.0, local_slope_rms_mm_per_m=0.0,
+                          psd_nonlinearity_at_edge_mm=0.0)
+    budget = point_budget(x, y, h, np.zeros(3), spec=spec)
+    assert budget.shapes["detector_tilt"] == "exponential_low"
+    normal = PointBudget(budget.terms, 0.0)
+
+    def width(hk):
+        return float(np.ptp(hk))
+
+    shaped = monte_carlo_flatness(width, h, budget, n_samples=20000, seed=3)
+    plain = monte_carlo_flatness(width, h, normal, n_samples=20000, seed=3)
+    sigma = math.sqrt(2.0) * 1000.0 * 0.004**2
+    assert shaped.u_mm == pytest.approx(sigma, rel=0.03) and plain.u_mm == pytest.approx(sigma, rel=0.03)
+    assert shaped.expanded_mm / sigma == pytest.approx(2.12, abs=0.06)
+    assert plain.expanded_mm / sigma == pytest.approx(1.96, abs=0.06)
+
+
 def _measure_grid(heights, seed, window_s=10.0):
     """One measurement of every point in sim: the detector's readings under a turbulent floor,
     averaged over the window; returns heights and their u(mean)."""
