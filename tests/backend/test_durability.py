@@ -19,6 +19,7 @@ from sqlalchemy import text
 
 from backend.storage.db import make_engine, make_sessionmaker
 from backend.storage.repo import Repo
+from tests.backend.poses import KNOWN_POSE
 from tests.backend.test_restart import LASERALIGN, ROOT, free_port, start
 
 
@@ -77,7 +78,7 @@ def test_points_reported_measured_survive_kill_9_during_writes(tmp_path):
     reported: dict[int, float] = {}
     try:
         spec = {"kind": "flatness_grid", "unattended": True, "transmitter_x_mm": -1500, "transmitter_y_mm": -1500,
-                "drift_check": False,
+                "drift_check": False, **KNOWN_POSE,
                 "grid": {"kind": "rectangular", "rows": 1, "columns": 4, "spacing_x_mm": 1500, "spacing_y_mm": 1500}}
         job = httpx.post(f"{base}/jobs", json=spec, headers={"Authorization": f"Bearer {token}"}).json()
         t_end = time.monotonic() + 300

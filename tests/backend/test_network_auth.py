@@ -20,11 +20,12 @@ from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
 from backend.cli import main as cli
+from tests.backend.poses import KNOWN_POSE
 from tests.backend.test_restart import free_port
 
 ROOT = Path(__file__).resolve().parents[2]
 LASERALIGN = [sys.executable, "-m", "backend.cli"]
-SPEC = {"kind": "flatness_grid", "unattended": True, "transmitter_x_mm": -1500, "transmitter_y_mm": -1500,
+SPEC = {"kind": "flatness_grid", "unattended": True, "transmitter_x_mm": -1500, "transmitter_y_mm": -1500, **KNOWN_POSE,
         "grid": {"kind": "rectangular", "rows": 1, "columns": 3, "spacing_x_mm": 2000, "spacing_y_mm": 2000}}
 
 

@@ -11,6 +11,8 @@ from pathlib import Path
 import httpx
 import pytest
 
+from tests.backend.poses import KNOWN_POSE
+
 LASERALIGN = [sys.executable, "-m", "backend.cli"]
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -56,9 +58,7 @@ def test_job_resumes_after_kill_9(tmp_path):
     base = f"http://127.0.0.1:{port}/api/v1"
     try:
         spec = {"kind": "flatness_grid", "unattended": True, "transmitter_x_mm": -1500, "transmitter_y_mm": -1500,
-                # the pose is known (the simulator's): what is tested is the restart, not the rough search
-                "transmitter_heading_rad": 0.0, "transmitter_position_tolerance_mm": 0.0,
-                "transmitter_heading_tolerance_rad": 0.0,
+                **KNOWN_POSE,  # what is tested is the restart, not the rough search
                 "grid": {"kind": "rectangular", "rows": 1, "columns": 3, "spacing_x_mm": 2000, "spacing_y_mm": 2000}}
         job = httpx.post(f"{base}/jobs", json=spec, headers={"Authorization": f"Bearer {token}"}).json()
         poll(f"{base}/jobs/{job['id']}", lambda j: j["points_done"] >= 1 and j["state"] == "running")

@@ -11,6 +11,7 @@ from fastapi.testclient import TestClient
 
 from backend.app import create_app
 from backend.settings import Settings
+from tests.backend.poses import KNOWN_POSE
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -27,6 +28,7 @@ def test_grid_job_over_the_pty_emulator(tmp_path):
             status = c.get("/api/v1/devices").json()["devices"]["default"]
             assert status["transmitter"]["connected"] and status["device"] == device
             spec = {"kind": "flatness_grid", "unattended": True, "transmitter_x_mm": 0.0, "transmitter_y_mm": 0.0,
+                    **KNOWN_POSE,
                     "grid": {"kind": "rectangular", "rows": 2, "columns": 2, "spacing_x_mm": 3000,
                              "spacing_y_mm": 3000, "origin_x_mm": 2000, "origin_y_mm": 500}}
             job = c.post("/api/v1/jobs", json=spec, headers={"Authorization": f"Bearer {token}"}).json()

@@ -21,6 +21,7 @@ from backend.devices.transmitter import TransmitterDriver
 from backend.devices.transport import SerialTransport
 from backend.storage.db import make_engine, make_sessionmaker
 from backend.storage.repo import Repo
+from tests.backend.poses import KNOWN_POSE
 from tests.backend.test_restart import LASERALIGN, ROOT, free_port
 
 EXIT_BOUND_S = 30.0  # generous: the figure itself is measured in docs/service.md
@@ -70,6 +71,7 @@ def job_spec(rows: int, columns: int, emulator: bool) -> dict:
     (the geometry of tests/backend/test_serial_grid.py)."""
     tx_mm, origin_mm, spacing_mm = (0.0, (2000.0, 500.0), 3000.0) if emulator else (-1500.0, (0.0, 0.0), 2000.0)
     return {"kind": "flatness_grid", "unattended": True, "transmitter_x_mm": tx_mm, "transmitter_y_mm": tx_mm,
+            **KNOWN_POSE,
             "grid": {"kind": "rectangular", "rows": rows, "columns": columns, "spacing_x_mm": spacing_mm,
                      "spacing_y_mm": spacing_mm, "origin_x_mm": origin_mm[0], "origin_y_mm": origin_mm[1]}}
 
