@@ -19,7 +19,7 @@ from backend.factory.sim_process import SimProcess
 from backend.jobs.devices import open_node
 from backend.plans import messages as m
 from backend.settings import Settings
-from tests.backend.test_shutdown import sigterm, start_service
+from tests.backend.test_shutdown import poll, sigterm, start_service
 
 PERIOD_S = 0.002
 
@@ -37,16 +37,6 @@ def children(pid: int) -> list[int]:
     for task in Path(f"/proc/{pid}/task").iterdir():
         kids += [int(k) for k in (task / "children").read_text().split()]
     return kids
-
-
-def wait_until(pred, what: str, timeout_s: float = 60.0):
-    t_end = time.monotonic() + timeout_s
-    while time.monotonic() < t_end:
-        got = pred()
-        if got:
-            return got
-        time.sleep(0.05)
-    pytest.fail(f"not within {timeout_s:g} s: {what}")
 
 
 def test_sim_is_its_own_process_and_the_other_forms_stay_in_process():
@@ -114,13 +104,13 @@ def test_serve_leaves_no_simulator_process_on_sigterm_nor_after_kill_9(tmp_path)
     for kill in (signal.SIGTERM, signal.SIGKILL):
         proc, base = start_service(f"sqlite:///{tmp_path / f'{kill.name}.sqlite'}", None,
                                    {"LASERALIGN_SIM_REALTIME": "true", "LASERALIGN_DEVICE": "sim"})
-        kids = wait_until(lambda: children(proc.pid), "serve started its simulator process")  # noqa: B023
+        kids = poll(lambda: children(proc.pid), "serve started its simulator process")  # noqa: B023
         assert len(kids) == 1
-        wait_until(lambda: httpx.get(f"{base}/health", timeout=5).json()["status"] == "ok",  # noqa: B023
+        poll(lambda: httpx.get(f"{base}/health", timeout=5).json()["status"] == "ok",  # noqa: B023
                    "the simulated devices are connected")
         if kill == signal.SIGTERM:
             sigterm(proc)
         else:
             proc.kill()
             proc.wait()
-        wait_until(lambda: not alive(kids[0]), f"the simulator process ends after {kill.name}")  # noqa: B023
+        poll(lambda: not alive(kids[0]), f"the simulator process ends after {kill.name}")  # noqa: B023

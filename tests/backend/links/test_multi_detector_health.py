@@ -44,32 +44,9 @@ def test_health_lists_three_detectors_and_is_degraded_while_detector_1_is_cut(tm
     assert [d["connected"] for d in cards["detectors"]] == [True, True, True]
 
 
-def test_a_grid_job_with_three_simulated_detectors_measures_what_it_measures_with_one(tmp_path):
-    """Detector 0 is the one-detector world bit for bit: the extra (unplaced) detectors and their
-    links change nothing of a grid job's heights (sim_detectors, lockstep)."""
-    from fastapi.testclient import TestClient
-
-    from backend.app import create_app
-    from backend.settings import Settings
-    from tests.backend.links.helpers import run_job
-
-    heights = {}
-    for n in (1, 3):
-        settings = Settings(device="sim", db_url=f"sqlite:///{tmp_path / f'n{n}.sqlite'}", sim_realtime=False,
-                            sim_tx_x_mm=0.0, sim_tx_y_mm=0.0, sim_detectors=n)
-        with TestClient(create_app(settings)) as c:
-            c.headers["Authorization"] = f"Bearer {c.app.state.service.repo.create_token('t')}"
-            job, points, _, _ = run_job(c)
-            assert job["state"] == "completed", job
-            assert len(c.get("/api/v1/health").json()["devices"]["default"]["detectors"]) == n
-            heights[n] = [p["height_mm"] for p in points]
-    assert heights[3] == heights[1] and len(heights[1]) == 2
-
-
-def test_a_grid_job_sees_only_detector_0_while_other_detectors_stand_on_the_floor(tmp_path):
-    """After a live job the other detectors stay where they stood; a grid job (detector 0) must
-    not take their beam events or readings as its own (they would end its searches early or read as
-    a blocked beam): same heights as with one detector."""
+def _grid_job_heights(tmp_path, n: int, place_others: bool) -> list[float]:
+    """A 1 x 2 grid job (lockstep, detector 0) on a world with ``n`` detectors; with
+    ``place_others`` detectors 1.. stand beside the grid's points, inside every search window."""
     from fastapi.testclient import TestClient
 
     from backend.app import create_app
@@ -77,16 +54,26 @@ def test_a_grid_job_sees_only_detector_0_while_other_detectors_stand_on_the_floo
     from sim.world import Placement
     from tests.backend.links.helpers import run_job
 
-    heights = {}
-    for n in (1, 3):
-        settings = Settings(device="sim", db_url=f"sqlite:///{tmp_path / f'p{n}.sqlite'}", sim_realtime=False,
-                            sim_tx_x_mm=0.0, sim_tx_y_mm=0.0, sim_detectors=n)
-        with TestClient(create_app(settings)) as c:
-            c.headers["Authorization"] = f"Bearer {c.app.state.service.repo.create_token('t')}"
+    settings = Settings(device="sim", db_url=f"sqlite:///{tmp_path / f'n{n}-{place_others}.sqlite'}",
+                        sim_realtime=False, sim_tx_x_mm=0.0, sim_tx_y_mm=0.0, sim_detectors=n)
+    with TestClient(create_app(settings)) as c:
+        c.headers["Authorization"] = f"Bearer {c.app.state.service.repo.create_token('t')}"
+        if place_others:
             world = c.app.state.service.world()
-            for i in range(1, n):  # beside the grid's points, inside every search window
+            for i in range(1, n):
                 world.place_detector(Placement(3500.0 + 300.0 * i, 700.0), index=i)
-            job, points, _, _ = run_job(c)
-            assert job["state"] == "completed", job
-            heights[n] = [p["height_mm"] for p in points]
-    assert heights[3] == heights[1] and len(heights[1]) == 2
+        job, points, _, _ = run_job(c)
+        assert job["state"] == "completed", job
+        assert len(c.get("/api/v1/health").json()["devices"]["default"]["detectors"]) == n
+    return [p["height_mm"] for p in points]
+
+
+def test_a_grid_job_sees_only_detector_0_whatever_the_other_detectors_do(tmp_path):
+    """Detector 0 is the one-detector world bit for bit: extra detectors and their links change
+    nothing of a grid job's heights (sim_detectors, lockstep), unplaced or standing on the floor
+    after a live job (their beam events or readings must not end the job's searches early or read
+    as a blocked beam)."""
+    one = _grid_job_heights(tmp_path, 1, False)
+    assert len(one) == 2
+    assert _grid_job_heights(tmp_path, 3, False) == one
+    assert _grid_job_heights(tmp_path, 3, True) == one
