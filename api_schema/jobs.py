@@ -91,6 +91,27 @@ class SimOperator(BaseModel):
     seed: int = 0
 
 
+class Instrument(BaseModel):
+    """What the uncertainty budget may assume beside the job's own readings (docs/measurement.md
+    section 3): the instrument's data sheet and the floor class. A field left null keeps the
+    service's default (the conservative figure in parentheses)."""
+
+    model_config = ConfigDict(extra="forbid")
+    psd_scale_u: float | None = Field(default=None, ge=0, le=0.1, description=(
+        "relative standard uncertainty of the PSD's scale (0.003)"))
+    psd_nonlinearity_at_edge_mm: float | None = Field(default=None, ge=0, le=1, description=(
+        "the PSD's non-linearity bound at half its height (0.01 mm)"))
+    mast_mm: float | None = Field(default=None, gt=0, le=5000, description="detector mast length (1000 mm)")
+    tilt_sigma_rad: float | None = Field(default=None, ge=0, le=0.05, description=(
+        "levelling tolerance of the mast per axis (0.002 rad)"))
+    subgrid_slope_rms_mm_per_m: float | None = Field(default=None, ge=0, le=50, description=(
+        "the floor class's rms slope between grid points, which no grid sees: a pilot survey on a "
+        "dense grid or the class's figure (1.5 mm/m)"))
+    subgrid_slope_factors: list[float] | None = Field(default=None, max_length=500, description=(
+        "per-floor rms slopes of the pilot survey relative to their rms: how the slope varies from "
+        "floor to floor of the class (none: the same on every floor)"))
+
+
 class QualityGate(BaseModel):
     model_config = ConfigDict(extra="forbid")
     max_spread_mm: float = Field(default=0.05, gt=0, description="std of the PSD readings in the window")
@@ -120,6 +141,8 @@ class JobCreate(BaseModel):
     warmup_wait: bool = Field(default=False, description="at the first point, wait until the laser height has "
                               "stopped creeping (warm-up); the job result gets ready: true/false")
     drift_correct: bool = Field(default=False, description="subtract the fitted laser drift from the heights")
+    instrument: Instrument = Field(default_factory=Instrument, description=(
+        "the data sheet and floor-class inputs of the uncertainty budget"))
     transmitter_x_mm: float = 0.0
     transmitter_y_mm: float = 0.0
     transmitter_heading_rad: float | None = Field(

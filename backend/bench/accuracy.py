@@ -22,13 +22,13 @@ from itertools import combinations
 
 import numpy as np
 
-from api_schema.jobs import JobCreate, JobPublic, PointPublic, QualityGate, RectangularGrid, SimOperator
-from backend.analysis.uncertainty import InstrumentSpec, neighbour_slopes
+from api_schema.jobs import Instrument, JobCreate, JobPublic, PointPublic, QualityGate, RectangularGrid, SimOperator
+from backend.analysis.uncertainty import neighbour_slopes
 from backend.bench.accuracy_truth import job_breakdown, summarize_breakdown
 from backend.bench.parallel import map_cases
 from backend.jobs.devices import simulated_placement
 from backend.jobs.grids import grid_points
-from backend.jobs.results import job_results
+from backend.jobs.results import job_inputs, job_results
 from backend.plans import messages as m
 from backend.plans.jobs import job_plan
 from backend.plans.world_executor import execute
@@ -156,18 +156,20 @@ def pilot_survey(floor_name: str) -> tuple[float, tuple[float, ...]]:
 
 
 def instrument_for(floor: Floor, subgrid_slope_mm_per_m: float,
-                   slope_factors: tuple[float, ...] = ()) -> InstrumentSpec:
-    """The data sheet of the simulated instrument: the spreads the floor draws its PSD scale error
-    and mast tilt from (their values in a given world stay unknown to the budget), and the floor
-    class's slope between grid points from the pilot survey."""
+                   slope_factors: tuple[float, ...] = ()) -> Instrument:
+    """The job's ``instrument`` block for the simulated instrument: the data sheet's spreads the
+    floor draws its PSD scale error and mast tilt from (their values in a given world stay unknown
+    to the budget), and the floor class's slope between grid points from the pilot survey. The
+    bench passes it in the JobCreate, as a served job would."""
     psd, tilt = floor.psd, floor.tilt
-    return InstrumentSpec(psd_scale_u=psd.scale_sigma if psd else 0.0,
-                          psd_nonlinearity_at_edge_mm=psd.nonlinearity_at_edge_mm if psd else 0.0,
-                          mast_mm=tilt.mast_mm if tilt else 1000.0, tilt_sigma_rad=tilt.tilt_sigma_rad if tilt else 0.0,
-                          local_slope_rms_mm_per_m=subgrid_slope_mm_per_m, local_slope_factors=slope_factors)
+    return Instrument(psd_scale_u=psd.scale_sigma if psd else 0.0,
+                      psd_nonlinearity_at_edge_mm=psd.nonlinearity_at_edge_mm if psd else 0.0,
+                      mast_mm=tilt.mast_mm if tilt else 1000.0, tilt_sigma_rad=tilt.tilt_sigma_rad if tilt else 0.0,
+                      subgrid_slope_rms_mm_per_m=subgrid_slope_mm_per_m, subgrid_slope_factors=list(slope_factors))
 
 
-def job_spec(floor_name: str, seed: int, tx: tuple, placement_error_mm: float = 5.0) -> JobCreate:
+def job_spec(floor_name: str, seed: int, tx: tuple, placement_error_mm: float = 5.0,
+             instrument: Instrument | None = None) -> JobCreate:
     s = SETUPS[floor_name]
     spacing_x = s["size_mm"] / (s["columns"] - 1)
     spacing_y = s["size_mm"] / (s["rows"] - 1)
@@ -178,7 +180,8 @@ def job_spec(floor_name: str, seed: int, tx: tuple, placement_error_mm: float = 
                                           origin_y_mm=-s["size_mm"] / 2),
                      quality=QualityGate(max_spread_mm=0.5, max_window_s=s["max_window_s"]), drift_check=True,
                      drift_check_every_s=DRIFT_REVISIT_EVERY_S, drift_correct=True,
-                     transmitter_x_mm=tx[0], transmitter_y_mm=tx[1], transmitter_heading_rad=tx[2])
+                     transmitter_x_mm=tx[0], transmitter_y_mm=tx[1], transmitter_heading_rad=tx[2],
+                     instrument=instrument or Instrument())
 
 
 def run_job(args) -> dict:
@@ -186,7 +189,8 @@ def run_job(args) -> dict:
     floor_name, seed, n_samples, placement_error_mm, breakdown = (tuple(args) + (False,))[:5]
     s = SETUPS[floor_name]
     world, tx = _world(seed, floor_name, s["size_mm"], s["amplitude_mm"])
-    spec = job_spec(floor_name, seed, tx, placement_error_mm)
+    floor = world.floor_sim.floor if world.floor_sim else Floor()
+    spec = job_spec(floor_name, seed, tx, placement_error_mm, instrument_for(floor, *pilot_survey(floor_name)))
     placed: dict = {}
     pts, result = run_grid_job(world, spec, placed)
     ok = [p for p in pts if p.state == "measured"]
@@ -194,11 +198,10 @@ def run_job(args) -> dict:
            "sim_time_s": world.tx.t_s}
     if len(ok) < len(pts):
         return out | {"failed": True}
-    res = job_results(pts, None, revisits=result.get("drift_revisits"), correct=True,
-                      point_stats=result.get("point_stats"), placement_radius_mm=spec.operator.placement_error_mm,
-                      n_samples=n_samples, seed=seed,
-                      instrument=instrument_for(world.floor_sim.floor if world.floor_sim else Floor(),
-                                                *pilot_survey(floor_name)))
+    # the result as the service computes it for a stored job (GET /jobs/{id}/results): job_inputs
+    job = JobPublic(id=1, kind="flatness_grid", state="completed", device="default", created_at="", updated_at="",
+                    points_total=len(pts), points_done=len(ok), spec=spec, result=result)
+    res = job_results(pts, None, n_samples=n_samples, seed=seed, **job_inputs(job))
     mz = res["references"]["minimum-zone"]
     x, y = np.array([p.x_mm for p in ok]), np.array([p.y_mm for p in ok])
     truth = true_minimum_zone_mm(x, y, world.surface.height_mm(x, y))

@@ -6,7 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from api_schema.jobs import PointPublic
+from api_schema.jobs import Instrument, PointPublic
 from backend.analysis.flatness import correct_drift, estimate_drift, evaluate_flatness
 from backend.analysis.flatness_result import result_document
 from backend.analysis.uncertainty import InstrumentSpec, drift_terms_mm, point_budget
@@ -72,14 +72,29 @@ def _drift_inputs(points: list[PointPublic], revisits: list, point_stats: dict |
             [first.height_mm] + [float(r[1]) for r in revisits], [u0] * (len(revisits) + 1))
 
 
+def instrument_spec(instrument: Instrument | None) -> InstrumentSpec:
+    """The budget's assumptions from a job's ``instrument`` block: each field given replaces the
+    service's default (``InstrumentSpec``)."""
+    spec = InstrumentSpec()
+    if instrument is None:
+        return spec
+    given = {k: v for k, v in instrument.model_dump().items() if v is not None}
+    if "subgrid_slope_rms_mm_per_m" in given:
+        given["local_slope_rms_mm_per_m"] = given.pop("subgrid_slope_rms_mm_per_m")
+    if "subgrid_slope_factors" in given:
+        given["local_slope_factors"] = tuple(given.pop("subgrid_slope_factors"))
+    return replace(spec, **given)
+
+
 def job_inputs(job) -> dict:
     """What a stored job gives ``job_results`` beside its points: the drift revisits, drift
-    correction, the points' averaging statistics and the placement radius. Every route that shows a
-    job's result (results, export, report.pdf, evaluate, asset history) passes these, so they all
-    show the same uncertainty."""
+    correction, the points' averaging statistics, the placement radius and the instrument block.
+    Every route that shows a job's result (results, export, report.pdf, evaluate, asset history)
+    passes these, so they all show the same uncertainty."""
     result = job.result or {}
     return {"revisits": result.get("drift_revisits"), "correct": job.spec.drift_correct,
-            "point_stats": result.get("point_stats"), "placement_radius_mm": job.spec.operator.placement_error_mm}
+            "point_stats": result.get("point_stats"), "placement_radius_mm": job.spec.operator.placement_error_mm,
+            "instrument": instrument_spec(job.spec.instrument)}
 
 
 def job_results(points: list[PointPublic], tolerance_mm: float | None,
