@@ -63,7 +63,7 @@ def placement_variance_factor(pose: Pose, located: list, placement_sigma_mm: flo
     dist_mm = 1000.0 * np.array([r[2] for r in located], dtype=float)
     bearing = np.array([r[3] for r in located], dtype=float)
     sigma_l_mm = 1000.0 * np.array([r[4] if len(r) > 4 else DISTANCE_SIGMA_M for r in located], dtype=float)
-    measured = sigma_l_mm < placement_sigma_mm  # ranges that say something about the placement
+    measured = sigma_l_mm < 2.0 * placement_sigma_mm  # ranges that say something about the placement (slope, scan)
     dof = n + int(measured.sum()) - 3
     if dof < 2 * MIN_SCATTER_POINTS - 3:
         return 1.0
@@ -166,6 +166,11 @@ class PoseTracker:
         self.variance_factor = placement_variance_factor(pose, self.located, placement_sigma_mm)
         self.pose = replace(pose, cov=pose.cov * self.variance_factor)
         return self.pose
+
+    def placement_sigma_mm(self) -> float:
+        """1-sigma of a detector's placement across the line of sight as the located points show
+        it: the tolerance's (placement / 2, a uniform disc) scaled by the variance factor."""
+        return max(self.placement_mm, 1.0) / 2 * math.sqrt(self.variance_factor)
 
     def reset(self, entered: EnteredPose | None = None) -> None:
         """Forget the located points (after a reboot whose check disagreed): register afresh from

@@ -1,28 +1,34 @@
-"""The known-detector fast path of a grid job (issue 13 item 2): once the transmitter pose is
-registered, a planned point's bearing and distance are predicted (``Pose.predict``) to within
-the operator's placement error (~20 mm) and the pose's own uncertainty. Instead of sweeping a
-window for it:
+"""The known-detector fast path of a grid job (issue 13 item 2, made cheaper for rough setup in
+issue 10): once the transmitter pose is registered, a planned point's bearing and distance are
+predicted (``Pose.predict``) to within the operator's placement error and the pose's own
+uncertainty. Instead of the full window search:
 
-1. move the head to the predicted bearing and let it settle (the firmware's ``move_done``);
-2. read the PSD at standstill: readings sampled after the move (``steps.hold_readings``; the
-   150 ms latency costs waiting, never accuracy, docs/localization.md);
-3. the horizontal reading gives the residual bearing directly, h = L tan(theta - bearing)
-   (``geometry.beam_offset_mm``), so the head is re-centred once by atan(h / L), L the predicted
-   distance (a 0.2 % distance error leaves 0.2 % of h, < 0.02 mm of a 10 mm offset);
-4. no on-PSD reading (the detector stands more than half the PSD width off its planned line):
-   one sweep over the point's search window at the dwell-limited speed (``swept_fix``), the
-   bearing from the on-PSD readings of the pass (theta(t_sample) - atan(h / L), the coarse fix of
-   ``localize``), and the head moved there: the readings of the pass already give the bearing to a
-   fraction of a millimetre, the measuring window's mean h checks it (the centring-residual gate),
-   and a fix without readings (S1 on the events) gets steps 1-3 from there. The distance is known,
-   so the slope crossing and the centring iterations of the full search are not needed. This pass
-   is used whenever the pose gives a narrow window, also when the probe is not worth its time
-   (``probe_worthwhile``). Only if the pass sees nothing either,
-   the caller runs the full window search (``localize``: the widened window, the honest "not
-   found in window").
+* **scan** (``scan_fix``): one pass over the point's window (the tracker's narrow window:
+  placement + 3 sigma, one PSD half-angle margin) at the *readings-limited* speed, fast enough
+  that a detector at the far distance still gives ``SCAN_READINGS`` readings while the spot
+  crosses the PSD (2 atan(b / 2L) * rate / n; about twice the dwell-limited speed of eq 5.1 with
+  the thesis detector: the pass needs readings, not an entry event). It starts at the window's end
+  nearer the head. Each on-PSD reading gives the bearing directly, theta(t_sample) - atan(h / L)
+  (the coarse fix of ``localize``), the head moves to their median, and the measuring window's
+  mean h checks the centring (the centring-residual gate). The readings of the crossing also give
+  the **distance**: h = L tan(theta - bearing), so their slope on the logged encoder angle is L
+  (``estimators.slope_fit``, the slope method on the pass's own readings). It is kept when at least
+  ``SCAN_RANGE_READINGS`` readings crossed and it agrees with the prediction, with
+  ``scan_sigma_distance_m`` (15 mm from the scans of tuning seeds 9 and 11, bench setup, and the
+  floor presets' PSD scale error 0.3 %), so that the pose registration gets a range from every
+  scanned point, not only a bearing: after the first located point the position is free along a
+  circle round it, and ranges pin it down several points sooner than bearings alone.
+* **probe** (``known_bearing``): move to the predicted bearing, read the PSD at standstill (the
+  150 ms latency costs waiting, never accuracy), re-centre once by atan(h / L). A probe that misses
+  costs its wait and the scan still follows, so it is tried only when it pays on the expected
+  machine time (``probe_pays``): P(on the PSD) * scan time > probe time, P from the predicted
+  bearing's sigma and the placement scatter the located points show (``PoseTracker``'s variance
+  factor). With the 50 mm placement tolerance and a real 20 mm operator the scan is cheaper; a
+  detector placed to a few mm is probed.
 
-The point's distance is then the prediction, not a measurement: the pose registration gets the
-point's bearing with the usual weight and its distance with ``PREDICTED_SIGMA_DISTANCE_M``.
+Only if the scan sees nothing the caller runs the full window search (``localize``: the widened
+window, the honest "not found in window"). A point found by a probe stores the predicted distance
+(``PREDICTED_SIGMA_DISTANCE_M`` for the registration, so the prediction does not confirm itself).
 """
 
 from __future__ import annotations
@@ -32,27 +38,66 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from backend.localization.geometry import PSD_WIDTH_MM
+from backend.localization import estimators as est
+from backend.localization.geometry import half_angle_rad
 from backend.localization.log import ArrivalLog
-from backend.localization.steps import hold_readings, move, now, sweep_pass
+from backend.localization.steps import DetectorSpec, hold_readings, move, now, wait, wait_for
 from backend.plans import messages as m
-from backend.plans.localize import LocalizeConfig, Prior, _coarse_fix, search_schedule
+from backend.plans.localize import LocalizeConfig, Prior, search_schedule
 
 PROBE_READINGS = 4  # readings sampled after the move: enough to tell on from off, and the mean h
 PREDICTED_SIGMA_DISTANCE_M = 1.0  # a predicted distance carries no range information for the registration
 MIN_LOCATED = 1
 
 
-def probe_worthwhile(distance_m: float, sigma_bearing_rad: float, registered_points: int,
-                     width_mm: float = PSD_WIDTH_MM) -> bool:
-    """Worth a probe: at least ``MIN_LOCATED`` located points, and 1 sigma of the pose's predicted
-    spot (the bearing's sigma at the distance) within the PSD's width, so that the spot lands on the
-    PSD (|offset| < width / 2) at least ~38 % of the time (normal offset). A probe costs about the
-    latency + a few readings (~0.3 s with the thesis detector), a window search ~2.5 s, so a probe
-    pays off already when it lands one time in eight. The pose's sigma is the registration's, with
-    every located point's placement taken as the plan's tolerance (25 mm); the operator's real
-    placement error decides the rest."""
-    return registered_points >= MIN_LOCATED and sigma_bearing_rad * distance_m * 1000.0 <= width_mm
+SCAN_READINGS = 3  # readings a detector at the far edge of the window's distances still gives while crossed
+SCAN_RANGE_READINGS = 4  # readings of the crossing needed for a distance from their slope
+SCAN_SIGMA_M = 0.015  # rms error of the scan's slope distance (bench setup tuning seeds 9, 11: 15.1, 15.2 mm)
+PROBE_MOVE_S = 0.1  # a short move and its settle (bench setup: 0.05-0.2 s)
+PSD_SCALE_SIGMA = 0.003  # relative: the floor presets' PSD scale error (sim/floor.py), a slope error alike
+
+
+def scan_sigma_distance_m(distance_m: float) -> float:
+    """1-sigma of a distance from a scan's readings (module docstring)."""
+    return math.hypot(SCAN_SIGMA_M, PSD_SCALE_SIGMA * distance_m)
+
+
+def scan_speed_rad_s(distance_max_m: float, spec: DetectorSpec) -> float:
+    """The readings-limited speed: the spot crosses the PSD (2 atan(b / 2L) at the largest distance)
+    in SCAN_READINGS reading periods."""
+    return 2.0 * float(half_angle_rad(distance_max_m, spec.width_mm)) * spec.reading_rate_hz / SCAN_READINGS
+
+
+def _window_ends(prior: Prior, cfg: LocalizeConfig) -> tuple[float, float, float]:
+    """(start, end, largest distance) of the scan over the prior's window (search_schedule's)."""
+    start, end, _omega = search_schedule(prior, cfg)[0]
+    tol = prior.distance_tolerance_m
+    d_max = prior.distance_m * 1.02 + 0.05 if tol is None else prior.distance_m + tol
+    return start, end, d_max
+
+
+def scan_time_s(prior: Prior, cfg: LocalizeConfig) -> float:
+    """Machine time of a scan over the window, without the moves: the pass and the latency wait."""
+    start, end, d_max = _window_ends(prior, cfg)
+    return abs(end - start) / scan_speed_rad_s(d_max, cfg.spec) + cfg.spec.latency_max_s
+
+
+def probe_time_s(spec: DetectorSpec) -> float:
+    """Machine time a probe costs when it misses: its move and the wait for PROBE_READINGS sampled
+    after it (the scan then starts from the window's end as it would have)."""
+    return PROBE_MOVE_S + 0.01 + spec.latency_max_s + PROBE_READINGS / spec.reading_rate_hz
+
+
+def probe_pays(distance_m: float, sigma_bearing_rad: float, placement_sigma_mm: float, registered_points: int,
+               prior: Prior, cfg: LocalizeConfig) -> bool:
+    """Try the probe first only when it saves machine time on the expectation (module docstring):
+    P(spot on the PSD) * scan time > probe time, with the spot's offset across the PSD normal with
+    sigma^2 = (pose sigma of the bearing * distance)^2 + placement_sigma_mm^2."""
+    if registered_points < MIN_LOCATED:
+        return False
+    sigma_mm = math.hypot(sigma_bearing_rad * distance_m * 1000.0, placement_sigma_mm)
+    p_on = math.erf(cfg.spec.width_mm / 2.0 / (math.sqrt(2.0) * max(sigma_mm, 1e-6)))
+    return p_on * scan_time_s(prior, cfg) > probe_time_s(cfg.spec)
 
 
 @dataclass
@@ -66,6 +111,8 @@ class FastPathResult:
     t_end_s: float = 0.0
     moves_s: float = 0.0  # time spent in the two moves
     reading_s: float = 0.0  # time spent waiting for the probe readings (latency, settle)
+    sigma_distance_m: float = PREDICTED_SIGMA_DISTANCE_M  # a probe's distance is the prediction
+    distance_method: str = "pose"  # or "scan_slope": measured by the scan's readings
 
 
 def known_bearing(log: ArrivalLog, bearing_rad: float, distance_m: float, cfg: LocalizeConfig):
@@ -94,21 +141,45 @@ def known_bearing(log: ArrivalLog, bearing_rad: float, distance_m: float, cfg: L
     return out
 
 
-def swept_fix(log: ArrivalLog, prior: Prior, cfg: LocalizeConfig):
-    """Step 4 of the module docstring: one pass over the window, then the probe at the coarse fix.
-    Returns (FastPathResult or None if the pass saw nothing, pass seconds)."""
+def scan_fix(log: ArrivalLog, prior: Prior, cfg: LocalizeConfig):
+    """The scan of the module docstring. Laser on at the start (the caller switches it off).
+    Returns (FastPathResult or None if no reading came back on the PSD, pass seconds)."""
+    spec = cfg.spec
     t0 = yield from now(log)
     yield m.Laser(True)
-    start, end, omega = search_schedule(prior, cfg)[0]
-    p = yield from sweep_pass(log, start, end, omega, cfg.spec, stop_on_entry=False,
-                              move_controller=cfg.move_controller, sweep_controller=cfg.sweep_controller_for(omega))
+    start, end, d_max = _window_ends(prior, cfg)
+    omega = scan_speed_rad_s(d_max, spec)
+    if not log.theta_rad:  # one telemetry sample tells where (and in which turn) the head is
+        yield from wait(log, 0.004)
+    if log.theta_rad:  # the firmware moves the short way round: scan in the head's turn, from the nearer end
+        here = log.theta_rad[-1]
+        turns = round((here - 0.5 * (start + end)) / (2.0 * math.pi))
+        start, end = start + 2.0 * math.pi * turns, end + 2.0 * math.pi * turns
+        if abs(here - end) < abs(here - start):
+            start, end = end, start
+    yield from move(log, start, cfg.move_controller)
+    t_sweep = yield from now(log)
+    yield m.Sweep(math.copysign(omega, end - start), float(end))
+    yield from wait_for(log, ("sweep_done",), abs(end - start) / omega + 2.0)
+    yield from wait(log, spec.latency_max_s)  # the readings of the end of the pass are still in flight
     t1 = yield from now(log)
-    if p.entry is None:
+    lat = spec.latency_s if cfg.timebase == "arrival" else 0.0
+    t, h, _ = log.on_readings(t_sweep, t1, cfg.timebase, lat)
+    if t.size == 0:
         return None, t1 - t0
-    bearing, _guess, how = _coarse_fix(log, p, prior.distance_m, cfg)
-    if how != "readings":  # S1 on the detector's stamps only: probe and re-centre from there
-        fp = yield from known_bearing(log, bearing, prior.distance_m, cfg)
-        return fp, t1 - t0
+    theta = log.theta_at(t)
+    bearing = float(np.median(theta - np.arctan(h / (1000.0 * prior.distance_m))))
+    distance, sigma, how = prior.distance_m, PREDICTED_SIGMA_DISTANCE_M, "pose"
+    if t.size >= SCAN_RANGE_READINGS:
+        try:
+            fit = est.slope_fit(theta, h, prior.distance_m)
+        except ValueError:  # not one clean crossing (a reversal, a blocked beam): keep the prediction
+            fit = None
+        tol = prior.distance_tolerance_m if prior.distance_tolerance_m is not None else 0.02 * prior.distance_m
+        if fit is not None and abs(fit.distance_m - prior.distance_m) <= tol + 3.0 * scan_sigma_distance_m(
+                fit.distance_m):
+            distance, sigma, how = fit.distance_m, scan_sigma_distance_m(fit.distance_m), "scan_slope"
     yield from move(log, bearing, cfg.move_controller, cfg.centre_gains)
     t2 = yield from now(log)
-    return FastPathResult(True, bearing, prior.distance_m, t_start_s=t0, t_end_s=t2, moves_s=t2 - t1), t1 - t0
+    return FastPathResult(True, bearing, distance, t_start_s=t0, t_end_s=t2, moves_s=t2 - t1,
+                          sigma_distance_m=sigma, distance_method=how), t1 - t0

@@ -29,7 +29,7 @@ from backend.localization.log import ArrivalLog
 from backend.localization.setup import PoseTracker, Window
 from backend.localization.steps import wait
 from backend.plans import messages as m
-from backend.plans.fastpath import PREDICTED_SIGMA_DISTANCE_M, known_bearing, probe_worthwhile, swept_fix
+from backend.plans.fastpath import known_bearing, probe_pays, scan_fix
 from backend.plans.localize import LocalizeConfig, LocalizeResult, Prior, localize
 from backend.plans.measuring import AveragingRule, WarmupRule, averaged_readings, wait_until_ready
 
@@ -104,10 +104,10 @@ class PointOutcome:
     detail: str = ""
     searches: int = 0
     beam_waits_s: float = 0.0
-    fast_path: str = ""  # "" not tried; "hit": on the PSD at the predicted bearing; "swept": found by one pass
-    # over the window; "miss": neither, the full window search ran
+    fast_path: str = ""  # "" not tried; "hit": on the PSD at the predicted bearing; "swept": found by the
+    # fast scan over the window; "miss": neither, the full window search ran
     phases: dict = field(default_factory=lambda: dict.fromkeys(PHASES, 0.0))  # machine time by phase, s
-    sigma_distance_m: float | None = None  # set when the distance is the pose's prediction (fast path)
+    sigma_distance_m: float | None = None  # set on the fast path: the prediction's or the scan's (fastpath.py)
     elapsed_s: float = 0.0  # drift revisits: the whole revisit, prompt included
 
 
@@ -149,32 +149,33 @@ def wait_for_beam(log: ArrivalLog, cfg: LocalizeConfig, timeout_s: float):
 def _fast_path(point: PointPublic, tracker: PoseTracker, cfg: LocalizeConfig, log: TraceLog, out: PointOutcome,
                window: Window):
     """The known-detector fast path (backend/plans/fastpath.py) once the pose is registered: the
-    probe at the predicted bearing (when worth it), else one pass over the (narrow) window and the
-    head moved to its fix. Returns a found ``LocalizeResult`` (distance = the prediction) or None
-    (not tried, or neither found it: the full search follows)."""
+    probe at the predicted bearing when it pays, else (or after a miss) one fast scan over the
+    narrow window and the head moved to its fix. Returns a found ``LocalizeResult`` (distance: the
+    scan's slope or the prediction) or None (not tried, or neither found it: the full search follows)."""
     if not tracker.registered or window.wide:
         return None
     distance_m, bearing_rad, sigma_b = tracker.pose.predict(point.x_mm, point.y_mm)
+    prior = _prior(window)
     fp = None
-    if probe_worthwhile(distance_m, sigma_b, len(tracker.located), cfg.spec.width_mm):
+    if probe_pays(distance_m, sigma_b, tracker.placement_sigma_mm(), len(tracker.located), prior, cfg):
         fp = yield from recording(known_bearing(log, bearing_rad, distance_m, cfg), log)
         out.phases["moves"] += fp.moves_s
         out.phases["settle"] += fp.reading_s
         out.fast_path = "hit"
     if fp is None or not fp.on_psd:
         out.fast_path = "miss"
-        fp, pass_s = yield from recording(swept_fix(log, _prior(window), cfg), log)
+        fp, pass_s = yield from recording(scan_fix(log, prior, cfg), log)
         out.phases["search"] += pass_s
         if fp is not None:
             out.phases["moves"] += fp.moves_s
-            out.phases["settle"] += fp.reading_s
         if fp is None or not fp.on_psd:
             yield m.Laser(False)
             return None
         out.fast_path = "swept"
-    out.sigma_distance_m = PREDICTED_SIGMA_DISTANCE_M
-    return LocalizeResult(found=True, bearing_rad=fp.bearing_rad, distance_m=distance_m, distance_method="pose",
-                          h_mm=fp.h_mm, t_start_s=fp.t_start_s, t_found_s=fp.t_end_s, t_end_s=fp.t_end_s)
+    out.sigma_distance_m = fp.sigma_distance_m
+    return LocalizeResult(found=True, bearing_rad=fp.bearing_rad, distance_m=fp.distance_m,
+                          distance_method=fp.distance_method, h_mm=fp.h_mm, t_start_s=fp.t_start_s,
+                          t_found_s=fp.t_end_s, t_end_s=fp.t_end_s)
 
 
 def point_procedure(point: PointPublic, tracker: PoseTracker, spec: JobCreate, cfg: LocalizeConfig,
@@ -253,7 +254,7 @@ def point_procedure(point: PointPublic, tracker: PoseTracker, spec: JobCreate, c
         spread = float(np.std(v, ddof=1))
         residual = abs(float(np.mean(h)))
         bearing = res.bearing_rad
-        if res.distance_method == "pose":  # fast path: the bearing from the window's encoder angle and mean h
+        if res.distance_method in ("pose", "scan_slope"):  # fast path: the bearing from the window's angle and mean h
             theta = float(np.mean(log.theta_at(np.linspace(t_on, max(2.0 * t_mid - t_on, t_on), 16))))
             bearing = theta - math.atan(float(np.mean(h)) / (1000.0 * res.distance_m))
         out.values = {"height_mm": height_from_v_mm(float(np.mean(v))), "spread_mm": spread,

@@ -44,11 +44,13 @@ def test_after_registration_points_are_probed_not_searched():
     fast = run.result["fast_path"]
     assert [p.state for p in run.points] == ["measured"] * 9
     assert fast["searches"] <= 2  # the first point (wide window), perhaps the second
-    assert fast["hit"] >= 3 and fast["miss"] == 0  # placed exactly: a probe lands on the PSD when tried
+    # placed exactly: once the located points show it (their scatter), the probe pays and lands on the PSD
+    assert fast["hit"] >= 2 and fast["miss"] == 0
     assert fast["hit"] + fast["swept"] + fast["searches"] == 9  # each point once: probed, one pass, or searched
     docs = stop_docs(run)
     assert docs[0]["searches"] == 1 and docs[0]["fast_path"] == ""
     assert all(docs[i]["searches"] == 0 for i in range(2, 9))
+    assert docs[8]["fast_path"] == "hit"
     assert run.result["phases_s"]["search"] > 0 and run.result["phases_s"]["settle"] > 0
 
 
@@ -86,7 +88,8 @@ def test_the_fast_grid_measures_as_well_as_the_baseline():
     base = run_job(w_base, spec(placement_error_mm=20.0), options=BASELINE)
     fast = run_job(w_fast, spec(placement_error_mm=20.0), options=GridOptions())
     assert [p.state for p in fast.points] == ["measured"] * 9
-    assert fast.result["fast_path"]["hit"] >= 1 and fast.result["fast_path"]["searches"] < 9
+    fp = fast.result["fast_path"]
+    assert fp["hit"] + fp["swept"] >= 1 and fp["searches"] < 9  # a 20 mm operator: scanned rather than probed
     e_base, e_fast = relative_errors(base, w_base), relative_errors(fast, w_fast)
     assert e_fast.max() <= 0.02
     assert e_fast.max() <= e_base.max() + 0.01
