@@ -188,7 +188,7 @@ class _Job:
         docs = trace_documents(out.log, p, out.t0_s, out.status,
                                {**result, "reason": out.detail, "searches": out.searches,
                                 "beam_waits_s": out.beam_waits_s, "fast_path": out.fast_path,
-                                "phases_s": out.phases})
+                                "phases_s": out.phases, "distance_method": out.distance_method})
         yield m.RecordPoint(p.index, out.status, result, out.readings, docs, out.attempts)
         if out.status == "measured" and out.values.get("stats"):  # the budget's inputs (backend/jobs/results.py)
             self.point_stats[str(p.index)] = out.values["stats"]

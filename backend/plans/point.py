@@ -109,6 +109,7 @@ class PointOutcome:
     phases: dict = field(default_factory=lambda: dict.fromkeys(PHASES, 0.0))  # machine time by phase, s
     sigma_distance_m: float | None = None  # set on the fast path: the prediction's or the scan's (fastpath.py)
     elapsed_s: float = 0.0  # drift revisits: the whole revisit, prompt included
+    distance_method: str = ""  # slope (full search), scan_slope (the fast path's scan) or pose (predicted)
 
 
 def _prior(w: Window) -> Prior:
@@ -259,6 +260,7 @@ def point_procedure(point: PointPublic, tracker: PoseTracker, spec: JobCreate, c
             bearing = theta - math.atan(float(np.mean(h)) / (1000.0 * res.distance_m))
         out.values = {"height_mm": height_from_v_mm(float(np.mean(v))), "spread_mm": spread,
                       "centring_residual_mm": residual, "distance_m": res.distance_m, "bearing_rad": bearing}
+        out.distance_method = res.distance_method
         if est is not None:
             out.values["stats"] = {"t_s": t_mid, "u_repeat_mm": est.u_mm, "n_eff": est.n_eff, "n": est.n,
                                    "window_s": rule.min_window_s, "distance_m": res.distance_m}
