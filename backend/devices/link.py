@@ -78,7 +78,8 @@ class DeviceLink:
         self._listeners: list[asyncio.Event] = []
         self._offset_samples: deque[tuple[float, float]] = deque(maxlen=OFFSET_WINDOW)  # (rtt, offset)
         self.offset_s = 0.0  # device clock - host clock
-        self.connected = False
+        self.connected = False  # True only with a greeted session (hello and clock sync done): state "connected"
+        self._session = False  # the transport is open and read: commands may be sent (the hello itself too)
         self.link_faults: Counter[str] = Counter()
         self.recent_faults: deque[str] = deque(maxlen=50)  # link faults and device faults, as text
         self.latency = LatencyStats()
@@ -127,7 +128,7 @@ class DeviceLink:
         self._decoder = FrameDecoder()
         self._offset_samples.clear()
         self._reader = asyncio.create_task(self._read_loop(), name=f"{self.device_name} reader")
-        self.connected = True
+        self._session = True  # not yet ``connected``: health shows connecting / reconnecting until the hello is done
         try:
             frame = await self.request(p.Hello())
             for _ in range(CLOCK_SYNC_ROUNDS):
@@ -135,11 +136,11 @@ class DeviceLink:
             self._note_session(frame, prev_seq)
             await self._after_connect()
         except DeviceError:
-            self.connected = False
+            self.connected = self._session = False
             await self._close_transport()
             self.state = "reconnecting" if self.state == "reconnecting" else "disconnected"
             raise
-        self.state = "connected"
+        self.connected, self.state = True, "connected"  # together: no snapshot shows one without the other
         self.lost_reason = self.lost_since = self.lost_since_mono = None
         self.heartbeat_mono = time.monotonic()
         self._notify()
@@ -175,7 +176,7 @@ class DeviceLink:
 
     async def close(self) -> None:
         self._closing = True
-        self.connected = False
+        self.connected = self._session = False
         self.state = "disconnected"
         if self._supervisor is not None:
             self._supervisor.cancel()
@@ -198,7 +199,7 @@ class DeviceLink:
         """The link is gone: fail what waits on it and reconnect in the background."""
         if self._closing or self.state == "reconnecting":
             return
-        self.connected = False
+        self.connected = self._session = False
         self.state = "reconnecting"
         self.lost_reason = reason
         self.lost_since, self.lost_since_mono = time.time(), time.monotonic()
@@ -262,7 +263,7 @@ class DeviceLink:
     async def request(self, msg: p._Msg, timeout_s: float | None = None) -> Frame:
         """Send a command and wait for its answer; raises DeviceRefused / DeviceTimeout / DeviceDisconnected.
         A timeout or a closed transport also loses the link (it reconnects by itself)."""
-        if not self.connected:
+        if not self._session:
             why = f" ({self.lost_reason})" if self.lost_reason else ""
             raise DeviceDisconnected(f"{self.device_name} is not connected{why}")
         timeout_s = self.timeout_s if timeout_s is None else timeout_s
@@ -283,7 +284,7 @@ class DeviceLink:
         except TransportClosed as exc:
             if self.state == "connected":
                 self._lose(f"link closed: {exc}")
-            self.connected = False
+            self.connected = self._session = False
             raise DeviceDisconnected(f"{self.device_name}: {exc}") from exc
         finally:
             self._pending.pop(seq, None)
@@ -318,7 +319,7 @@ class DeviceLink:
                     else:
                         self._on_frame(item, rx_s)
         except TransportClosed as exc:
-            self.connected = False
+            self.connected = self._session = False
             if self.state == "connected":
                 self._lose(f"link closed: {exc}")
             self._fail_pending(DeviceDisconnected(f"{self.device_name}: {exc}"))
