@@ -41,7 +41,7 @@ from sim.optics import LaserParams
 from sim.surfaces import random_surface
 from sim.world import make_world
 
-TUNING_SEEDS = tuple(range(0, 10))  # used while the windows were designed; report on others
+TUNING_SEEDS = tuple(range(0, 42))  # 0-9: the windows; 0-41: the fast path's scan (issue 10); report on others
 PLACEMENT_MM = 50.0  # the plan's placement tolerance (max of the operator's error and 50 mm)
 
 

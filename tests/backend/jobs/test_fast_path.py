@@ -5,6 +5,7 @@ spot is not on the PSD. Lockstep world (backend/bench/jobsim.py), no timing thre
 import math
 
 import numpy as np
+import pytest
 
 from api_schema.jobs import JobCreate, RectangularGrid, SimOperator
 from backend.bench import grid as bench_grid
@@ -104,3 +105,19 @@ def test_bench_grid_reports_time_breakdown_and_flatness_error():
     assert row["ours"]["all_measured_jobs"] == 1 and row["baseline"]["all_measured_jobs"] == 1
     assert math.isfinite(row["ours"]["flatness_error_max_abs_mm"]) and row["ours"]["flatness_error_max_abs_mm"] < 0.05
     assert row["ratio_mean"] == row["machine_time_s"] / row["baseline_machine_time_s"]
+
+
+def test_the_scan_runs_at_the_readings_limited_speed_and_the_probe_only_when_it_pays():
+    from backend.localization.geometry import dwell_limited_speed_rad_s
+    from backend.localization.steps import THESIS_DETECTOR
+    from backend.plans.fastpath import probe_pays, scan_speed_rad_s
+    from backend.plans.localize import LocalizeConfig, Prior
+
+    omega = scan_speed_rad_s(10.0, THESIS_DETECTOR)
+    assert omega == pytest.approx(2 * math.atan(1e-3) * 100.0 / 3)  # the PSD crossed in 3 reading periods
+    assert omega > dwell_limited_speed_rad_s(10.0, THESIS_DETECTOR.min_on_s)
+    prior = Prior(bearing_rad=0.3, distance_m=10.0, half_width_rad=0.0065, distance_tolerance_m=0.06)
+    cfg = LocalizeConfig()
+    assert not probe_pays(10.0, 1e-4, 25.0, 5, prior, cfg)  # the plan's 50 mm tolerance: P(on) ~ 0.3
+    assert probe_pays(10.0, 1e-4, 2.0, 5, prior, cfg)  # placed to 2 mm: the probe lands
+    assert not probe_pays(10.0, 1e-4, 2.0, 0, prior, cfg)  # nothing located yet
