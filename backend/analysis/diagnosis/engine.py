@@ -84,7 +84,19 @@ def diagnose(log, model, validate=None, *, out_dir: str | Path | None = None, ho
     """Diagnose the sim-to-real gap of ``model`` on ``log`` (path, Log or dict of arrays, or a
     list of them: several runs). ``validate``: separate log(s) to score on; otherwise time blocks
     of ``log`` inside each run (``nested``: fit / choice / fit / test, the shrink of the chosen
-    model reported on the test blocks as well)."""
+    model reported on the test blocks as well).
+
+    BLAS runs on one thread meanwhile: the fit makes thousands of tiny matrix exponentials and
+    least-squares steps, for which OpenBLAS's thread pool costs more than it gives (a benchmark
+    case took 16 s instead of 7 s on 2 idle cores), and parallel diagnoses already use the cores."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _diagnose(log, model, validate, out_dir=out_dir, horizon=horizon, block_s=block_s,
+                         n_pairs=n_pairs, nested=nested, progress=progress)
+
+
+def _diagnose(log, model, validate, *, out_dir, horizon, block_s, n_pairs, nested, progress) -> DiagnosisReport:
     model = _as_model(model)
     req = required_columns(model)
     pos = position_column(model)

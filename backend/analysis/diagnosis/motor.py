@@ -182,6 +182,8 @@ def _predict_segments(cfg, mats, u, shaped, starts, lo, horizon, warmup, x0s, an
 
 
 PLAY_OFFSETS = np.array([-1.0, -0.5, 0.0, 0.5, 1.0])
+# the config entries sim.plant.substep_matrices reads
+_MATRIX_KEYS = (K.C_R, K.C_L, K.C_KT, K.C_KE, K.C_J, K.C_B, K.C_DT, K.C_NSUB, K.C_JL_FRAC, K.C_BL_BFRAC)
 
 
 @dataclass
@@ -285,11 +287,23 @@ class Predictor:
         self.horizon = int(horizon)
         self.warmup = int(warmup)
         self.substeps = substeps
+        self._mats: dict[tuple[float, ...], np.ndarray] = {}
         all_starts = segment_starts(data.run_ranges, self.horizon, self.warmup)
         idx = scored_indices(all_starts, self.horizon)
         motion = data.theta_rad[idx] - np.repeat(data.theta_rad[all_starts], self.horizon)
         self.scale_theta_rad = max(float(np.sqrt(np.mean(motion**2))), 1e-12)
         self.scale_current_a = max(float(np.sqrt(np.mean(data.current_a**2))), 1e-12) if data.has_current else 1.0
+
+    def _substep_matrices(self, cfg: np.ndarray) -> np.ndarray:
+        """``substep_matrices(cfg)``, memoised on the entries it reads: most predictions of a fit
+        change an effect, not the drive, and the matrix exponential was half of a diagnosis's time."""
+        key = tuple(float(cfg[i]) for i in _MATRIX_KEYS)
+        mats = self._mats.get(key)
+        if mats is None:
+            if len(self._mats) >= 512:
+                self._mats.clear()
+            mats = self._mats[key] = substep_matrices(cfg)
+        return mats
 
     def rig(self, effects=()) -> Rig:
         return Rig(drive=self.drive, effects=tuple(effects), substeps=self.substeps)
@@ -336,7 +350,7 @@ class Predictor:
         """Predicted (theta_rad, current_a) at scored_indices(starts) for the rig with ``effects``."""
         rig = self.rig(effects)
         cfg = rig.config_vector(self.data.dt_s)
-        mats = substep_matrices(cfg)
+        mats = self._substep_matrices(cfg)
         u = self.data.voltage_v
         shaped = _shape_all(u, cfg)
         x0 = self.initial_states(cfg, starts - self.warmup)
