@@ -134,7 +134,8 @@ def simulate(u: np.ndarray, drive: dict[str, float], effects: dict[str, dict], r
         v = min(max(v, -lim), lim)
         if dz > 0:
             a = 0.05 * dz
-            v = math.copysign(a * math.log1p(math.exp(min((abs(v) - dz) / a, 50.0))), v)
+            x = (abs(v) - dz) / a  # softplus, without overflow and without a cap (x > 30: softplus(x) = x)
+            v = math.copysign(a * (x if x > 30.0 else math.log1p(math.exp(x))), v)
         return v
 
     v_sub = np.repeat([terminal(float(v)) for v in u], N_SUB)

@@ -37,14 +37,31 @@ def _errs(pred: Predictor, effects, starts) -> tuple[float, float, float, np.nda
     return (combined_error(rt, ri), float(np.sqrt(np.mean(rt**2))), float(np.sqrt(np.mean(ri**2))), rt, ri)
 
 
-def segment_t(res_a, res_b, horizon: int) -> float:
+FOCUS_SHARE = 0.8
+FOCUS_MIN = 6
+
+
+def segment_t(res_a, res_b, horizon: int, focus: float | None = FOCUS_SHARE) -> float:
     """Paired t statistic over held-out segments of log(SSE with a / SSE with b): > 0 when b
     predicts better. The log ratio keeps a few segments with large errors (a reversal, a step)
-    from swamping a consistent gain, which a t on the SSE differences would."""
+    from swamping a consistent gain, which a t on the SSE differences would.
+
+    ``focus``: the t is taken over the segments where b's prediction differs from a's, those
+    that hold this share of the squared prediction change sum((res_b - res_a)^2) (at least
+    ``FOCUS_MIN``). An effect that acts in a few segments only (cogging where the motor crawls,
+    play at reversals) changes nothing elsewhere, and there the log ratios are noise that
+    drowns its gain; where it does act, a spurious effect is not consistently better. The
+    selection reads the two models' predictions only, not which one is closer to the data."""
     sa = (res_a[0] ** 2 + res_a[1] ** 2).reshape(-1, horizon).sum(axis=1)
     sb = (res_b[0] ** 2 + res_b[1] ** 2).reshape(-1, horizon).sum(axis=1)
     eps = 1e-9 * max(float(np.mean(sa)), 1e-300)
     d = np.log((sa + eps) / (sb + eps))
+    if focus is not None and len(d) > FOCUS_MIN:
+        c = ((res_b[0] - res_a[0]) ** 2 + (res_b[1] - res_a[1]) ** 2).reshape(-1, horizon).sum(axis=1)
+        order = np.argsort(-c)
+        cum = np.cumsum(c[order])
+        k = int(np.searchsorted(cum, focus * cum[-1])) + 1 if cum[-1] > 0 else len(d)
+        d = d[order[:min(max(k, FOCUS_MIN), len(d))]]
     sd = float(np.std(d, ddof=1))
     return float(np.mean(d) / sd * np.sqrt(len(d))) if sd > 0 else 0.0
 

@@ -266,7 +266,7 @@ class EffectFitter:
         """Cogging is strongly non-linear in (periods, phase, amplitude): a detent torque that
         holds the motor at low speed is far from its small-amplitude linearisation. Per period
         count p a Gauss-Newton step on the linearised torque a sin(p th) + b cos(p th) gives an
-        amplitude and a phase; that phase and 8 others are tried at that amplitude and at a few
+        amplitude and a phase; that phase and 16 others are tried at that amplitude and at a few
         fixed shares of the stall torque. The best (p, amplitude, phase) of the three best
         period counts seed the local fits."""
         r0 = self.residual_vector(base)
@@ -282,8 +282,10 @@ class EffectFitter:
             ab, *_ = np.linalg.lstsq(np.column_stack(cols), -r0, rcond=None)
             a_ls = float(np.clip(np.hypot(*ab), 0.01 * scale, 0.3 * scale))
             ph_ls = float(np.arctan2(ab[1], ab[0]))
-            amps = sorted({a_ls, 0.03 * scale, 0.1 * scale})
-            phases = [ph_ls, *(np.arange(8) * np.pi / 4)]
+            # the error is sharp in the phase (a detent torque off by d in phase errs by about
+            # amplitude * d where the motor crawls): 16 phases, amplitudes 3-12 % of stall
+            amps = sorted({a_ls, 0.03 * scale, 0.06 * scale, 0.12 * scale})
+            phases = [ph_ls, *(np.arange(16) * np.pi / 8)]
             scored = []
             for a_nm in amps:
                 for ph in phases:
