@@ -85,6 +85,7 @@ def _test_fields(pred, effects, starts, e0) -> dict:
 N_REFINE = 4
 N_SECOND = 6
 N_FREE_DRIVE = {"encoder_quantization": 0}
+CONTAINS = frozenset({"coulomb_friction", "stribeck_friction"})
 
 
 def _use(pred, fit) -> None:
@@ -195,8 +196,10 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
     seconds = []
     fitter.drive0 = fits[first].drive or base_drive
     # second candidates: the N_SECOND best singles on the fit segments (a second effect that
-    # changes nothing alone is not looked for on top of the first)
-    cands = [n for n in sorted(CATALOG, key=lambda n: fits[n].fit_error) if n != first][:N_SECOND]
+    # changes nothing alone is not looked for on top of the first); not an effect the first
+    # contains (a Stribeck curve has a Coulomb level: the pair is the first again)
+    cands = [n for n in sorted(CATALOG, key=lambda n: fits[n].fit_error)
+             if n != first and frozenset({n, first}) != CONTAINS][:N_SECOND]
     for name in cands if n_pairs > 1 else ():
         if fits[first].effects:
             progress(f"diagnose: fitting {name} on top of {first}")
