@@ -14,7 +14,7 @@ from . import gap as G
 from .motor import MotorData, Predictor, combined_error, drive_from_model, scored_indices, segment_starts, smooth_speed
 from .motor_fit import DRIVE_KEYS, EffectFitter, refit_drive
 from .quant import quantization_evidence
-from .ranking import alike_warnings, excitation_advice, rank, verdict
+from .ranking import SINGLE_T, alike_warnings, excitation_advice, rank, verdict
 from .split import NESTED_PATTERN, run_blocks
 
 METRIC = "short_horizon_nrmse"
@@ -224,7 +224,12 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
         score_pred.drive = base_drive
     pairs.sort(key=lambda p: p.error_after)
     t_first = segment_t((rbt, rbi), after_res[first], horizon)
-    found, explained, shrink = verdict(ranked, pairs, significance=t_first, baseline_error=eb)
+    # the second effect of a pair is held to the single effect's test (t >= SINGLE_T over the
+    # segments it changes): play, cogging, a delay act in few segments, and a t over ~20 choice
+    # segments cannot reach 3 when an effect changes 5 of them (t grows as sqrt of their count)
+    pair_base_t = {tuple(p.names): segment_t((rbt, rbi), pair_res[tuple(p.names)], horizon) for p in pairs}
+    found, explained, shrink = verdict(ranked, pairs, significance=t_first, baseline_error=eb, pair_t=SINGLE_T,
+                                       pair_base_t=pair_base_t)
     warnings, advice = alike_warnings(deltas, ranked)
     warnings = warnings_pre + warnings
     advice += excitation_advice(float(np.mean(masks["low_speed"])))

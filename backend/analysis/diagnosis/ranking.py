@@ -4,7 +4,8 @@ Effects are ranked by their held-out error after fitting, with a small parsimony
 free parameter (2 % of the error each), so that a nested, richer effect (Stribeck contains
 Coulomb) does not win on noise alone. A pair is preferred to the best single effect only when it
 removes a further ``PAIR_GAIN`` of the remaining held-out error *and* does so consistently: the
-paired t statistic of the per-segment squared errors exceeds ``PAIR_T``.
+paired t statistic of the per-segment squared errors exceeds ``PAIR_T`` (for ``dc_motor_gear``,
+whose t is taken over the segments the second effect changes, the single effect's ``SINGLE_T``).
 """
 
 from __future__ import annotations
@@ -89,22 +90,38 @@ def rank(effects: list[EffectResult]) -> list[EffectResult]:
 
 
 def verdict(ranked: list[EffectResult], pairs: list[PairResult], significance: float | None = None,
-            baseline_error: float | None = None) -> tuple[list[str], bool, float]:
+            baseline_error: float | None = None, pair_t: float = PAIR_T,
+            pair_base_t: dict[tuple[str, ...], float] | None = None) -> tuple[list[str], bool, float]:
     """(found effect names, explained?, final held-out shrink).
 
     ``significance``: paired t of the best single effect against the (refitted) nominal model
     over held-out segments, and ``baseline_error`` that model's held-out error. When the best
     effect removes less than ``MIN_GAIN`` of it or with t < ``SINGLE_T``, nothing is found:
-    nothing in the catalog explains the gap (never the name of an effect that changed nothing)."""
+    nothing in the catalog explains the gap (never the name of an effect that changed nothing) —
+    unless ``pair_base_t`` (each pair's t against that same nominal model) shows a pair that
+    passes the single test itself and removes a further ``PAIR_GAIN``: two effects that only
+    act together (an input delay beside a wrong inertia: each alone mispredicts the phase).
+    A pair is preferred to a significant best single when it removes a further ``PAIR_GAIN``
+    with its second effect's t >= ``pair_t``."""
     best = ranked[0]
     found, shrink = [best.name], best.shrink
+
+    def pen(p):
+        return p.error_after * (1.0 + PARSIMONY * sum(N_FREE.get(n, 1) for n in p.names))
+
     if significance is not None:
         base = best.error_before if baseline_error is None else baseline_error
         if significance < SINGLE_T or best.error_after > (1.0 - MIN_GAIN) * base:
-            return [], False, best.shrink
+            joint = [p for p in pairs if pair_base_t is not None and pair_base_t.get(tuple(p.names), 0.0) >= SINGLE_T
+                     and p.error_after <= (1.0 - MIN_GAIN) * base
+                     and p.error_after < (1.0 - PAIR_GAIN) * best.error_after and p.significance >= pair_t]
+            if not joint:
+                return [], False, best.shrink
+            bp = min(joint, key=pen)
+            return list(bp.names), bp.shrink >= EXPLAINED_SHRINK, bp.shrink
     if pairs:
-        bp = min(pairs, key=lambda p: p.error_after * (1.0 + PARSIMONY * sum(N_FREE.get(n, 1) for n in p.names)))
-        if bp.error_after < (1.0 - PAIR_GAIN) * best.error_after and bp.significance >= PAIR_T:
+        bp = min(pairs, key=pen)
+        if bp.error_after < (1.0 - PAIR_GAIN) * best.error_after and bp.significance >= pair_t:
             found, shrink = list(bp.names), bp.shrink
     explained = shrink >= EXPLAINED_SHRINK
     return found, explained, shrink
