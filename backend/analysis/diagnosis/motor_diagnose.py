@@ -207,21 +207,26 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
     fitter.drive0 = base_drive
     seconds = sorted((f for f in seconds if f.effects), key=lambda f: f.fit_error)[:n_pairs - 1]
     pairs, pair_res, pair_fx, pair_drive = [], {}, {}, {}
+    # a friction law chosen alone is chosen again beside the second effect: at the first step a
+    # Coulomb level fits about as well as a Stribeck curve, with the second effect present the
+    # breakaway may show (both pairs compete on the choice blocks, with the parsimony penalty)
+    leads = [first] + ([n for n in CONTAINS if n != first and fits[n].effects] if first in CONTAINS else [])
     for sec in seconds:
         b = sec.names[0]
-        progress(f"diagnose: joint fit of {first} + {b}")
-        fit = fitter.fit_pair(fits[first], sec)
-        _use(score_pred, fit)
-        pair_drive[(first, b)] = fit.drive
-        e1, _, _, r1t, r1i = _errs(score_pred, fit.effects, score_starts)
-        pair_res[(first, b)] = (r1t, r1i)
-        pair_fx[(first, b)] = fit.effects
-        pairs.append(PairResult(names=(first, b), params={n: {k2: v for k2, v in p.items() if k2 != "name"}
-                                                          for n, p in fit.params.items()},
-                                error_before=e0, error_after=e1, shrink=1 - e1 / e0,
-                                significance=segment_t(after_res[first], (r1t, r1i), horizon),
-                                **_test_fields(score_pred, fit.effects, test_starts, e0_test)))
-        score_pred.drive = base_drive
+        for lead in leads:
+            progress(f"diagnose: joint fit of {lead} + {b}")
+            fit = fitter.fit_pair(fits[lead], sec)
+            _use(score_pred, fit)
+            pair_drive[(lead, b)] = fit.drive
+            e1, _, _, r1t, r1i = _errs(score_pred, fit.effects, score_starts)
+            pair_res[(lead, b)] = (r1t, r1i)
+            pair_fx[(lead, b)] = fit.effects
+            pairs.append(PairResult(names=(lead, b), params={n: {k2: v for k2, v in p.items() if k2 != "name"}
+                                                             for n, p in fit.params.items()},
+                                    error_before=e0, error_after=e1, shrink=1 - e1 / e0,
+                                    significance=segment_t(after_res[lead], (r1t, r1i), horizon),
+                                    **_test_fields(score_pred, fit.effects, test_starts, e0_test)))
+            score_pred.drive = base_drive
     pairs.sort(key=lambda p: p.error_after)
     t_first = segment_t((rbt, rbi), after_res[first], horizon)
     # the second effect of a pair is held to the single effect's test (t >= SINGLE_T over the
