@@ -14,7 +14,7 @@ from . import gap as G
 from .motor import MotorData, Predictor, combined_error, drive_from_model, scored_indices, segment_starts, smooth_speed
 from .motor_fit import DRIVE_KEYS, EffectFitter, refit_drive
 from .quant import quantization_evidence
-from .ranking import alike_warnings, excitation_advice, rank, verdict
+from .ranking import SINGLE_T, alike_warnings, excitation_advice, rank, verdict
 from .split import NESTED_PATTERN, run_blocks
 
 METRIC = "short_horizon_nrmse"
@@ -37,14 +37,31 @@ def _errs(pred: Predictor, effects, starts) -> tuple[float, float, float, np.nda
     return (combined_error(rt, ri), float(np.sqrt(np.mean(rt**2))), float(np.sqrt(np.mean(ri**2))), rt, ri)
 
 
-def segment_t(res_a, res_b, horizon: int) -> float:
+FOCUS_SHARE = 0.8
+FOCUS_MIN = 6
+
+
+def segment_t(res_a, res_b, horizon: int, focus: float | None = FOCUS_SHARE) -> float:
     """Paired t statistic over held-out segments of log(SSE with a / SSE with b): > 0 when b
     predicts better. The log ratio keeps a few segments with large errors (a reversal, a step)
-    from swamping a consistent gain, which a t on the SSE differences would."""
+    from swamping a consistent gain, which a t on the SSE differences would.
+
+    ``focus``: the t is taken over the segments where b's prediction differs from a's, those
+    that hold this share of the squared prediction change sum((res_b - res_a)^2) (at least
+    ``FOCUS_MIN``). An effect that acts in a few segments only (cogging where the motor crawls,
+    play at reversals) changes nothing elsewhere, and there the log ratios are noise that
+    drowns its gain; where it does act, a spurious effect is not consistently better. The
+    selection reads the two models' predictions only, not which one is closer to the data."""
     sa = (res_a[0] ** 2 + res_a[1] ** 2).reshape(-1, horizon).sum(axis=1)
     sb = (res_b[0] ** 2 + res_b[1] ** 2).reshape(-1, horizon).sum(axis=1)
     eps = 1e-9 * max(float(np.mean(sa)), 1e-300)
     d = np.log((sa + eps) / (sb + eps))
+    if focus is not None and len(d) > FOCUS_MIN:
+        c = ((res_b[0] - res_a[0]) ** 2 + (res_b[1] - res_a[1]) ** 2).reshape(-1, horizon).sum(axis=1)
+        order = np.argsort(-c)
+        cum = np.cumsum(c[order])
+        k = int(np.searchsorted(cum, focus * cum[-1])) + 1 if cum[-1] > 0 else len(d)
+        d = d[order[:min(max(k, FOCUS_MIN), len(d))]]
     sd = float(np.std(d, ddof=1))
     return float(np.mean(d) / sd * np.sqrt(len(d))) if sd > 0 else 0.0
 
@@ -68,6 +85,7 @@ def _test_fields(pred, effects, starts, e0) -> dict:
 N_REFINE = 4
 N_SECOND = 6
 N_FREE_DRIVE = {"encoder_quantization": 0}
+CONTAINS = frozenset({"coulomb_friction", "stribeck_friction"})
 
 
 def _use(pred, fit) -> None:
@@ -178,8 +196,10 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
     seconds = []
     fitter.drive0 = fits[first].drive or base_drive
     # second candidates: the N_SECOND best singles on the fit segments (a second effect that
-    # changes nothing alone is not looked for on top of the first)
-    cands = [n for n in sorted(CATALOG, key=lambda n: fits[n].fit_error) if n != first][:N_SECOND]
+    # changes nothing alone is not looked for on top of the first); not an effect the first
+    # contains (a Stribeck curve has a Coulomb level: the pair is the first again)
+    cands = [n for n in sorted(CATALOG, key=lambda n: fits[n].fit_error)
+             if n != first and frozenset({n, first}) != CONTAINS][:N_SECOND]
     for name in cands if n_pairs > 1 else ():
         if fits[first].effects:
             progress(f"diagnose: fitting {name} on top of {first}")
@@ -187,24 +207,34 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
     fitter.drive0 = base_drive
     seconds = sorted((f for f in seconds if f.effects), key=lambda f: f.fit_error)[:n_pairs - 1]
     pairs, pair_res, pair_fx, pair_drive = [], {}, {}, {}
+    # a friction law chosen alone is chosen again beside the second effect: at the first step a
+    # Coulomb level fits about as well as a Stribeck curve, with the second effect present the
+    # breakaway may show (both pairs compete on the choice blocks, with the parsimony penalty)
+    leads = [first] + ([n for n in CONTAINS if n != first and fits[n].effects] if first in CONTAINS else [])
     for sec in seconds:
         b = sec.names[0]
-        progress(f"diagnose: joint fit of {first} + {b}")
-        fit = fitter.fit_pair(fits[first], sec)
-        _use(score_pred, fit)
-        pair_drive[(first, b)] = fit.drive
-        e1, _, _, r1t, r1i = _errs(score_pred, fit.effects, score_starts)
-        pair_res[(first, b)] = (r1t, r1i)
-        pair_fx[(first, b)] = fit.effects
-        pairs.append(PairResult(names=(first, b), params={n: {k2: v for k2, v in p.items() if k2 != "name"}
-                                                          for n, p in fit.params.items()},
-                                error_before=e0, error_after=e1, shrink=1 - e1 / e0,
-                                significance=segment_t(after_res[first], (r1t, r1i), horizon),
-                                **_test_fields(score_pred, fit.effects, test_starts, e0_test)))
-        score_pred.drive = base_drive
+        for lead in leads:
+            progress(f"diagnose: joint fit of {lead} + {b}")
+            fit = fitter.fit_pair(fits[lead], sec)
+            _use(score_pred, fit)
+            pair_drive[(lead, b)] = fit.drive
+            e1, _, _, r1t, r1i = _errs(score_pred, fit.effects, score_starts)
+            pair_res[(lead, b)] = (r1t, r1i)
+            pair_fx[(lead, b)] = fit.effects
+            pairs.append(PairResult(names=(lead, b), params={n: {k2: v for k2, v in p.items() if k2 != "name"}
+                                                             for n, p in fit.params.items()},
+                                    error_before=e0, error_after=e1, shrink=1 - e1 / e0,
+                                    significance=segment_t(after_res[lead], (r1t, r1i), horizon),
+                                    **_test_fields(score_pred, fit.effects, test_starts, e0_test)))
+            score_pred.drive = base_drive
     pairs.sort(key=lambda p: p.error_after)
     t_first = segment_t((rbt, rbi), after_res[first], horizon)
-    found, explained, shrink = verdict(ranked, pairs, significance=t_first, baseline_error=eb)
+    # the second effect of a pair is held to the single effect's test (t >= SINGLE_T over the
+    # segments it changes): play, cogging, a delay act in few segments, and a t over ~20 choice
+    # segments cannot reach 3 when an effect changes 5 of them (t grows as sqrt of their count)
+    pair_base_t = {tuple(p.names): segment_t((rbt, rbi), pair_res[tuple(p.names)], horizon) for p in pairs}
+    found, explained, shrink = verdict(ranked, pairs, significance=t_first, baseline_error=eb, pair_t=SINGLE_T,
+                                       pair_base_t=pair_base_t)
     warnings, advice = alike_warnings(deltas, ranked)
     warnings = warnings_pre + warnings
     advice += excitation_advice(float(np.mean(masks["low_speed"])))
