@@ -232,6 +232,15 @@ def wilson_interval(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
     return (max(c - h, 0.0), min(c + h, 1.0))
 
 
+def ratio_interval(err_mm: np.ndarray, big_u_mm: np.ndarray, resamples: int = 4000, seed: int = 0) -> list[float]:
+    """95 % percentile-bootstrap interval of median U / rms error, resampling the jobs (seeded)."""
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, err_mm.size, (resamples, err_mm.size))
+    rms = np.sqrt(np.mean(err_mm[idx] ** 2, axis=1))
+    ratios = np.median(big_u_mm[idx], axis=1) / np.maximum(rms, 1e-15)
+    return [float(v) for v in np.percentile(ratios, [2.5, 97.5])]
+
+
 def summarize(rows: list[dict], floor_name: str, seed: int) -> dict:
     done = [r for r in rows if not r["failed"]]
     err = np.array([r["error_mm"] for r in done])
@@ -245,6 +254,7 @@ def summarize(rows: list[dict], floor_name: str, seed: int) -> dict:
         "coverage": k / len(done) if done else math.nan, "coverage_ci95": list(wilson_interval(k, len(done))),
         "rms_error_mm": rms, "median_expanded_uncertainty_mm": med_u,
         "ratio_u_to_rms": med_u / rms if rms > 0 else math.inf,
+        "ratio_u_to_rms_ci95": ratio_interval(err, big_u) if done else [math.nan, math.nan],
         "interval_coverage": float(np.mean([r["in_interval"] for r in done])) if done else math.nan,
         "mean_error_mm": float(np.mean(err)) if done else math.nan,
         "median_bias_estimate_mm": float(np.median([r["bias_mm"] for r in done])) if done else math.nan,

@@ -25,6 +25,16 @@ def test_wilson_interval():
     assert accuracy.wilson_interval(50, 50)[1] == pytest.approx(1.0)
 
 
+def test_ratio_interval_brackets_the_ratio_and_narrows_with_more_jobs():
+    rng = np.random.default_rng(1)
+    err, big_u = rng.normal(0, 0.004, 400), np.full(400, 0.009)
+    ratio = 0.009 / np.sqrt(np.mean(err**2))
+    lo, hi = accuracy.ratio_interval(err, big_u)
+    lo50, hi50 = accuracy.ratio_interval(err[:50], big_u[:50])
+    assert lo < ratio < hi and hi - lo < 0.6 * (hi50 - lo50)
+    assert accuracy.ratio_interval(err, big_u) == [lo, hi]  # seeded
+
+
 def test_a_few_unattended_jobs_report_coverage_against_the_surface_truth():
     out = accuracy.run(floor="workshop", jobs=2, seed=99, n_samples=100)
     for key in ("coverage", "coverage_ci95", "rms_error_mm", "median_expanded_uncertainty_mm", "ratio_u_to_rms",
