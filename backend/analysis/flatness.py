@@ -27,7 +27,7 @@ minimum zone, so u(w)^2 = sum (g_i u_i)^2.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -271,6 +271,45 @@ def fit_minimum_zone(
     return MinimumZone(_plane_from_centred(coef, mx, my), width, deviations, upper, lower, sensitivity)
 
 
+def minimum_zone_width_fn(x_mm: ArrayLike, y_mm: ArrayLike, height_mm: ArrayLike) -> Callable[[NDArray], float]:
+    """hk -> minimum-zone width of heights hk at the same points, for the Monte Carlo's thousand
+    draws near height_mm. Exact, not an approximation: the heights enter the LP only in its
+    right-hand side, so the dual solution at height_mm (the LP duals, non-zero on the contact
+    constraints) stays dual feasible for any heights (LP sensitivity analysis, e.g. Bertsimas &
+    Tsitsiklis, Introduction to Linear Optimization, 5.1). For a draw hk the zone is moved the
+    least that keeps those contacts exact (the base zone plus the pseudo-inverse step of the
+    contact equations); if that zone holds every point, complementary slackness with the same duals
+    proves it optimal. A draw that changes the contacts goes to the LP."""
+    x, y, h = _points(x_mm, y_mm, height_mm)
+    mz = fit_minimum_zone(x, y, h)
+    active = np.flatnonzero(np.abs(mz.height_sensitivity) > 1e-9)
+
+    def by_lp(hk: NDArray) -> float:
+        return fit_minimum_zone(x, y, hk).width_mm
+
+    if active.size == 0 or active.size > 4:
+        return by_lp
+    A, _, _ = _centred_design(x, y)
+    s = max(float(np.ptp(x)), float(np.ptp(y))) / 2.0
+    rows = np.column_stack([A[:, 0] / s, A[:, 1] / s, np.ones(x.size)])
+    lower_plane = mz.plane.height_mm(x, y) - mz.width_mm / 2.0
+    v0 = np.append(np.linalg.lstsq(rows, lower_plane, rcond=None)[0], mz.width_mm)
+    upper = (mz.height_sensitivity[active] > 0).astype(float)  # upper contacts: h_i - plane_i = w
+    step = np.linalg.pinv(np.column_stack([rows[active], upper]))
+    h_active = h[active]
+
+    def width(hk: NDArray) -> float:
+        hk = np.asarray(hk, float)
+        v = v0 + step @ (hk[active] - h_active)
+        e = hk - rows @ v[:3]
+        tol = 1e-9 * max(1.0, float(np.max(np.abs(hk))))
+        if v[3] >= -tol and float(np.min(e)) >= -tol and float(np.max(e)) <= v[3] + tol:
+            return float(max(v[3], 0.0))
+        return by_lp(hk)
+
+    return width
+
+
 # ---------------------------------------------------------------- evaluation
 
 
@@ -398,6 +437,9 @@ def evaluate_flatness(
 
         def flatness_of(hk):
             return float(np.ptp(_reference_fit(x, y, hk, reference, refs, 0.0)[1]))
+
+        if reference == "minimum-zone":  # the same LP, solved from its optimal basis where that holds
+            flatness_of = minimum_zone_width_fn(x, y, h)
 
         mc = monte_carlo_flatness(flatness_of, h, budget, flatness_sensitivity(x, y, h, reference, refs),
                                   n_samples=n_samples, seed=seed)

@@ -18,6 +18,7 @@ from backend.analysis.flatness import (
     fit_minimum_zone,
     fit_three_point_plane,
     flatness_uncertainty_mm,
+    minimum_zone_width_fn,
     point_standard_uncertainty_mm,
 )
 
@@ -360,3 +361,47 @@ def test_drift_revisits_must_come_after_the_first_reading():
 def test_drift_is_zero_at_the_first_reading():
     d = DriftEstimate((3.0, 10.0), (1.0, 1.7), 0.1, 0.7)
     assert d.drift_at_mm([3.0, 10.0]) == pytest.approx([0.0, 0.7])
+
+
+def test_the_monte_carlo_s_basis_evaluator_is_the_lp_exactly():
+    """minimum_zone_width_fn re-solves the LP's optimal basis per draw and checks it: the same
+    width as the LP for draws that keep the contacts and for draws far enough to change them
+    (those go to the LP), and the LP itself for a degenerate start (a perfect plane)."""
+    rng = np.random.default_rng(11)
+    changed = 0
+    for n in (9, 16, 40):
+        x, y = rng.uniform(0, 10000, n), rng.uniform(0, 10000, n)
+        h = 0.3 * np.sin(x / 2000) * np.cos(y / 3000) + rng.normal(0, 0.05, n)
+        width = minimum_zone_width_fn(x, y, h)
+        base = fit_minimum_zone(x, y, h)
+        for sigma in (0.003, 0.05):
+            for _ in range(20):
+                hk = h + rng.normal(0, sigma, n)
+                lp = fit_minimum_zone(x, y, hk)
+                changed += set(lp.upper_contact_points) != set(base.upper_contact_points)
+                assert width(hk) == pytest.approx(lp.width_mm, abs=1e-12)
+    assert changed > 0  # some draws did change the contacts
+    x, y = np.array([0.0, 1000, 0, 1000, 500]), np.array([0.0, 0, 1000, 1000, 500])
+    flat = minimum_zone_width_fn(x, y, 0.001 * x)
+    assert flat(0.001 * x) == pytest.approx(0.0, abs=1e-12)
+    bumped = 0.001 * x + np.array([0, 0, 0, 0, 0.01])
+    assert flat(bumped) == pytest.approx(fit_minimum_zone(x, y, bumped).width_mm, abs=1e-12)
+
+
+def test_the_basis_evaluator_takes_draws_that_keep_the_contacts_without_the_lp(monkeypatch):
+    """A 3 x 3 grid whose zone touches only three points (a 2-1 contact: the plane may turn about
+    the lower line): draws small beside the heights' spread keep the contacts and need no LP."""
+    import backend.analysis.flatness as flatness
+
+    rng = np.random.default_rng(5)
+    x, y = np.tile([0.0, 2000.0, 4000.0], 3), np.repeat([0.0, 2000.0, 4000.0], 3)
+    h = rng.normal(0, 0.05, 9)
+    assert np.count_nonzero(np.abs(fit_minimum_zone(x, y, h).height_sensitivity) > 1e-9) == 3
+    width = minimum_zone_width_fn(x, y, h)
+    calls = []
+    real = flatness.fit_minimum_zone
+    monkeypatch.setattr(flatness, "fit_minimum_zone", lambda *a, **k: calls.append(1) or real(*a, **k))
+    draws = [h + rng.normal(0, 0.001, 9) for _ in range(200)]
+    got = [width(hk) for hk in draws]
+    assert len(calls) < 10
+    assert got == pytest.approx([real(x, y, hk).width_mm for hk in draws], abs=1e-12)
