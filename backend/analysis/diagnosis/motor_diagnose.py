@@ -14,7 +14,16 @@ from . import gap as G
 from .motor import MotorData, Predictor, combined_error, drive_from_model, scored_indices, segment_starts, smooth_speed
 from .motor_fit import DRIVE_KEYS, EffectFitter, refit_drive
 from .quant import quantization_evidence
-from .ranking import SINGLE_T, alike_warnings, excitation_advice, rank, verdict
+from .ranking import (
+    SINGLE_T,
+    alike_warnings,
+    excitation_advice,
+    pair_objection_warnings,
+    rank,
+    second_effect_objection,
+    size_z,
+    verdict,
+)
 from .split import NESTED_PATTERN, run_blocks
 
 METRIC = "short_horizon_nrmse"
@@ -161,7 +170,7 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
         warnings_pre.append(f"drive refit at the edge of its tolerance +-{model.drive_tolerance:g} for "
                             f"{', '.join(at_bound)}: the model file's value is further off than it says")
     eb, ebt, ebi, rbt, rbi = _errs(score_pred, (), score_starts)
-    singles, fits, deltas, after_res = [], {}, {}, {}
+    fits, deltas, after_res = {}, {}, {}
     for k, name in enumerate(CATALOG):
         progress(f"diagnose: fitting {name} ({k + 1}/{len(CATALOG)})")
         fits[name] = fitter.fit_single(name)
@@ -173,26 +182,44 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
                 ref = fitter.refine((fits[name],))
                 if ref.fit_error <= fits[name].fit_error:
                     fits[name] = ref
-    for name in CATALOG:
+    def score_single(name: str) -> EffectResult:
         fit = fits[name]
         _use(score_pred, fit)
         e1, e1t, e1i, r1t, r1i = _errs(score_pred, fit.effects, score_starts)
         deltas[name] = np.concatenate([rbt - r1t, rbi - r1i])
         after_res[name] = (r1t, r1i)
-        singles.append(EffectResult(
+        res = EffectResult(
             name=name, params={k2: v for k2, v in fit.params[name].items() if k2 != "name"},
             uncertainty=fit.uncertainty.get(name, {}), error_before=e0, error_after=e1, shrink=1 - e1 / e0,
             per_signal={"theta_rad": (e0t, e1t), "current_a": (e0i, e1i)},
             per_regime=_regime_pairs(reg0, _combined_regimes(r1t, r1i, idx, masks)),
             note="" if fit.effects else "not identifiable from this log (no grid found)",
-            **_test_fields(score_pred, fit.effects, test_starts, e0_test)))
-        singles[-1].params.update({f"drive_{k}": v for k, v in
-                                   ((k2, getattr(fit.drive, k2)) for k2 in fit.drive_scales)})
+            **_test_fields(score_pred, fit.effects, test_starts, e0_test))
+        res.params.update({f"drive_{k}": v for k, v in ((k2, getattr(fit.drive, k2)) for k2 in fit.drive_scales)})
         score_pred.drive = base_drive
+        return res
+
+    singles = [score_single(name) for name in CATALOG]
+    ranked = rank(singles)
+    first = ranked[0].name
+    # a friction law chosen alone is chosen again beside the second effect: at the first step a
+    # Coulomb level fits about as well as a Stribeck curve, with the second effect present the
+    # breakaway may show (both pairs compete on the choice blocks, with the parsimony penalty)
+    leads = [first] + ([n for n in CONTAINS if n != first and fits[n].effects] if first in CONTAINS else [])
+    # Each lead is refitted once more, alone, as its pairs will be (a joint least-squares fit
+    # with the drive, starting from the lead's fit): a pair's gain over its lead must come from
+    # the second effect, not from the lead's own parameters moving further (issue 12, run C:
+    # 430/3, a play whose joint refit beside any second effect found a better play)
+    for lead in leads if n_pairs > 1 else ():
+        if fits[lead].effects and N_FREE_DRIVE.get(lead, 1):
+            progress(f"diagnose: refitting {lead} alone as its pairs are")
+            ref = fitter.refine((fits[lead],))
+            if ref.fit_error < fits[lead].fit_error:
+                fits[lead] = ref
+                singles[CATALOG.index(lead)] = score_single(lead)
     ranked = rank(singles)
     # Pairs by forward selection: the second effect is fitted on top of the best one (its
     # grids searched again), the three best seconds (fit-set error) are then refitted jointly.
-    first = ranked[0].name
     seconds = []
     fitter.drive0 = fits[first].drive or base_drive
     # second candidates: the N_SECOND best singles on the fit segments (a second effect that
@@ -206,11 +233,7 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
             seconds.append(fitter.fit_single(name, base=fits[first].effects))
     fitter.drive0 = base_drive
     seconds = sorted((f for f in seconds if f.effects), key=lambda f: f.fit_error)[:n_pairs - 1]
-    pairs, pair_res, pair_fx, pair_drive = [], {}, {}, {}
-    # a friction law chosen alone is chosen again beside the second effect: at the first step a
-    # Coulomb level fits about as well as a Stribeck curve, with the second effect present the
-    # breakaway may show (both pairs compete on the choice blocks, with the parsimony penalty)
-    leads = [first] + ([n for n in CONTAINS if n != first and fits[n].effects] if first in CONTAINS else [])
+    pairs, pair_res, pair_fx, pair_drive, objections = [], {}, {}, {}, {}
     for sec in seconds:
         b = sec.names[0]
         for lead in leads:
@@ -221,6 +244,11 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
             e1, _, _, r1t, r1i = _errs(score_pred, fit.effects, score_starts)
             pair_res[(lead, b)] = (r1t, r1i)
             pair_fx[(lead, b)] = fit.effects
+            pb = fit.params.get(b, {})
+            why = second_effect_objection(lead, b, pb, fit.at_bound.get(b, ()), model.drive_tolerance,
+                                          z=size_z(b, pb, fit.uncertainty.get(b, {})))
+            if why:
+                objections[(lead, b)] = why
             pairs.append(PairResult(names=(lead, b), params={n: {k2: v for k2, v in p.items() if k2 != "name"}
                                                              for n, p in fit.params.items()},
                                     error_before=e0, error_after=e1, shrink=1 - e1 / e0,
@@ -234,9 +262,9 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
     # segments cannot reach 3 when an effect changes 5 of them (t grows as sqrt of their count)
     pair_base_t = {tuple(p.names): segment_t((rbt, rbi), pair_res[tuple(p.names)], horizon) for p in pairs}
     found, explained, shrink = verdict(ranked, pairs, significance=t_first, baseline_error=eb, pair_t=SINGLE_T,
-                                       pair_base_t=pair_base_t)
+                                       pair_base_t=pair_base_t, objections=objections)
     warnings, advice = alike_warnings(deltas, ranked)
-    warnings = warnings_pre + warnings
+    warnings = warnings_pre + warnings + pair_objection_warnings(pairs, objections, ranked[0], SINGLE_T)
     advice += excitation_advice(float(np.mean(masks["low_speed"])))
     quant = quantization_evidence(data.theta_rad, data.run_ranges, model.gear_ratio) if not speed_only else \
         {"found": "no", "reason": "no position readings (speed_column)"}

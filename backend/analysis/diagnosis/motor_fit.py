@@ -29,6 +29,9 @@ class Fit:
     effects: tuple = field(default_factory=tuple)
     drive: object = None  # the drive refitted beside the effect (DriveParams), None: as given
     drive_scales: dict = field(default_factory=dict)
+    # free parameters that ended at a bound of their range other than 0 (the effect's absence):
+    # the data wanted a value outside the physical range, the estimate is not identified
+    at_bound: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
 
 @dataclass
@@ -341,10 +344,36 @@ class EffectFitter:
         params = {e.name: _public_params(e) for e in effs}
         unc = self._uncertainty(items, x, jac)
         self.pred.drive = self.drive0
-        return Fit(tuple(e.name for e in effs), params, unc, float(np.sqrt(2 * cost)), effs, drive, dsc)
+        return Fit(tuple(e.name for e in effs), params, unc, float(np.sqrt(2 * cost)), effs, drive, dsc,
+                   at_bound=bounds_hit(items, x, unc))
 
     def fit_pair(self, a: Fit, b: Fit) -> Fit:
         return self.refine((a, b))
+
+
+BOUND_SHARE = 1e-3
+
+
+BOUND_SIGMA = 2.0
+
+
+def bounds_hit(items, x, unc: dict | None = None) -> dict[str, tuple[str, ...]]:
+    """Per effect, the free parameters that cannot be told from a bound of their range that is
+    not 0 (a zero level or width is the effect's absence, not a limit of the data): within
+    ``BOUND_SIGMA`` of their 1-sigma ``unc`` (or ``BOUND_SHARE`` of the range) from it."""
+    out, pos = {}, 0
+    for name, specs, _fixed, _ in items:
+        hit = []
+        for j, sp in enumerate(specs):
+            v, lo, hi = float(x[pos + j]) * sp.scale, sp.lo, sp.hi
+            sd = float((unc or {}).get(name, {}).get(sp.name, 0.0))
+            tol = max(BOUND_SHARE * (hi - lo), BOUND_SIGMA * sd)
+            if (lo != 0.0 and v <= lo + tol) or (hi != 0.0 and v >= hi - tol):
+                hit.append(sp.name)
+        pos += len(specs)
+        if hit:
+            out[name] = tuple(hit)
+    return out
 
 
 def _start_points(specs: list[ParamSpec]) -> list[list[float]]:

@@ -5,7 +5,8 @@ free parameter (2 % of the error each), so that a nested, richer effect (Stribec
 Coulomb) does not win on noise alone. A pair is preferred to the best single effect only when it
 removes a further ``PAIR_GAIN`` of the remaining held-out error *and* does so consistently: the
 paired t statistic of the per-segment squared errors exceeds ``PAIR_T`` (for ``dc_motor_gear``,
-whose t is taken over the segments the second effect changes, the single effect's ``SINGLE_T``).
+whose t is taken over the segments the second effect changes, the single effect's ``SINGLE_T``)
+*and* its second effect is a physical departure (``second_effect_objection``).
 """
 
 from __future__ import annotations
@@ -89,9 +90,79 @@ def rank(effects: list[EffectResult]) -> list[EffectResult]:
     return sorted(effects, key=rank_key)
 
 
+DRIVE_LIKE = frozenset({"inertia_mismatch", "viscous_mismatch"})
+
+
+# the parameter that sizes each effect and its value when the effect is absent (the Wald test)
+SIZE = {"coulomb_friction": ("torque_nm", 0.0), "viscous_mismatch": ("scale", 1.0), "inertia_mismatch": ("scale", 1.0),
+        "backlash": ("width_head_rad", 0.0), "input_deadzone": ("voltage_v", 0.0),
+        "current_sensor_offset": ("offset_a", 0.0), "cogging_torque": ("amplitude_nm", 0.0)}
+SIZE_Z = 2.0
+
+
+def size_z(name: str, params: dict, uncertainty: dict) -> float | None:
+    """|size - absent| / its cluster-robust 1-sigma (fit blocks), None when not defined."""
+    if name not in SIZE:
+        return None
+    k, null = SIZE[name]
+    v, sd = params.get(k), uncertainty.get(k)
+    if not isinstance(v, float) or not sd or sd <= 0:
+        return None
+    return abs(v - null) / sd
+
+
+def second_effect_objection(lead: str, second: str, params: dict, at_bound: tuple[str, ...] = (),
+                            drive_tolerance: float = 0.0, z: float | None = None) -> str:
+    """Why the second effect of a pair is not a physical departure of its own ("" when it is).
+
+    Four objections, each independent of how much the pair's error shrinks (issue 12, fourth
+    session; looked at on run C's 430/3, 430/6, 430/11, 531/14 and run A's 411/15, 512/2):
+
+    * a free parameter that cannot be told from a bound of its physical range (``at_bound``:
+      within 2 sigma of it, e.g. a play's head with the minimum 3 % of the inertia): the data ask
+      for a value outside the range, so the effect stands in for something else (a weightless
+      head behind a play is a lag: 430/11, 512/2 beside an input delay) and is not identified;
+    * its size not distinct from its absence: ``z`` = |size - absent| / 1-sigma < ``SIZE_Z``, the
+      cluster-robust uncertainty of the joint fit on the fit blocks (430/3: a cogging of 8e-6 N m
+      +- 5e-6 beside a play);
+    * an inertia or viscous error inside the drive's tolerance (``|scale - 1| <= drive_tolerance``):
+      that is the drive's own error, which the model file allows and the refit may take;
+    * a viscous increase on top of a Stribeck curve: thesis eq 4.16 has its own viscous term
+      m_v |w| sgn(w) (held at 0 in the fit), so the pair is the Stribeck law itself, not a
+      second effect (a viscous *decrease* is no m_v >= 0 and stays an effect)."""
+    if at_bound:
+        vals = ", ".join(f"{k} = {params.get(k, float('nan')):.3g}" for k in at_bound)
+        return f"fitted at a bound of its range within 2 sigma ({vals}): not identified"
+    if z is not None and z < SIZE_Z:
+        k = SIZE[second][0]
+        return f"its size {k} = {params.get(k, float('nan')):.3g} is only {z:.1f} sigma from its absence"
+    scale = params.get("scale")
+    if second in DRIVE_LIKE and isinstance(scale, float) and abs(scale - 1.0) <= drive_tolerance:
+        return (f"scale {scale:.3f} is inside the drive tolerance +-{drive_tolerance:g}: the drive's own "
+                "error, not an effect")
+    if lead == "stribeck_friction" and second == "viscous_mismatch" and isinstance(scale, float) and scale > 1.0:
+        return (f"a viscous increase (scale {scale:.3f}) on top of a Stribeck curve is the curve's own viscous "
+                "term m_v (thesis eq 4.16)")
+    return ""
+
+
+def pair_objection_warnings(pairs: list[PairResult], objections: dict[tuple[str, ...], str],
+                            best: EffectResult, pair_t: float) -> list[str]:
+    """A warning for each pair that would have been found but for an objection."""
+    out = []
+    for p in pairs:
+        why = objections.get(tuple(p.names))
+        if why and p.error_after < (1.0 - PAIR_GAIN) * best.error_after and p.significance >= pair_t:
+            out.append(f"{p.names[1]} beside {p.names[0]} shrinks the held-out error by a further "
+                       f"{1 - p.error_after / best.error_after:.0%} (t = {p.significance:.1f}) but is not "
+                       f"reported: {why}")
+    return out
+
+
 def verdict(ranked: list[EffectResult], pairs: list[PairResult], significance: float | None = None,
             baseline_error: float | None = None, pair_t: float = PAIR_T,
-            pair_base_t: dict[tuple[str, ...], float] | None = None) -> tuple[list[str], bool, float]:
+            pair_base_t: dict[tuple[str, ...], float] | None = None,
+            objections: dict[tuple[str, ...], str] | None = None) -> tuple[list[str], bool, float]:
     """(found effect names, explained?, final held-out shrink).
 
     ``significance``: paired t of the best single effect against the (refitted) nominal model
@@ -102,7 +173,10 @@ def verdict(ranked: list[EffectResult], pairs: list[PairResult], significance: f
     passes the single test itself and removes a further ``PAIR_GAIN``: two effects that only
     act together (an input delay beside a wrong inertia: each alone mispredicts the phase).
     A pair is preferred to a significant best single when it removes a further ``PAIR_GAIN``
-    with its second effect's t >= ``pair_t``."""
+    with its second effect's t >= ``pair_t``. Pairs named in ``objections`` (their second effect
+    is not a physical departure: ``second_effect_objection``) are never found."""
+    if objections:
+        pairs = [p for p in pairs if tuple(p.names) not in objections]
     best = ranked[0]
     found, shrink = [best.name], best.shrink
 

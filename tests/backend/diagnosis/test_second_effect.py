@@ -1,0 +1,63 @@
+"""A pair's second effect must be a physical departure of its own (ranking.second_effect_objection):
+not fitted at a bound of its range, not inside the drive's tolerance, not the viscous term that a
+Stribeck curve (thesis eq 4.16) already has. Issue 12, fourth session."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from api_schema.diagnosis import EffectResult, PairResult
+from backend.analysis.diagnosis.motor_fit import ParamSpec, bounds_hit
+from backend.analysis.diagnosis.ranking import pair_objection_warnings, second_effect_objection, verdict
+
+
+def _eff(name, after):
+    return EffectResult(name=name, params={}, error_before=1.0, error_after=after, shrink=1 - after)
+
+
+def _pair(lead, second, after, t, params):
+    return PairResult(names=(lead, second), params={lead: {}, second: params}, error_before=1.0,
+                      error_after=after, shrink=1 - after, significance=t)
+
+
+def test_a_play_with_a_weightless_head_is_not_identified():
+    specs = [ParamSpec("width_head_rad", 1e-2, 0.0, 0.5, (1.0,)),
+             ParamSpec("head_inertia_fraction", 1.0, 0.03, 0.9, (0.2,)),
+             ParamSpec("head_damping_fraction", 1.0, 0.0, 1.0, (0.2,))]
+    # the width and the damping at 0 are the effect's absence, not a bound of the data
+    assert bounds_hit([("backlash", specs, {}, None)], np.array([0.0, 0.5, 0.0])) == {}
+    hit = bounds_hit([("backlash", specs, {}, None)], np.array([0.56, 0.03, 0.09]))
+    assert hit == {"backlash": ("head_inertia_fraction",)}
+    # 0.042 +- 0.009 cannot be told from the bound 0.03 either; 0.25 +- 0.01 can
+    unc = {"backlash": {"head_inertia_fraction": 0.009}}
+    assert bounds_hit([("backlash", specs, {}, None)], np.array([0.54, 0.042, 0.13]), unc) == hit
+    assert bounds_hit([("backlash", specs, {}, None)], np.array([0.54, 0.25, 0.13]), unc) == {}
+    why = second_effect_objection("input_delay", "backlash", {"head_inertia_fraction": 0.03}, hit["backlash"], 0.15)
+    assert "bound of its range" in why
+    assert second_effect_objection("input_delay", "backlash", {"head_inertia_fraction": 0.25}, (), 0.15) == ""
+
+
+def test_a_drive_like_error_inside_the_tolerance_is_the_drive_own():
+    assert "drive tolerance" in second_effect_objection("backlash", "inertia_mismatch", {"scale": 0.934}, (), 0.15)
+    assert second_effect_objection("backlash", "inertia_mismatch", {"scale": 0.64}, (), 0.15) == ""
+    assert second_effect_objection("backlash", "viscous_mismatch", {"scale": 1.2}, (), 0.15) == ""
+
+
+def test_a_viscous_increase_on_top_of_stribeck_is_the_curve_own_term():
+    assert "eq 4.16" in second_effect_objection("stribeck_friction", "viscous_mismatch", {"scale": 1.24}, (), 0.15)
+    # a decrease is no viscous term m_v >= 0; beside Coulomb friction it is a second effect
+    assert second_effect_objection("stribeck_friction", "viscous_mismatch", {"scale": 0.57}, (), 0.15) == ""
+    assert second_effect_objection("coulomb_friction", "viscous_mismatch", {"scale": 1.24}, (), 0.15) == ""
+
+
+def test_an_objected_pair_is_not_found_however_much_it_shrinks():
+    ranked = [_eff("stribeck_friction", 0.0174), _eff("coulomb_friction", 0.0204)]
+    pairs = [_pair("stribeck_friction", "viscous_mismatch", 0.0138, 3.03, {"scale": 1.235}),
+             _pair("stribeck_friction", "backlash", 0.0180, -1.98, {"head_inertia_fraction": 0.75})]
+    assert verdict(ranked, pairs, pair_t=2.0)[0] == ["stribeck_friction", "viscous_mismatch"]
+    objections = {tuple(p.names): why for p in pairs
+                  if (why := second_effect_objection(*p.names, p.params[p.names[1]], (), 0.15))}
+    assert list(objections) == [("stribeck_friction", "viscous_mismatch")]
+    assert verdict(ranked, pairs, pair_t=2.0, objections=objections)[0] == ["stribeck_friction"]
+    (w,) = pair_objection_warnings(pairs, objections, ranked[0], 2.0)
+    assert "viscous_mismatch beside stribeck_friction" in w and "not reported" in w
