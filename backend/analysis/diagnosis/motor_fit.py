@@ -355,18 +355,22 @@ BOUND_SHARE = 1e-3
 
 
 BOUND_SIGMA = 2.0
+# a share of the inertia has a physical floor (a head is not weightless): there a value that cannot
+# be told from the floor (within BOUND_SIGMA of its 1-sigma) is at it. Not for shape parameters
+# such as a Stribeck velocity, whose wide uncertainty says nothing about the effect's presence.
+SIGMA_BOUNDED = frozenset({"head_inertia_fraction"})
 
 
 def bounds_hit(items, x, unc: dict | None = None) -> dict[str, tuple[str, ...]]:
-    """Per effect, the free parameters that cannot be told from a bound of their range that is
-    not 0 (a zero level or width is the effect's absence, not a limit of the data): within
-    ``BOUND_SIGMA`` of their 1-sigma ``unc`` (or ``BOUND_SHARE`` of the range) from it."""
+    """Per effect, the free parameters at a bound of their range that is not 0 (a zero level or
+    width is the effect's absence, not a limit of the data): within ``BOUND_SHARE`` of the range
+    from it, or for ``SIGMA_BOUNDED`` within ``BOUND_SIGMA`` of their 1-sigma ``unc``."""
     out, pos = {}, 0
     for name, specs, _fixed, _ in items:
         hit = []
         for j, sp in enumerate(specs):
             v, lo, hi = float(x[pos + j]) * sp.scale, sp.lo, sp.hi
-            sd = float((unc or {}).get(name, {}).get(sp.name, 0.0))
+            sd = float((unc or {}).get(name, {}).get(sp.name, 0.0)) if sp.name in SIGMA_BOUNDED else 0.0
             tol = max(BOUND_SHARE * (hi - lo), BOUND_SIGMA * sd)
             if (lo != 0.0 and v <= lo + tol) or (hi != 0.0 and v >= hi - tol):
                 hit.append(sp.name)

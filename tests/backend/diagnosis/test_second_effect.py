@@ -32,6 +32,10 @@ def test_a_play_with_a_weightless_head_is_not_identified():
     unc = {"backlash": {"head_inertia_fraction": 0.009}}
     assert bounds_hit([("backlash", specs, {}, None)], np.array([0.54, 0.042, 0.13]), unc) == hit
     assert bounds_hit([("backlash", specs, {}, None)], np.array([0.54, 0.25, 0.13]), unc) == {}
+    # a shape parameter with a wide uncertainty is not at its bound for that (a Stribeck velocity)
+    vel = [ParamSpec("stribeck_velocity_rad_s", 1000.0, 1.0, 1000.0, (0.05,))]
+    assert bounds_hit([("stribeck_friction", vel, {}, None)], np.array([0.00425]),
+                      {"stribeck_friction": {"stribeck_velocity_rad_s": 30.0}}) == {}
     why = second_effect_objection("input_delay", "backlash", {"head_inertia_fraction": 0.03}, hit["backlash"], 0.15)
     assert "bound of its range" in why
     assert second_effect_objection("input_delay", "backlash", {"head_inertia_fraction": 0.25}, (), 0.15) == ""
