@@ -112,11 +112,16 @@ def ou_mean_variance_factor(window_s: float, tau_s: float) -> float:
     return float(min(2.0 * r * (1.0 - r * (1.0 - math.exp(-1.0 / r))), 1.0))
 
 
+def chi2_ppf(q: float, df: float) -> float:
+    """The chi-square quantile (scipy.stats imported here, not at start: ~0.5 s of every service start)."""
+    from scipy.stats import chi2
+
+    return float(chi2.ppf(q, df))
+
+
 def _white_only(est: MeanEstimate, rule: AveragingRule) -> bool:
     """The window's spread is consistent with the data sheet's white noise alone (chi-square, 99 %)."""
-    from scipy.stats import chi2  # lazy: scipy.stats costs ~0.5 s of every service start
-
-    return est.spread_mm**2 <= rule.white_noise_mm**2 * chi2.ppf(0.99, est.n - 1) / (est.n - 1)
+    return est.spread_mm**2 <= rule.white_noise_mm**2 * chi2_ppf(0.99, est.n - 1) / (est.n - 1)
 
 
 def window_uncertainty(v_mm: ArrayLike, window_s: float, rule: AveragingRule) -> MeanEstimate:

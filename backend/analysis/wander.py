@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from backend.analysis.averaging import ou_mean_variance_factor
+from backend.analysis.averaging import chi2_ppf, ou_mean_variance_factor
 
 BLOCK_S = 0.3
 MIN_BLOCKS = 4  # a window adds evidence only with at least this many blocks
@@ -42,12 +42,6 @@ MARGIN = 0.9  # the window's predicted u must stay this far below the target
 UPPER_LEVEL = 0.975
 CHANGE_LEVEL = 0.99
 EXPECTATION_LEVELS = 40
-
-
-def _chi2_ppf(q: float, df: float) -> float:
-    from scipy.stats import chi2  # lazy: scipy.stats costs ~0.5 s of every service start
-
-    return float(chi2.ppf(q, df))
 
 
 def block_statistics(v_mm, rate_hz: float, block_s: float = BLOCK_S) -> tuple[float, float, int, int] | None:
@@ -97,7 +91,7 @@ class WanderEvidence:
         stats = block_statistics(v, self.rate_hz)
         if stats is None:
             s2 = float(np.var(v, ddof=1))
-            if s2 > self.white_noise_mm ** 2 * _chi2_ppf(CHANGE_LEVEL, v.size - 1) / (v.size - 1):
+            if s2 > self.white_noise_mm ** 2 * chi2_ppf(CHANGE_LEVEL, v.size - 1) / (v.size - 1):
                 self.changed = True
             return
         b, w, m, n_b = stats
@@ -139,7 +133,7 @@ class WanderEvidence:
         def quantile(c: float) -> float:
             mean = 1.0 + c * g
             e, var = float(np.sum(wt * mean)), float(np.sum(wt ** 2 * 2.0 * mean ** 2 / dof))
-            return var / (2.0 * e) * float(_chi2_ppf(level, 2.0 * e * e / var))
+            return var / (2.0 * e) * chi2_ppf(level, 2.0 * e * e / var)
 
         if quantile(0.0) >= s_obs:
             return 0.0

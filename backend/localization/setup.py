@@ -39,6 +39,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from backend.analysis.averaging import chi2_ppf
 from backend.localization.geometry import window_half_width_rad, wrap_rad
 from backend.localization.pose import Pose, register_pose
 
@@ -73,9 +74,7 @@ def placement_variance_factor(pose: Pose, located: list, placement_sigma_mm: flo
     r_l = ((np.hypot(dx, dy) - dist_mm) / s_l)[measured]
     r_b = wrap_rad(np.arctan2(dy, dx) - pose.heading_rad - bearing) / s_b
     s2 = float(np.sum(r_l ** 2) + np.sum(r_b ** 2)) / dof
-    from scipy.stats import chi2  # lazy: scipy.stats costs ~0.5 s of every service start
-
-    return min(1.0, dof * s2 / float(chi2.ppf(0.05, dof)))
+    return min(1.0, dof * s2 / chi2_ppf(0.05, dof))
 
 
 @dataclass(frozen=True)
