@@ -246,15 +246,16 @@ def monte_carlo_flatness(evaluate: Callable[[NDArray], float], height_mm: ArrayL
         raise ValueError("n_samples must be >= 20 for a 95 % coverage interval")
     h = np.asarray(height_mm, float)
     w0 = float(evaluate(h))
-    shaped = {k: np.asarray(v, float) * np.ones(h.size) for k, v in budget.terms.items()
-              if budget.shapes.get(k, "normal") != "normal"}
-    u = np.sqrt(np.maximum(budget.u_mm ** 2 - sum(v ** 2 for v in shaped.values()), 0.0))  # the normal terms
+    normal = {k: np.asarray(v, float) * np.ones(h.size) for k, v in budget.terms.items()
+              if budget.shapes.get(k, "normal") == "normal"}
+    shaped = {k: np.asarray(v, float) * np.ones(h.size) for k, v in budget.terms.items() if k not in normal}
+    u = np.sqrt(sum(v ** 2 for v in normal.values()))
     rng = np.random.default_rng(seed)
     centred = h - h.mean()
     draws = np.empty(n_samples)
     mix = budget.placement_mix
     if mix is not None:
-        u_other2 = np.maximum(u**2 - budget.terms["placement"] ** 2, 0.0)
+        u_other2 = sum(v ** 2 for k, v in normal.items() if k != "placement")
     for k in range(n_samples):
         if mix is not None:  # this draw's floor: its sub-grid slope scaled by one factor of the class
             c = mix[2][rng.integers(mix[2].size)]
