@@ -28,7 +28,7 @@ from backend.bench.accuracy_truth import job_breakdown, summarize_breakdown
 from backend.bench.parallel import map_cases
 from backend.jobs.devices import simulated_placement
 from backend.jobs.grids import grid_points
-from backend.jobs.results import job_inputs, job_results
+from backend.jobs.results import job_results, run_inputs
 from backend.plans import messages as m
 from backend.plans.jobs import job_plan
 from backend.plans.world_executor import execute
@@ -198,10 +198,8 @@ def run_job(args) -> dict:
            "sim_time_s": world.tx.t_s}
     if len(ok) < len(pts):
         return out | {"failed": True}
-    # the result as the service computes it for a stored job (GET /jobs/{id}/results): job_inputs
-    job = JobPublic(id=1, kind="flatness_grid", state="completed", device="default", created_at="", updated_at="",
-                    points_total=len(pts), points_done=len(ok), spec=spec, result=result)
-    res = job_results(pts, None, n_samples=n_samples, seed=seed, **job_inputs(job))
+    # the result as the service computes it for a stored job (GET /jobs/{id}/results)
+    res = job_results(pts, None, n_samples=n_samples, seed=seed, **run_inputs(spec, result))
     mz = res["references"]["minimum-zone"]
     x, y = np.array([p.x_mm for p in ok]), np.array([p.y_mm for p in ok])
     truth = true_minimum_zone_mm(x, y, world.surface.height_mm(x, y))

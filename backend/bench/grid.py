@@ -35,7 +35,7 @@ from backend.bench.jobsim import run_job
 from backend.bench.localize import detector_template
 from backend.bench.parallel import map_cases
 from backend.bench.setup import draw_case, grid
-from backend.jobs.results import instrument_spec, job_results
+from backend.jobs.results import job_results, run_inputs
 from backend.plans.jobs import BASELINE, GridOptions
 from sim.floor import FLOOR_NAMES, Floor, floor_preset
 from sim.optics import LaserParams
@@ -68,10 +68,8 @@ def _one(world, spec: JobCreate, options: GridOptions, seed: int) -> dict:
     if len(ok) < 3:
         return out | {"flatness_error_mm": math.nan}
     floor = world.floor_sim.floor if world.floor_sim else Floor()
-    res = job_results(run.points, None, revisits=run.result.get("drift_revisits"), correct=spec.drift_correct,
-                      point_stats=run.result.get("point_stats"), placement_radius_mm=spec.operator.placement_error_mm,
-                      n_samples=200, seed=seed,
-                      instrument=instrument_spec(instrument_for(floor, InstrumentSpec.local_slope_rms_mm_per_m)))
+    judged = spec.model_copy(update={"instrument": instrument_for(floor, InstrumentSpec.local_slope_rms_mm_per_m)})
+    res = job_results(run.points, None, n_samples=200, seed=seed, **run_inputs(judged, run.result))
     mz = res["references"]["minimum-zone"]
     x, y = np.array([p.x_mm for p in ok]), np.array([p.y_mm for p in ok])
     truth = true_minimum_zone_mm(x, y, world.surface.height_mm(x, y))

@@ -6,7 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from api_schema.jobs import Instrument, PointPublic
+from api_schema.jobs import Instrument, JobCreate, PointPublic
 from backend.analysis.flatness import correct_drift, estimate_drift, evaluate_flatness
 from backend.analysis.flatness_result import result_document
 from backend.analysis.uncertainty import InstrumentSpec, drift_terms_mm, point_budget
@@ -91,10 +91,16 @@ def job_inputs(job) -> dict:
     correction, the points' averaging statistics, the placement radius and the instrument block.
     Every route that shows a job's result (results, export, report.pdf, evaluate, asset history)
     passes these, so they all show the same uncertainty."""
-    result = job.result or {}
-    return {"revisits": result.get("drift_revisits"), "correct": job.spec.drift_correct,
-            "point_stats": result.get("point_stats"), "placement_radius_mm": job.spec.operator.placement_error_mm,
-            "instrument": instrument_spec(job.spec.instrument)}
+    return run_inputs(job.spec, job.result)
+
+
+def run_inputs(spec: JobCreate, result: dict | None) -> dict:
+    """``job_inputs`` from a job's spec and its plan's result document (the benches, which run
+    plans without storing a job, use it to compute results as the service does)."""
+    result = result or {}
+    return {"revisits": result.get("drift_revisits"), "correct": spec.drift_correct,
+            "point_stats": result.get("point_stats"), "placement_radius_mm": spec.operator.placement_error_mm,
+            "instrument": instrument_spec(spec.instrument)}
 
 
 def job_results(points: list[PointPublic], tolerance_mm: float | None,
