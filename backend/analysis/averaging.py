@@ -18,7 +18,7 @@ correlated data (E[s^2] = sigma^2 (1 - 1/n_eff)).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -69,6 +69,12 @@ class MeanEstimate:
     n: int
     n_eff: float
     u_mm: float  # standard uncertainty of the mean
+    # set by ``reported_uncertainty``: the data sheet's white part sigma_w^2 / n, the OU factor f of
+    # the window and whether its spread is consistent with white noise alone, so that the result
+    # can redo u^2 = white_var_mm2 + E[C] L^3 ou_factor with the job's final wander evidence
+    white_var_mm2: float | None = None
+    ou_factor: float | None = None
+    white_only: bool | None = None
 
 
 def mean_with_uncertainty(x: ArrayLike) -> MeanEstimate:
@@ -161,18 +167,18 @@ def reported_uncertainty(v_mm: ArrayLike, window_s: float, rule: AveragingRule) 
     the data sheet's (exact) and the wander's uncertainty is already in the expectation, so no
     t widening (the budget's ``t_inflation`` scales the whole term and would widen the white part).
     """
-    if rule.correlated_estimate_mm2 is None:
-        return window_uncertainty(v_mm, window_s, rule)
     est = mean_with_uncertainty(v_mm)
     f = ou_mean_variance_factor(window_s, rule.assumed_correlation_s)
-    white_only = _white_only(est, rule)
+    parts = {"white_var_mm2": rule.white_noise_mm**2 / est.n, "ou_factor": f, "white_only": _white_only(est, rule)}
+    if rule.correlated_estimate_mm2 is None:
+        return replace(window_uncertainty(v_mm, window_s, rule), **parts)
     own = max(est.spread_mm**2 - rule.white_noise_mm**2, 0.0) / max(1.0 - f, 1e-3)
-    if not white_only and own > rule.correlated_estimate_mm2:  # the floor changed: the window's own data
+    if not parts["white_only"] and own > rule.correlated_estimate_mm2:  # the floor changed: the window's own data
         u2 = rule.white_noise_mm**2 / est.n + own * f
         n_eff = max(min(est.spread_mm**2 / u2 + 1.0, est.n_eff), 1.0)
-        return MeanEstimate(est.mean_mm, est.spread_mm, est.n, n_eff, math.sqrt(u2))
+        return MeanEstimate(est.mean_mm, est.spread_mm, est.n, n_eff, math.sqrt(u2), **parts)
     u2 = rule.white_noise_mm**2 / est.n + rule.correlated_estimate_mm2 * f
-    return MeanEstimate(est.mean_mm, est.spread_mm, est.n, float(est.n), math.sqrt(u2))
+    return MeanEstimate(est.mean_mm, est.spread_mm, est.n, float(est.n), math.sqrt(u2), **parts)
 
 
 def averaging_done(v_mm: ArrayLike, elapsed_s: float, rule: AveragingRule) -> bool:

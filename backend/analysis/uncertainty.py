@@ -94,6 +94,12 @@ class PointBudget:
     # "rectangular": a bound / sqrt(3) (uniform, GUM 4.3.7); "exponential_low": a one-sided error
     # of mean and standard deviation u that lowers the height (the mast's cosine error)
     shapes: dict[str, str] = field(default_factory=dict)
+    # the repeatability's wander part: (per point the variance per unit of the job's wander variance
+    # C, g = L^3 f(T) (0 where the window saw its own wander), C's confidence distribution as equally
+    # likely values): the Monte Carlo draws one C per draw for all points (one floor, one C), so the
+    # repeatability term, sqrt(white + mean(C) g), is the average of a scale mixture (GUM-S1 6.4.9's
+    # reasoning for a variance known from few data), not one normal
+    wander_mix: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
 
     @property
     def u_mm(self) -> NDArray[np.float64]:
@@ -191,13 +197,18 @@ def t_inflation(dof: ArrayLike) -> NDArray[np.float64]:
 def point_budget(x_mm: ArrayLike, y_mm: ArrayLike, height_mm: ArrayLike, u_repeat_mm: ArrayLike,
                  v_mm: ArrayLike | None = None, u_drift_mm: ArrayLike | None = None,
                  spec: InstrumentSpec | None = None, n_eff: ArrayLike | None = None,
-                 u_drift_rate_mm: ArrayLike | None = None) -> PointBudget:
+                 u_drift_rate_mm: ArrayLike | None = None,
+                 wander: tuple[ArrayLike, ArrayLike] | None = None) -> PointBudget:
     """The per-point terms (module docstring); with ``n_eff`` the repeatability is widened to the
     t distribution's standard deviation with n_eff - 1 degrees of freedom; ``u_drift_rate_mm`` is
-    the drift's part common to the job (``drift_terms_mm``)."""
+    the drift's part common to the job (``drift_terms_mm``); ``wander`` = (g per point, C's
+    confidence values) of the repeatability's wander part (``PointBudget.wander_mix``), whose mean
+    ``u_repeat_mm`` already counts."""
     spec = spec or InstrumentSpec()
+    widen = np.ones(np.size(height_mm))
     if n_eff is not None:
-        u_repeat_mm = np.asarray(u_repeat_mm, float) * t_inflation(np.asarray(n_eff, float) - 1.0)
+        widen = t_inflation(np.asarray(n_eff, float) - 1.0) * widen
+        u_repeat_mm = np.asarray(u_repeat_mm, float) * widen
     h = np.asarray(height_mm, float)
     v = -h if v_mm is None else np.asarray(v_mm, float)
     slope = neighbour_slopes(x_mm, y_mm, h)
@@ -215,7 +226,10 @@ def point_budget(x_mm: ArrayLike, y_mm: ArrayLike, height_mm: ArrayLike, u_repea
     correlated = {} if u_drift_rate_mm is None else {"drift": np.asarray(u_drift_rate_mm, float) * np.ones(h.size)}
     factors = np.asarray(spec.local_slope_factors, float)
     mix = (slope * half_r, sub * half_r, factors) if factors.size and spec.local_slope_rms_mm_per_m > 0 else None
-    return PointBudget(terms, spec.psd_scale_u, correlated, mix, shapes)
+    wmix = None
+    if wander is not None and np.any(np.asarray(wander[0], float) > 0):
+        wmix = (np.asarray(wander[0], float) * widen**2, np.asarray(wander[1], float))
+    return PointBudget(terms, spec.psd_scale_u, correlated, mix, shapes, wmix)
 
 
 @dataclass(frozen=True)
@@ -253,13 +267,18 @@ def monte_carlo_flatness(evaluate: Callable[[NDArray], float], height_mm: ArrayL
     rng = np.random.default_rng(seed)
     centred = h - h.mean()
     draws = np.empty(n_samples)
-    mix = budget.placement_mix
-    if mix is not None:
-        u_other2 = sum(v ** 2 for k, v in normal.items() if k != "placement")
+    mix, wmix = budget.placement_mix, budget.wander_mix
+    var = sum(v ** 2 for k, v in normal.items() if mix is None or k != "placement")  # what no mixture draws
     for k in range(n_samples):
-        if mix is not None:  # this draw's floor: its sub-grid slope scaled by one factor of the class
-            c = mix[2][rng.integers(mix[2].size)]
-            u = np.sqrt(u_other2 + mix[0] ** 2 + (c * mix[1]) ** 2)
+        if mix is not None or wmix is not None:
+            var_k = var
+            if mix is not None:  # this draw's floor: its sub-grid slope scaled by one factor of the class
+                c = mix[2][rng.integers(mix[2].size)]
+                var_k = var_k + mix[0] ** 2 + (c * mix[1]) ** 2
+            if wmix is not None:  # this draw's wander variance, one for the job (``PointBudget.wander_mix``)
+                dc = wmix[1][rng.integers(wmix[1].size)] - float(np.mean(wmix[1]))
+                var_k = np.maximum(var_k + dc * wmix[0], 0.0)
+            u = np.sqrt(var_k)
         hk = h + u * rng.standard_normal(h.size) + budget.psd_scale_u * rng.standard_normal() * centred
         for name, v in shaped.items():
             hk = hk + v * _standardised(budget.shapes[name], rng, h.size)

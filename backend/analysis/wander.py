@@ -150,20 +150,41 @@ class WanderEvidence:
         window (``c_at``)."""
         return self.c_at(1.0 - UPPER_LEVEL)
 
-    def c_expected(self) -> float | None:
-        """C's expected value given the evidence, for the reported u (a standard uncertainty is a
-        best estimate, GUM 4.2, not a bound): the mean of C's confidence distribution, whose
-        q-quantile is ``c_at(1 - q)`` (midpoint rule over ``EXPECTATION_LEVELS`` levels). Unlike
-        the median (``c_at(0.5)``) it carries the estimate's own uncertainty, so the window's
-        u^2 = sigma_w^2 / n + E[C] L^3 f is the variance of its error averaged over what the
-        evidence allows. Cached per state of the evidence."""
-        if not self.windows or self.changed:
+    def c_levels(self) -> list[float] | None:
+        """C's confidence distribution as ``EXPECTATION_LEVELS`` equally likely values (its
+        q-quantiles ``c_at(1 - q)`` at the midpoints q = (k + 0.5) / levels), also after a change
+        (the floor's evidence so far stays what it was); None without evidence. Cached per state of
+        the evidence. The job result stores them (``document``) so that the flatness Monte Carlo can
+        draw the job's wander variance from them (backend/analysis/uncertainty.py)."""
+        if not self.windows:
             return None
         key = (len(self.windows), self.tau_s)
         if self._expected is None or self._expected[0] != key:
-            levels = (np.arange(EXPECTATION_LEVELS) + 0.5) / EXPECTATION_LEVELS
-            self._expected = (key, float(np.mean([self.c_at(float(q)) for q in levels])))
+            changed, self.changed = self.changed, False
+            try:
+                levels = (np.arange(EXPECTATION_LEVELS) + 0.5) / EXPECTATION_LEVELS
+                self._expected = (key, [float(self.c_at(float(q))) for q in levels])
+            finally:
+                self.changed = changed
         return self._expected[1]
+
+    def c_expected(self) -> float | None:
+        """C's expected value given the evidence, for the reported u (a standard uncertainty is a
+        best estimate, GUM 4.2, not a bound): the mean of C's confidence distribution
+        (``c_levels``, the midpoint rule). Unlike the median (``c_at(0.5)``) it carries the
+        estimate's own uncertainty, so the window's u^2 = sigma_w^2 / n + E[C] L^3 f is the variance
+        of its error averaged over what the evidence allows. None without evidence or after a change."""
+        if not self.windows or self.changed:
+            return None
+        return float(np.mean(self.c_levels()))
+
+    def document(self) -> dict | None:
+        """What the job result keeps of the evidence (``wander_evidence``): C's confidence
+        distribution at the end of the windows seen so far, the correlation time, the window count."""
+        levels = self.c_levels()
+        if levels is None:
+            return None
+        return {"c_levels_mm2_per_m3": levels, "tau_s": self.tau_s, "windows": len(self.windows)}
 
     def correlated_estimate_mm2(self, distance_m: float) -> float | None:
         """The expected wander variance at ``distance_m`` (mm^2, ``c_expected``)."""

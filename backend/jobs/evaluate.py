@@ -61,7 +61,8 @@ def sigma_outliers(points: list[PointPublic], sigma: float) -> list[Outlier]:
 
 def evaluate_job(points: list[PointPublic], readings: list[dict], req: EvaluateRequest,
                  tolerance_mm: float | None, revisits: list | None, correct: bool, point_stats: dict | None = None,
-                 placement_radius_mm: float | None = None, instrument: InstrumentSpec | None = None) -> dict:
+                 placement_radius_mm: float | None = None, instrument: InstrumentSpec | None = None,
+                 wander_evidence: dict | None = None) -> dict:
     """The result document (as GET /jobs/{id}/results) of the request, with ``flatness_mm`` of the
     chosen reference at the top level, the exclusions and the outliers found."""
     known = {p.index for p in points}
@@ -92,7 +93,8 @@ def evaluate_job(points: list[PointPublic], readings: list[dict], req: EvaluateR
     # excluded and outlying points take no part: shown to job_results as skipped
     view = [p.model_copy(update={"state": "skipped"}) if p.index in dropped else p for p in pts]
     res = job_results(view, tolerance_mm, ref_points=ref_rows, revisits=revisits, correct=correct,
-                      point_stats=point_stats, placement_radius_mm=placement_radius_mm, instrument=instrument)
+                      point_stats=point_stats, placement_radius_mm=placement_radius_mm, instrument=instrument,
+                      wander_evidence=wander_evidence)
     refs = res.get("references", {})
     if req.reference not in refs:
         raise EvaluationError(res.get("note") or f"the {req.reference} reference cannot be evaluated on these points")

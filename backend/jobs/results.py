@@ -39,10 +39,18 @@ def drift_report(points: list[PointPublic], revisits: list) -> dict | None:
             "estimate": d}
 
 
-def point_inputs(measured: list[PointPublic], point_stats: dict | None) -> dict:
+def point_inputs(measured: list[PointPublic], point_stats: dict | None, wander_evidence: dict | None = None) -> dict:
     """Per-point measuring statistics (time, u of the mean from n_eff, mean v) recorded by the plan
     in the job result under ``point_stats``; without them (older jobs): s / sqrt(n) and the
-    measuring sequence as the time axis."""
+    measuring sequence as the time axis.
+
+    With the job's wander evidence at its end (``wander_evidence``: C = sigma_c^2 / L^3 pooled over
+    every long window of the job, also those after the point, backend/analysis/wander.py) each
+    window's u is redone as u^2 = sigma_w^2 / n + E[C] L^3 f (its ``white_var_mm2``, ``ou_factor``),
+    unless its spread exceeded the white noise (``white_only`` false) by more than that: then the
+    window's own figure stays (a floor that changed there). ``wander`` = (g = L^3 f per point, 0
+    where the own figure stays; C's confidence values) lets the Monte Carlo draw the job's C
+    (backend/analysis/uncertainty.py ``PointBudget.wander_mix``)."""
     stats = point_stats or {}
     rows = [stats.get(str(p.index)) or stats.get(p.index) for p in measured]
     have = all(r is not None for r in rows)
@@ -52,7 +60,19 @@ def point_inputs(measured: list[PointPublic], point_stats: dict | None) -> dict:
          for p, r in zip(measured, rows, strict=True)]
     n_eff = [float(r.get("n_eff", max(p.n_readings, 1))) if have else float(max(p.n_readings, 1))
              for p, r in zip(measured, rows, strict=True)]
-    return {"t_s": np.array(t), "u_repeat_mm": np.array(u), "n_eff": np.array(n_eff), "timed": have}
+    wander = None
+    levels = np.asarray((wander_evidence or {}).get("c_levels_mm2_per_m3") or [], float)
+    if have and levels.size:
+        g = np.array([float(r["distance_m"]) ** 3 * float(r["ou_factor"]) if r.get("white_var_mm2") is not None
+                      else 0.0 for r in rows])
+        pooled2 = np.array([float(r.get("white_var_mm2") or 0.0) for r in rows]) + float(levels.mean()) * g
+        own = np.array([r.get("white_only") is False for r in rows]) & (np.square(u) > pooled2)
+        g = np.where(own, 0.0, g)
+        if np.any(g > 0):
+            u = np.where(g > 0, np.sqrt(pooled2), u)
+            wander = (g, levels)
+    return {"t_s": np.array(t), "u_repeat_mm": np.array(u), "n_eff": np.array(n_eff), "timed": have,
+            "wander": wander}
 
 
 def _drift_inputs(points: list[PointPublic], revisits: list, point_stats: dict | None, timed: bool):
@@ -100,13 +120,14 @@ def run_inputs(spec: JobCreate, result: dict | None) -> dict:
     result = result or {}
     return {"revisits": result.get("drift_revisits"), "correct": spec.drift_correct,
             "point_stats": result.get("point_stats"), "placement_radius_mm": spec.operator.placement_error_mm,
-            "instrument": instrument_spec(spec.instrument)}
+            "instrument": instrument_spec(spec.instrument), "wander_evidence": result.get("wander_evidence")}
 
 
 def job_results(points: list[PointPublic], tolerance_mm: float | None,
                 ref_points: tuple[int, int, int] | None = None, revisits: list | None = None,
                 correct: bool = False, point_stats: dict | None = None, placement_radius_mm: float | None = None,
-                n_samples: int = 1000, seed: int = 0, instrument: InstrumentSpec | None = None) -> dict:
+                n_samples: int = 1000, seed: int = 0, instrument: InstrumentSpec | None = None,
+                wander_evidence: dict | None = None) -> dict:
     """Flatness by every reference with its Monte Carlo uncertainty and budget
     (backend/analysis/uncertainty.py), the per-point budget and the drift."""
     measured = [p for p in points if p.state == "measured" and p.height_mm is not None]
@@ -116,7 +137,7 @@ def job_results(points: list[PointPublic], tolerance_mm: float | None,
     x = np.array([p.x_mm for p in measured])
     y = np.array([p.y_mm for p in measured])
     h = np.array([p.height_mm for p in measured])
-    inputs = point_inputs(measured, point_stats)
+    inputs = point_inputs(measured, point_stats, wander_evidence)
     d_in = _drift_inputs(points, revisits or [], point_stats, inputs["timed"])
     u_drift = u_rate = None
     h_measured = h.copy()
@@ -130,7 +151,7 @@ def job_results(points: list[PointPublic], tolerance_mm: float | None,
     if placement_radius_mm is not None:
         spec = replace(spec, placement_radius_mm=placement_radius_mm)
     budget = point_budget(x, y, h, inputs["u_repeat_mm"], u_drift_mm=u_drift, spec=spec, n_eff=inputs["n_eff"],
-                          u_drift_rate_mm=u_rate)
+                          u_drift_rate_mm=u_rate, wander=inputs["wander"])
     rows = [p.index for p in measured]
     if np.linalg.matrix_rank(np.column_stack([x - x.mean(), y - y.mean()])) < 2:
         return {"n_measured": len(measured), "references": {},

@@ -129,6 +129,12 @@ class _Job:
             self.fast[out.fast_path] += 1
         self.fast["searches"] += out.searches
 
+    def evidence_update(self) -> dict:
+        """The wander evidence for the result (``wander_evidence``, backend/jobs/results.py), once
+        there is any (a resumed job keeps the stored one until its own first long window)."""
+        doc = self.evidence.document()
+        return {} if doc is None else {"wander_evidence": doc}
+
     def rule_for(self, distance_m: float) -> AveragingRule:
         """The averaging rule at ``distance_m`` from the wander seen so far (backend/analysis/wander.py):
         without evidence (or after a change) a long window that gathers it; then the shortest window
@@ -192,7 +198,7 @@ class _Job:
         yield m.RecordPoint(p.index, out.status, result, out.readings, docs, out.attempts)
         if out.status == "measured" and out.values.get("stats"):  # the budget's inputs (backend/jobs/results.py)
             self.point_stats[str(p.index)] = out.values["stats"]
-            yield m.UpdateResult({"point_stats": self.point_stats})
+            yield m.UpdateResult({"point_stats": self.point_stats, **self.evidence_update()})
         self.sequence += 1
         if out.status == "measured":
             self.warmup = False
@@ -225,6 +231,8 @@ def flatness_grid(job: JobPublic, points: list[PointPublic], measure: bool = Tru
             out = yield from j.guarded(lambda seq=seq: drift_revisit(first, j.tracker, spec, j.cfg, j.revisits, seq,
                                                                      options, j.rules))
             j.count(out, revisit=True)
+            if update := j.evidence_update():
+                yield m.UpdateResult(update)
             t_revisit, since_revisit = (yield m.Now()), 0
     first_ok = first is not None and first.index in j.stored
     if measure and first_ok and spec.drift_check and job.kind == "flatness_grid" and len(points) >= 2 and (
@@ -233,6 +241,8 @@ def flatness_grid(job: JobPublic, points: list[PointPublic], measure: bool = Tru
         out = yield from j.guarded(lambda: drift_revisit(first, j.tracker, spec, j.cfg, j.revisits, seq, options,
                                                          j.rules))
         j.count(out, revisit=True)
+        if update := j.evidence_update():
+            yield m.UpdateResult(update)
     pose = j.tracker.pose
     return {"points_failed": j.failed,
             "pose": {"x_mm": pose.x_mm, "y_mm": pose.y_mm, "heading_rad": pose.heading_rad},

@@ -264,6 +264,9 @@ def point_procedure(point: PointPublic, tracker: PoseTracker, spec: JobCreate, c
         if est is not None:
             out.values["stats"] = {"t_s": t_mid, "u_repeat_mm": est.u_mm, "n_eff": est.n_eff, "n": est.n,
                                    "window_s": rule.min_window_s, "distance_m": res.distance_m}
+            if est.white_var_mm2 is not None:  # the result redoes u with the job's final wander evidence
+                out.values["stats"] |= {"white_var_mm2": est.white_var_mm2, "ou_factor": est.ou_factor,
+                                        "white_only": est.white_only}
         out.readings = [(float(i), float(hh), float(vv)) for i, (hh, vv) in enumerate(zip(h, v, strict=True))]
         if spread <= q.max_spread_mm and residual <= q.max_centring_residual_mm:
             out.status, out.failure_reason, out.detail = "measured", "", ""

@@ -276,3 +276,36 @@ def test_a_floor_class_whose_slope_varies_widens_the_interval_to_cover_its_floor
     u_plain = monte_carlo_flatness(mz, h, plain, n_samples=1500, seed=1).expanded_mm
     assert np.mean(errors <= u_mix) >= 0.945
     assert np.mean(errors <= u_plain) < 0.945 and u_plain < u_mix
+
+
+def test_the_jobs_wander_variance_drawn_once_per_draw_covers_jobs_whose_evidence_was_thin():
+    """Thin wander evidence: C is known only as a wide confidence distribution. Jobs on floors
+    whose C is drawn from it (one C for all points of a job) scatter with the scale mixture's
+    heavier tails; the Monte Carlo that draws C once per draw covers them, the normal with the same
+    mean variance covers fewer."""
+    x, y = _grid()
+    h = 0.1 * np.array([0.0, 1.0, 0.2, 0.7, -0.3, 0.5, 0.1, 0.9, -0.2])
+    white = np.full(9, 1e-6)  # mm^2
+    g = np.array([0.0, 0.0, 8.0, 8.0, 8.0, 8.0, 8.0, 8.0, 8.0])  # L^3 f per point (m^3); 0: its own window
+    levels = np.array([0.0] * 30 + [4e-5] * 10)  # mm^2 / m^3: probably no wander, maybe a lot
+    u_repeat = np.sqrt(white + levels.mean() * g)
+    spec = InstrumentSpec(0.0, 0.0, tilt_sigma_rad=0.0, placement_radius_mm=0.0, local_slope_rms_mm_per_m=0.0)
+    mixed = point_budget(x, y, h, u_repeat, spec=spec, wander=(g, levels))
+    plain = point_budget(x, y, h, u_repeat, spec=spec)
+    assert plain.wander_mix is None and np.array_equal(mixed.wander_mix[0], g)
+    np.testing.assert_allclose(mixed.terms["repeatability"], plain.terms["repeatability"])  # same mean variance
+
+    def ls(hk):  # a linear evaluation (far row against near row): the tails without a max - min's skew
+        return float(np.mean(hk[6:]) - np.mean(hk[:3]))
+
+    w = ls(h)
+    rng = np.random.default_rng(11)
+    errors = []
+    for _ in range(4000):  # jobs, each on a floor with its own C
+        c = levels[rng.integers(levels.size)]
+        errors.append(ls(h + np.sqrt(white + c * g) * rng.standard_normal(9)) - w)
+    errors = np.abs(np.array(errors))
+    u_mix = monte_carlo_flatness(ls, h, mixed, n_samples=4000, seed=2).expanded_mm
+    u_plain = monte_carlo_flatness(ls, h, plain, n_samples=4000, seed=2).expanded_mm
+    assert np.mean(errors <= u_mix) >= 0.93
+    assert np.mean(errors <= u_plain) < 0.92 and u_plain < u_mix

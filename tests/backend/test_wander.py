@@ -8,6 +8,7 @@ import pytest
 from backend.analysis.averaging import AveragingRule, ou_mean_variance_factor, reported_uncertainty, window_uncertainty
 from backend.analysis.wander import (
     CANDIDATE_WINDOWS_S,
+    EXPECTATION_LEVELS,
     MARGIN,
     WanderEvidence,
     block_statistics,
@@ -119,7 +120,11 @@ def test_the_window_is_chosen_on_the_bound_and_its_u_reported_from_the_estimate(
     assert reported.n_eff == v.size  # no t widening of the data sheet's white part
     # without the estimate (an older rule) the report is the closing figure
     plain = AveragingRule(0.004, t, 12.0, white_noise_mm=WHITE_MM, correlated_var_mm2=rule.correlated_var_mm2)
-    assert reported_uncertainty(v, t, plain) == window_uncertainty(v, t, plain)
+    again = reported_uncertainty(v, t, plain)
+    assert again.u_mm == window_uncertainty(v, t, plain).u_mm
+    # with the parts the result redoes u from (backend/jobs/results.py point_inputs)
+    assert again.white_var_mm2 == pytest.approx(WHITE_MM ** 2 / v.size) and again.ou_factor == pytest.approx(f)
+    assert again.white_only is True
 
 
 def test_a_short_window_with_excess_spread_reports_its_own_wander():
@@ -145,3 +150,19 @@ def test_the_reported_wander_variance_matches_the_truth_on_average_where_the_bou
     assert 0.8 <= np.mean(true_var) / np.mean(reported) <= 1.25
     assert np.mean(true_var) / np.mean(bound) < 0.7
     assert 0.3 <= np.mean(np.array(median) >= sigma_c ** 2) <= 0.7  # c_at(0.5) is median-unbiased
+
+
+def test_the_confidence_values_survive_a_change_and_average_to_the_estimate():
+    ev = WanderEvidence(WHITE_MM, RATE_HZ)
+    ev.add_window(readings(3, 6.0, 0.004), 10.0)
+    levels = ev.c_levels()
+    assert len(levels) == EXPECTATION_LEVELS
+    assert all(a >= b for a, b in zip(levels, levels[1:], strict=False))  # quantiles of C, high to low
+    assert levels[0] > levels[-1] >= 0.0
+    assert np.mean(levels) == pytest.approx(ev.c_expected(), rel=1e-12)
+    doc = ev.document()
+    assert doc["windows"] == 1 and doc["c_levels_mm2_per_m3"] == levels and doc["tau_s"] == ev.tau_s
+    ev.add_window(readings(4, 0.2) + np.random.default_rng(5).normal(0.0, 0.05, 20), 10.0)  # the floor changed
+    assert ev.changed and ev.c_expected() is None
+    assert ev.document()["c_levels_mm2_per_m3"] == levels  # what the long window showed stays known
+    assert WanderEvidence(WHITE_MM, RATE_HZ).document() is None
