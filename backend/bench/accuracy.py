@@ -186,7 +186,7 @@ def job_spec(floor_name: str, seed: int, tx: tuple, placement_error_mm: float = 
 
 def run_job(args) -> dict:
     """One job; a plain dict so that it crosses process boundaries."""
-    floor_name, seed, n_samples, placement_error_mm, breakdown = (tuple(args) + (False,))[:5]
+    floor_name, seed, n_samples, placement_error_mm, breakdown, stored_u = (tuple(args) + (False, False))[:6]
     s = SETUPS[floor_name]
     world, tx = _world(seed, floor_name, s["size_mm"], s["amplitude_mm"])
     floor = world.floor_sim.floor if world.floor_sim else Floor()
@@ -199,11 +199,16 @@ def run_job(args) -> dict:
     if len(ok) < len(pts):
         return out | {"failed": True}
     # the result as the service computes it for a stored job (GET /jobs/{id}/results)
-    res = job_results(pts, None, n_samples=n_samples, seed=seed, **run_inputs(spec, result))
+    inputs = run_inputs(spec, result)
+    res = job_results(pts, None, n_samples=n_samples, seed=seed, **inputs)
     mz = res["references"]["minimum-zone"]
     x, y = np.array([p.x_mm for p in ok]), np.array([p.y_mm for p in ok])
     truth = true_minimum_zone_mm(x, y, world.surface.height_mm(x, y))
     err = mz["flatness_mm"] - truth
+    if stored_u:  # the same readings without the job's final wander evidence (docs/measurement.md 4.5)
+        old = job_results(pts, None, n_samples=n_samples, seed=seed,
+                          **(inputs | {"wander_evidence": None}))["references"]["minimum-zone"]
+        out["stored_u"] = {"error_mm": old["flatness_mm"] - truth, "expanded_mm": old["expanded_uncertainty_mm"]}
     if breakdown:
         stats = result.get("point_stats") or {}
         pu = res["point_uncertainty"]
@@ -268,16 +273,30 @@ def summarize(rows: list[dict], floor_name: str, seed: int) -> dict:
 
 def run(floor: str = "factory", jobs: int = 50, seed: int = 1, workers: int = 1, n_samples: int = 1000,
         placement_error_mm: float = 5.0, progress: Callable[[str], None] = lambda s: None,
-        breakdown: bool = False) -> dict:
+        breakdown: bool = False, stored_u: bool = False) -> dict:
     if floor not in FLOOR_NAMES:
         raise ValueError(f"unknown floor preset {floor!r}: use one of {', '.join(FLOOR_NAMES)}")
     if jobs < 1:
         raise ValueError("--jobs must be >= 1")
-    args = [(floor, seed * 100_000 + i, n_samples, placement_error_mm, breakdown) for i in range(jobs)]
+    args = [(floor, seed * 100_000 + i, n_samples, placement_error_mm, breakdown, stored_u) for i in range(jobs)]
     rows = map_cases(run_job, args, workers, lambda k, r: progress(
         f"  job {k}/{jobs}: error {r.get('error_mm', math.nan):+.4f} mm, U {r.get('expanded_mm', math.nan):.4f} mm"))
     out = summarize(rows, floor, seed)
     out["subgrid_slope_mm_per_m"] = pilot_subgrid_slope_mm_per_m(floor)
     if breakdown:
         out["truth_vs_budget"] = summarize_breakdown(rows)
+    if stored_u:
+        out["stored_u"] = summarize_stored_u(rows)
     return out
+
+
+def summarize_stored_u(rows: list[dict]) -> dict:
+    """Coverage and U / rms of the same jobs without their final wander evidence (``--stored-u``)."""
+    done = [r["stored_u"] for r in rows if not r["failed"]]
+    err = np.array([r["error_mm"] for r in done])
+    big_u = np.array([r["expanded_mm"] for r in done])
+    k = int(np.sum(np.abs(err) <= big_u))
+    rms = float(np.sqrt(np.mean(err**2))) if done else math.nan
+    med_u = float(np.median(big_u)) if done else math.nan
+    return {"coverage": k / len(done) if done else math.nan, "coverage_ci95": list(wilson_interval(k, len(done))),
+            "median_expanded_uncertainty_mm": med_u, "ratio_u_to_rms": med_u / rms if rms > 0 else math.inf}

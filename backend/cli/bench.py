@@ -83,7 +83,7 @@ def _accuracy(args) -> int:
 
     return _emit(args, accuracy.run(floor=args.floor, jobs=args.jobs, seed=args.seed, workers=args.workers,
                                     n_samples=args.mc_samples, placement_error_mm=args.placement_error_mm,
-                                    progress=progress(args), breakdown=args.breakdown))
+                                    progress=progress(args), breakdown=args.breakdown, stored_u=args.stored_u))
 
 
 def _live(args) -> int:
@@ -156,6 +156,9 @@ def register(sub) -> None:
     ac.add_argument("--mc-samples", type=int, default=1000, help="Monte Carlo draws per flatness uncertainty")
     ac.add_argument("--breakdown", action="store_true",
                     help="compare each budget term with the simulated truth (truth_vs_budget in the output)")
+    ac.add_argument("--stored-u", action="store_true",
+                    help="also the same jobs' results without their final wander evidence: each window's u as "
+                         "stored, one normal per point (stored_u in the output; the code before the fifth session)")
     add_output_flags(ac)
     ac.set_defaults(func=_accuracy)
     li = bsub.add_parser("live", help="live levelling: cycle time over N detectors, revisit time of a known one")

@@ -88,3 +88,13 @@ def test_breakdown_of_one_job_compares_every_term_with_the_truth():
         assert tv[term]["real_point_rms_mm"] > 0 and tv[term]["budget_point_rms_mm"] > 0
         assert tv[term]["rms_z"] < 5  # a sign or unit slip in the split would show here
     assert 0.0 < out["subgrid_slope_mm_per_m"] < 3.0
+
+
+def test_stored_u_gives_the_same_jobs_without_their_final_wander_evidence():
+    out = accuracy.run(floor="clean", jobs=1, seed=97, n_samples=100, stored_u=True)
+    old = out["stored_u"]
+    assert set(old) == {"coverage", "coverage_ci95", "median_expanded_uncertainty_mm", "ratio_u_to_rms"}
+    assert old["median_expanded_uncertainty_mm"] > 0 and out["median_expanded_uncertainty_mm"] > 0
+    # the far short windows get the wander the job's later windows allow: a different U, same readings
+    assert old["median_expanded_uncertainty_mm"] != pytest.approx(out["median_expanded_uncertainty_mm"], rel=1e-6)
+    assert "stored_u" not in accuracy.run(floor="clean", jobs=1, seed=97, n_samples=100)
