@@ -163,9 +163,14 @@ def reported_uncertainty(v_mm: ArrayLike, window_s: float, rule: AveragingRule) 
     upper bound, but a standard uncertainty is a best estimate (GUM 4.2, type A):
     u^2 = sigma_w^2 / n + sigma_c^2 f with sigma_c^2 the evidence's expected wander variance
     (``WanderEvidence.c_expected``: its own uncertainty integrated), or the window's own excess if
-    its spread is beyond the white noise at 99 % and that is larger. n_eff = n: the white part is
-    the data sheet's (exact) and the wander's uncertainty is already in the expectation, so no
-    t widening (the budget's ``t_inflation`` scales the whole term and would widen the white part).
+    its spread is beyond the white noise at 99 % and that is larger. n_eff = n, not Zhang's
+    smaller count: the white part is the data sheet's and the wander's uncertainty is already in
+    the expectation, so the budget's ``t_inflation`` is only that of n - 1 degrees of freedom
+    (x1.13 at n = 10, 0.1 s windows; x1.05 at 30).
+
+    Every estimate returned carries ``white_var_mm2`` (sigma_w^2 / n), ``ou_factor`` (f) and
+    ``white_only`` (the chi-square test), with which the job's result redoes u from the job's
+    final wander evidence (backend/jobs/results.py ``point_inputs``).
     """
     est = mean_with_uncertainty(v_mm)
     f = ou_mean_variance_factor(window_s, rule.assumed_correlation_s)
