@@ -17,7 +17,8 @@ from scipy.optimize import least_squares
 
 from sim.effects import make_effect
 
-from .motor import Predictor, resolution_rad
+from .cogging import fit_ranges, periodogram
+from .motor import SPEED_WINDOW, Predictor, resolution_rad
 
 
 @dataclass
@@ -275,6 +276,13 @@ class EffectFitter:
         r0 = self.residual_vector(base)
         scale = specs[0].scale
         amp = 0.02 * scale
+        # the torque balance's periodogram on the fit segments (cogging.py): a phase and an
+        # amplitude per period count, and its best period count always seeds a local fit
+        torque = {} if any(e.name == "backlash" for e in base) else {
+            p: (a, ph) for _g, p, a, ph in periodogram(
+                self.pred.data, self.pred.drive,
+                fit_ranges(self.starts, self.pred.horizon, self.pred.warmup + SPEED_WINDOW),
+                self.pred.data.run_ranges)}
         best_per_p = []
         for p in range(1, 17):
             cols = []
@@ -287,8 +295,12 @@ class EffectFitter:
             ph_ls = float(np.arctan2(ab[1], ab[0]))
             # the error is sharp in the phase (a detent torque off by d in phase errs by about
             # amplitude * d where the motor crawls): 16 phases, amplitudes 3-12 % of stall
-            amps = sorted({a_ls, 0.03 * scale, 0.06 * scale, 0.12 * scale})
+            amps = {a_ls, 0.03 * scale, 0.06 * scale, 0.12 * scale}
             phases = [ph_ls, *(np.arange(16) * np.pi / 8)]
+            if p in torque:
+                amps.add(float(np.clip(torque[p][0], 0.01 * scale, 0.3 * scale)))
+                phases.insert(0, torque[p][1])
+            amps = sorted(amps)
             scored = []
             for a_nm in amps:
                 for ph in phases:
@@ -297,7 +309,11 @@ class EffectFitter:
                     scored.append((self.error(base + (e,)), p, a_nm, float(ph)))
             best_per_p.append(min(scored))
         best_per_p.sort()
-        return [{"periods_per_rev": p, "_x0": [a / scale, ph]} for _, p, a, ph in best_per_p[:3]]
+        seeds = best_per_p[:3]
+        if torque:
+            top = next(iter(torque))  # the periodogram's best period count (dicts keep its order)
+            seeds += [b for b in best_per_p[3:] if b[1] == top]
+        return [{"periods_per_rev": p, "_x0": [a / scale, ph]} for _, p, a, ph in seeds]
 
     def _backlash_grid(self, specs, fixed, base=()) -> list[dict]:
         """The error has a sharp minimum in the play width: a log grid of widths on each side of

@@ -1,0 +1,122 @@
+"""Cogging read off the torque balance: a start point (period count, phase, amplitude) for the fit.
+
+Cogging is a torque periodic in the motor angle, T(theta_m) = A sin(p theta_m + phase) (sim/effects.py
+``CoggingTorque``; it adds to the motor torque in the kernel's J dw/dt = K_T i - b w + T). Fitted
+through the short-horizon predictor alone, its period is hard to pin: a prediction over 50 samples
+at speed w keeps the cogging's phase only if the predicted angle does, so the prediction error is
+rough in (p, phase), and a few seconds of fit blocks with little crawl let a wrong period count
+reduce the fit-block error as much as the true one (issue 12, run D: 540/9 p = 8 fitted for 13).
+
+The torque balance is local in time and needs no prediction: at each sample the motor torque the
+drive model leaves unexplained,
+
+    y = J dw/dt + b w - K_T i,
+
+is the cogging torque plus the drive's own errors. Per period count p, a weighted linear least
+squares of y on [dw/dt, w, sgn(w), 1] (a wrong inertia, viscous or Coulomb friction, a current
+offset) and [sin(p theta_m), cos(p theta_m)] gives the amplitude and the phase, and its share of
+the weighted residual it removes ranks the period counts (an angle-domain periodogram). Weights:
+moving samples only (at standstill the torque can be anything inside the static band) and, per p,
+1 / (1 + (p w / w_c)^2): the cogging ripple at p w rad/s must lie inside the pass band of the
+derivative filter (a cubic Savitzky-Golay over 9 samples, w_c = 2 pi 0.03 / dt, 15 Hz at 500 Hz),
+where inertia does not filter it away from the measured acceleration.
+
+Only the fit blocks are read (the caller passes their segments), and the result is a start point:
+the fit through the predictor and the significance test on the choice blocks decide, unchanged.
+Not used when the angle reading cannot resolve the period (an encoder step of more than a quarter
+of a cogging period at the motor), without a current signal, or beside a gear play (the head
+angle does not tell where the motor is inside the play, which it crosses at every slow reversal).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.signal import savgol_filter
+
+WINDOW = 9
+ORDER = 3
+CUTOFF_SHARE = 0.03  # w_c = 2 pi CUTOFF_SHARE / dt
+MAX_PERIODS = 16
+MIN_WEIGHT = 2.0  # weight (slow-sample equivalents) below which a period count is not read
+
+
+def fit_ranges(starts: np.ndarray, horizon: int, warmup: int, lo: int = 0) -> list[tuple[int, int]]:
+    """Contiguous sample ranges covered by the prediction segments (warm-up included)."""
+    out: list[list[int]] = []
+    for k0 in np.sort(starts):
+        a, b = max(int(k0) - warmup, lo), int(k0) + horizon + 1
+        if out and a <= out[-1][1]:
+            out[-1][1] = max(out[-1][1], b)
+        else:
+            out.append([a, b])
+    return [(a, b) for a, b in out]
+
+
+def slow_share(theta_head: np.ndarray, gear_ratio: float, dt_s: float, periods: int = 6) -> float:
+    """Share of the moving samples slow enough that a cogging of ``periods`` per motor turn is
+    not averaged out: p |w_m| < w_c (the excitation advisor's measure)."""
+    w = savgol_filter(theta_head * gear_ratio, WINDOW, ORDER, deriv=1, delta=dt_s) if len(theta_head) > WINDOW \
+        else np.gradient(theta_head * gear_ratio, dt_s)
+    moving = np.abs(w) > 0.01 * max(float(np.percentile(np.abs(w), 99)), 1e-12)
+    wc = 2 * np.pi * CUTOFF_SHARE / dt_s
+    return float(np.mean(moving & (periods * np.abs(w) < wc)))
+
+
+def periodogram(data, drive, ranges: list[tuple[int, int]], runs: list[tuple[int, int]] | None = None,
+                max_periods: int = MAX_PERIODS) -> list[tuple[float, int, float, float]]:
+    """(share of the weighted torque residual removed, p, amplitude_nm, phase_rad) per period count
+    p = 1 .. ``max_periods`` whose cogging the angle reading resolves, from the samples of
+    ``ranges`` (each cut at run boundaries; the filters never cross one), best first. Empty when
+    the log has no current or too few slow moving samples."""
+    if not getattr(data, "has_current", True):
+        return []
+    n = drive.gear_ratio
+    run_list = runs or [(0, len(data.theta_rad))]
+    cols = []
+    for a, b in ranges:
+        for ra, rb in run_list:
+            x, y = max(a, ra), min(b, rb)
+            if y - x < 2 * WINDOW:
+                continue
+            th = data.theta_rad[x:y] * n
+            w = savgol_filter(th, WINDOW, ORDER, deriv=1, delta=data.dt_s)
+            acc = savgol_filter(th, WINDOW, ORDER, deriv=2, delta=data.dt_s)
+            h = WINDOW // 2  # the filters' edge samples are extrapolated: left out
+            cols.append(np.column_stack([th, w, acc, data.current_a[x:y]])[h:-h])
+    if not cols:
+        return []
+    th, w, acc, i = np.concatenate(cols).T
+    y = drive.inertia_kg_m2 * acc + drive.viscous_damping_nm_s_per_rad * w - drive.torque_constant_nm_per_a * i
+    moving = np.abs(w) > 0.01 * max(float(np.percentile(np.abs(w), 99)), 1e-12)
+    step = _reading_step(data.theta_rad) * n
+    wc = 2 * np.pi * CUTOFF_SHARE / data.dt_s
+    nuis = np.column_stack([acc, w, np.sign(w), np.ones_like(w)])
+    out = []
+    for p in range(1, max_periods + 1):
+        if p * step > 0.5 * np.pi:  # the reading cannot place the motor within a quarter period
+            break
+        wt = moving / (1.0 + (p * w / wc) ** 2)
+        if wt.sum() < MIN_WEIGHT:
+            continue
+        sw = np.sqrt(wt)
+        a0, yy = nuis * sw[:, None], y * sw
+        r0 = yy - a0 @ np.linalg.lstsq(a0, yy, rcond=None)[0]
+        a1 = np.column_stack([nuis, np.sin(p * th), np.cos(p * th)]) * sw[:, None]
+        c = np.linalg.lstsq(a1, yy, rcond=None)[0]
+        r1 = yy - a1 @ c
+        ss0 = float(r0 @ r0)
+        if ss0 <= 0:
+            continue
+        out.append((1.0 - float(r1 @ r1) / ss0, p, float(np.hypot(c[4], c[5])), float(np.arctan2(c[5], c[4]))))
+    return sorted(out, reverse=True)
+
+
+def _reading_step(theta: np.ndarray) -> float:
+    """The reading's step when it sits on a grid (a quantizing encoder), else 0."""
+    d = np.abs(np.diff(theta))
+    d = d[d > 1e-9 * max(float(np.max(np.abs(theta))), 1e-12)]
+    if d.size < 20:
+        return 0.0
+    q = float(np.min(d))
+    r = d / q
+    return q if float(np.mean(np.abs(r - np.round(r)) < 0.01)) >= 0.95 else 0.0
