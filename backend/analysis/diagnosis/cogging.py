@@ -52,14 +52,20 @@ def fit_ranges(starts: np.ndarray, horizon: int, warmup: int, lo: int = 0) -> li
     return [(a, b) for a, b in out]
 
 
+def crawl_speed_rad_s(dt_s: float, periods: int = 6) -> float:
+    """Motor speed below which a cogging of ``periods`` per turn ripples inside the pass band."""
+    return 2 * np.pi * CUTOFF_SHARE / dt_s / periods
+
+
 def slow_share(theta_head: np.ndarray, gear_ratio: float, dt_s: float, periods: int = 6) -> float:
-    """Share of the moving samples slow enough that a cogging of ``periods`` per motor turn is
-    not averaged out: p |w_m| < w_c (the excitation advisor's measure)."""
-    w = savgol_filter(theta_head * gear_ratio, WINDOW, ORDER, deriv=1, delta=dt_s) if len(theta_head) > WINDOW \
-        else np.gradient(theta_head * gear_ratio, dt_s)
+    """Share of the samples that move (above 1 % of the 99th percentile of the speed) slowly enough
+    that a cogging of ``periods`` per motor turn is not averaged out: p |w_m| < w_c (the
+    excitation advisor's measure)."""
+    if len(theta_head) <= WINDOW:
+        return 0.0
+    w = savgol_filter(theta_head * gear_ratio, WINDOW, ORDER, deriv=1, delta=dt_s)
     moving = np.abs(w) > 0.01 * max(float(np.percentile(np.abs(w), 99)), 1e-12)
-    wc = 2 * np.pi * CUTOFF_SHARE / dt_s
-    return float(np.mean(moving & (periods * np.abs(w) < wc)))
+    return float(np.mean(moving & (np.abs(w) < crawl_speed_rad_s(dt_s, periods))))
 
 
 def periodogram(data, drive, ranges: list[tuple[int, int]], runs: list[tuple[int, int]] | None = None,

@@ -11,10 +11,12 @@ from api_schema.diagnosis import DcMotorGearModel, EffectResult, GapReport, Held
 from sim.effects import CATALOG
 
 from . import gap as G
+from .cogging import crawl_speed_rad_s, slow_share
 from .motor import MotorData, Predictor, combined_error, drive_from_model, scored_indices, segment_starts, smooth_speed
 from .motor_fit import DRIVE_KEYS, EffectFitter, refit_drive
 from .quant import quantization_evidence
 from .ranking import (
+    COGGING_PERIODS,
     SINGLE_T,
     alike_warnings,
     excitation_advice,
@@ -265,7 +267,10 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
                                        pair_base_t=pair_base_t, objections=objections)
     warnings, advice = alike_warnings(deltas, ranked)
     warnings = warnings_pre + warnings + pair_objection_warnings(pairs, objections, ranked[0], SINGLE_T)
-    advice += excitation_advice(float(np.mean(masks["low_speed"])))
+    crawl = sum(slow_share(data.theta_rad[a:b], model.gear_ratio, data.dt_s, COGGING_PERIODS) * (b - a)
+                for a, b in data.run_ranges) / len(data)
+    advice += excitation_advice(float(np.mean(masks["low_speed"])), crawl,
+                                crawl_speed_rad_s(data.dt_s, COGGING_PERIODS))
     quant = quantization_evidence(data.theta_rad, data.run_ranges, model.gear_ratio) if not speed_only else \
         {"found": "no", "reason": "no position readings (speed_column)"}
     if quant.get("found") == "yes" and "encoder_quantization" not in found:

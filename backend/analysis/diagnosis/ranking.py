@@ -72,14 +72,28 @@ SLOW_MOTION = ("cogging needs slow motion: add slow voltage ramps or constant-sp
                "per second, both directions) so that the detent torque is not averaged out by inertia")
 
 
-def excitation_advice(low_speed_share: float) -> list[Advice]:
+COGGING_PERIODS = 6  # a typical detent count per motor turn of a small DC motor (2-16 in the catalog's range)
+
+
+def excitation_advice(low_speed_share: float, crawl_share: float | None = None,
+                      crawl_speed_rad_s: float | None = None) -> list[Advice]:
     """The log's share of samples in the low-speed band (1-10 % of the top speed): cogging and
-    breakaway friction show only there."""
-    if low_speed_share >= SLOW_SHARE:
-        return []
-    return [Advice(effects=("cogging_torque", "stribeck_friction"),
-                   reason=f"only {100 * low_speed_share:.1f} % of the samples are at low speed",
-                   experiment=SLOW_MOTION)]
+    breakaway friction show only there. ``crawl_share``: the share of the samples that move slowly
+    enough for a detent torque of ``COGGING_PERIODS`` per motor turn to show in the measured
+    motion (its ripple below the derivative filter's pass band, ``cogging.slow_share``, motor
+    speed below ``crawl_speed_rad_s``): faster, the motor's inertia filters the ripple away, and a
+    ramp through zero that passes that band in a few samples does not identify cogging."""
+    if low_speed_share < SLOW_SHARE:
+        return [Advice(effects=("cogging_torque", "stribeck_friction"),
+                       reason=f"only {100 * low_speed_share:.1f} % of the samples are at low speed",
+                       experiment=SLOW_MOTION)]
+    if crawl_share is not None and crawl_share < SLOW_SHARE:
+        return [Advice(effects=("cogging_torque", "stribeck_friction"),
+                       reason=f"only {100 * crawl_share:.1f} % of the samples crawl (motor speed below "
+                              f"{crawl_speed_rad_s or float('nan'):.3g} rad/s, where a detent torque of "
+                              f"{COGGING_PERIODS} periods per motor turn is not filtered by inertia)",
+                       experiment=SLOW_MOTION)]
+    return []
 
 
 def rank_key(e: EffectResult) -> float:

@@ -48,3 +48,19 @@ def test_segments_give_contiguous_ranges_and_no_current_gives_nothing():
     data.has_current = False
     assert periodogram(data, drive, [(0, len(data))]) == []
     assert 0.0 < slow_share(data.theta_rad, drive.gear_ratio, data.dt_s) < 1.0
+
+
+def test_the_advisor_says_when_the_log_has_too_little_crawl_for_cogging():
+    from backend.analysis.diagnosis.cogging import crawl_speed_rad_s
+    from backend.analysis.diagnosis.ranking import excitation_advice
+
+    data, drive = _log(None, duration_s=2.0)
+    fast = 4.0 * np.sign(np.sin(2 * np.pi * 2.0 * data.t_s))  # steps: the motor passes zero speed at once
+    fast_log = GP.simulate(fast, GP.true_drive(np.random.default_rng(1), 0.0), {}, np.random.default_rng(2))
+    crawl_fast = slow_share(fast_log["theta_rad"], drive.gear_ratio, data.dt_s)
+    crawl_slow = slow_share(data.theta_rad, drive.gear_ratio, data.dt_s)
+    assert crawl_fast < crawl_slow
+    speed = crawl_speed_rad_s(data.dt_s)
+    advice = excitation_advice(0.2, crawl_fast, speed)
+    assert [a.effects[0] for a in advice] == ["cogging_torque"] and "crawl" in advice[0].reason
+    assert excitation_advice(0.2, 0.5, speed) == []
