@@ -20,6 +20,7 @@ from .ranking import (
     SINGLE_T,
     alike_warnings,
     excitation_advice,
+    other_friction_law,
     pair_objection_warnings,
     rank,
     second_effect_objection,
@@ -233,8 +234,18 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
         if fits[first].effects:
             progress(f"diagnose: fitting {name} on top of {first}")
             seconds.append(fitter.fit_single(name, base=fits[first].effects))
-    fitter.drive0 = base_drive
     seconds = sorted((f for f in seconds if f.effects), key=lambda f: f.fit_error)[:n_pairs - 1]
+    # a friction law chosen second is chosen again with the other law, as a friction lead is: a
+    # Stribeck curve whose velocity ends at the top of the log's speed range never decays inside
+    # the log, and is a Coulomb level (gear 540/4: Coulomb beside a wrong inertia, fitted as a
+    # Stribeck curve at that bound and objected)
+    for name in other_friction_law(first, [f.names[0] for f in seconds]):
+        if fits[first].effects and fits[name].effects:
+            progress(f"diagnose: fitting {name} on top of {first}")
+            alt = fitter.fit_single(name, base=fits[first].effects)
+            if alt.effects:
+                seconds.append(alt)
+    fitter.drive0 = base_drive
     pairs, pair_res, pair_fx, pair_drive, objections = [], {}, {}, {}, {}
     for sec in seconds:
         b = sec.names[0]

@@ -104,6 +104,21 @@ def rank(effects: list[EffectResult]) -> list[EffectResult]:
     return sorted(effects, key=rank_key)
 
 
+FRICTION_LAWS = ("coulomb_friction", "stribeck_friction")
+
+
+def other_friction_law(lead: str, seconds: list[str]) -> list[str]:
+    """The friction law to fit as a second effect beside ``lead`` besides the ``seconds`` chosen
+    on the fit blocks: when one law is among them (and the lead is no friction law), the other
+    one too, as a friction lead is refitted with either law. A Stribeck curve whose Stribeck
+    velocity ends at the top of the log's speed range never decays inside the log: it is a
+    Coulomb level, and is objected at that bound (gear 540/4, Coulomb beside a wrong inertia)."""
+    if lead in FRICTION_LAWS:
+        return []
+    have = [n for n in seconds if n in FRICTION_LAWS]
+    return [n for n in FRICTION_LAWS if have and n not in have][:1]
+
+
 DRIVE_LIKE = frozenset({"inertia_mismatch", "viscous_mismatch"})
 
 

@@ -8,7 +8,12 @@ import numpy as np
 
 from api_schema.diagnosis import EffectResult, PairResult
 from backend.analysis.diagnosis.motor_fit import ParamSpec, bounds_hit
-from backend.analysis.diagnosis.ranking import pair_objection_warnings, second_effect_objection, verdict
+from backend.analysis.diagnosis.ranking import (
+    other_friction_law,
+    pair_objection_warnings,
+    second_effect_objection,
+    verdict,
+)
 
 
 def _eff(name, after):
@@ -65,3 +70,13 @@ def test_an_objected_pair_is_not_found_however_much_it_shrinks():
     assert verdict(ranked, pairs, pair_t=2.0, objections=objections)[0] == ["stribeck_friction"]
     (w,) = pair_objection_warnings(pairs, objections, ranked[0], 2.0)
     assert "viscous_mismatch beside stribeck_friction" in w and "not reported" in w
+
+
+def test_a_friction_law_chosen_second_is_tried_with_the_other_law_too():
+    # gear 540/4: Coulomb beside a wrong inertia, fitted second as a Stribeck curve at its velocity bound
+    assert other_friction_law("inertia_mismatch", ["stribeck_friction", "input_deadzone"]) == ["coulomb_friction"]
+    assert other_friction_law("backlash", ["coulomb_friction"]) == ["stribeck_friction"]
+    assert other_friction_law("backlash", ["coulomb_friction", "stribeck_friction"]) == []
+    assert other_friction_law("backlash", ["input_delay", "inertia_mismatch"]) == []
+    # a friction lead is already fitted with either law beside its second
+    assert other_friction_law("coulomb_friction", ["stribeck_friction"]) == []
