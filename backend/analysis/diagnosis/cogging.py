@@ -21,7 +21,8 @@ moving samples only (at standstill the torque can be anything inside the static 
 derivative filter (a cubic Savitzky-Golay over 9 samples, w_c = 2 pi 0.03 / dt, 15 Hz at 500 Hz),
 where inertia does not filter it away from the measured acceleration.
 
-Only the fit blocks are read (the caller passes their segments), and the result is a start point:
+Only the fit blocks are read (the caller passes their segments), and the result is a start point
+(``grid_seeds``, the seeds of the cogging fit in motor_fit.EffectFitter):
 the fit through the predictor and the significance test on the choice blocks decide, unchanged.
 Not used when the angle reading cannot resolve the period (an encoder step of more than a quarter
 of a cogging period at the motor), without a current signal, or beside a gear play (the head
@@ -32,6 +33,8 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.signal import savgol_filter
+
+from .motor import SPEED_WINDOW
 
 WINDOW = 9
 ORDER = 3
@@ -126,3 +129,52 @@ def _reading_step(theta: np.ndarray) -> float:
     q = float(np.min(d))
     r = d / q
     return q if float(np.mean(np.abs(r - np.round(r)) < 0.01)) >= 0.95 else 0.0
+
+
+def grid_seeds(fitter, specs, fixed, base, make) -> list[dict]:
+    """Cogging is strongly non-linear in (periods, phase, amplitude): a detent torque that
+    holds the motor at low speed is far from its small-amplitude linearisation. Per period
+    count p a Gauss-Newton step on the linearised torque a sin(p th) + b cos(p th) gives an
+    amplitude and a phase; that phase and 16 others are tried at that amplitude and at a few
+    fixed shares of the stall torque. The best (p, amplitude, phase) of the three best
+    period counts seed the local fits, and the periodogram's best period count (``fitter``: a
+    motor_fit.EffectFitter, ``make``: its effect constructor)."""
+    r0 = fitter.residual_vector(base)
+    scale = specs[0].scale
+    amp = 0.02 * scale
+    # the torque balance's periodogram on the fit segments: a phase and an
+    # amplitude per period count, and its best period count always seeds a local fit
+    torque = {} if any(e.name == "backlash" for e in base) else {
+        p: (a, ph) for _g, p, a, ph in periodogram(
+            fitter.pred.data, fitter.pred.drive,
+            fit_ranges(fitter.starts, fitter.pred.horizon, fitter.pred.warmup + SPEED_WINDOW),
+            fitter.pred.data.run_ranges)}
+    best_per_p = []
+    for p in range(1, 17):
+        cols = []
+        for ph in (0.0, np.pi / 2):
+            e = make("cogging_torque", {"amplitude_nm": amp, "phase_rad": ph}, {**fixed, "periods_per_rev": p})
+            cols.append((fitter.residual_vector(base + (e,)) - r0) / amp)
+        ab, *_ = np.linalg.lstsq(np.column_stack(cols), -r0, rcond=None)
+        a_ls = float(np.clip(np.hypot(*ab), 0.01 * scale, 0.3 * scale))
+        ph_ls = float(np.arctan2(ab[1], ab[0]))
+        # the error is sharp in the phase (a detent torque off by d in phase errs by about
+        # amplitude * d where the motor crawls): 16 phases, amplitudes 3-12 % of stall
+        amps = {a_ls, 0.03 * scale, 0.06 * scale, 0.12 * scale}
+        phases = [ph_ls, *(np.arange(16) * np.pi / 8)]
+        if p in torque:
+            amps.add(float(np.clip(torque[p][0], 0.01 * scale, 0.3 * scale)))
+            phases.insert(0, torque[p][1])
+        amps = sorted(amps)
+        scored = []
+        for a_nm in amps:
+            for ph in phases:
+                e = make("cogging_torque", {"amplitude_nm": a_nm, "phase_rad": ph}, {**fixed, "periods_per_rev": p})
+                scored.append((fitter.error(base + (e,)), p, a_nm, float(ph)))
+        best_per_p.append(min(scored))
+    best_per_p.sort()
+    seeds = best_per_p[:3]
+    if torque:
+        top = next(iter(torque))  # the periodogram's best period count (dicts keep its order)
+        seeds += [b for b in best_per_p[3:] if b[1] == top]
+    return [{"periods_per_rev": p, "_x0": [a / scale, ph]} for _, p, a, ph in seeds]

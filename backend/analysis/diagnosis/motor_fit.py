@@ -17,8 +17,8 @@ from scipy.optimize import least_squares
 
 from sim.effects import make_effect
 
-from .cogging import fit_ranges, periodogram
-from .motor import SPEED_WINDOW, Predictor, resolution_rad
+from .cogging import grid_seeds
+from .motor import Predictor, resolution_rad
 
 
 @dataclass
@@ -267,53 +267,8 @@ class EffectFitter:
         return Fit((name,), params, unc, float(np.sqrt(2 * cost)), effs, drive, {})
 
     def _cogging_grid(self, specs, fixed, base=()) -> list[dict]:
-        """Cogging is strongly non-linear in (periods, phase, amplitude): a detent torque that
-        holds the motor at low speed is far from its small-amplitude linearisation. Per period
-        count p a Gauss-Newton step on the linearised torque a sin(p th) + b cos(p th) gives an
-        amplitude and a phase; that phase and 16 others are tried at that amplitude and at a few
-        fixed shares of the stall torque. The best (p, amplitude, phase) of the three best
-        period counts seed the local fits."""
-        r0 = self.residual_vector(base)
-        scale = specs[0].scale
-        amp = 0.02 * scale
-        # the torque balance's periodogram on the fit segments (cogging.py): a phase and an
-        # amplitude per period count, and its best period count always seeds a local fit
-        torque = {} if any(e.name == "backlash" for e in base) else {
-            p: (a, ph) for _g, p, a, ph in periodogram(
-                self.pred.data, self.pred.drive,
-                fit_ranges(self.starts, self.pred.horizon, self.pred.warmup + SPEED_WINDOW),
-                self.pred.data.run_ranges)}
-        best_per_p = []
-        for p in range(1, 17):
-            cols = []
-            for ph in (0.0, np.pi / 2):
-                e = _effect_from("cogging_torque", {"amplitude_nm": amp, "phase_rad": ph},
-                                 {**fixed, "periods_per_rev": p})
-                cols.append((self.residual_vector(base + (e,)) - r0) / amp)
-            ab, *_ = np.linalg.lstsq(np.column_stack(cols), -r0, rcond=None)
-            a_ls = float(np.clip(np.hypot(*ab), 0.01 * scale, 0.3 * scale))
-            ph_ls = float(np.arctan2(ab[1], ab[0]))
-            # the error is sharp in the phase (a detent torque off by d in phase errs by about
-            # amplitude * d where the motor crawls): 16 phases, amplitudes 3-12 % of stall
-            amps = {a_ls, 0.03 * scale, 0.06 * scale, 0.12 * scale}
-            phases = [ph_ls, *(np.arange(16) * np.pi / 8)]
-            if p in torque:
-                amps.add(float(np.clip(torque[p][0], 0.01 * scale, 0.3 * scale)))
-                phases.insert(0, torque[p][1])
-            amps = sorted(amps)
-            scored = []
-            for a_nm in amps:
-                for ph in phases:
-                    e = _effect_from("cogging_torque", {"amplitude_nm": a_nm, "phase_rad": ph},
-                                     {**fixed, "periods_per_rev": p})
-                    scored.append((self.error(base + (e,)), p, a_nm, float(ph)))
-            best_per_p.append(min(scored))
-        best_per_p.sort()
-        seeds = best_per_p[:3]
-        if torque:
-            top = next(iter(torque))  # the periodogram's best period count (dicts keep its order)
-            seeds += [b for b in best_per_p[3:] if b[1] == top]
-        return [{"periods_per_rev": p, "_x0": [a / scale, ph]} for _, p, a, ph in seeds]
+        """Seeds of the cogging fit (``cogging.grid_seeds``)."""
+        return grid_seeds(self, specs, fixed, base, _effect_from)
 
     def _backlash_grid(self, specs, fixed, base=()) -> list[dict]:
         """The error has a sharp minimum in the play width: a log grid of widths on each side of
