@@ -80,3 +80,14 @@ def test_a_friction_law_chosen_second_is_tried_with_the_other_law_too():
     assert other_friction_law("backlash", ["input_delay", "inertia_mismatch"]) == []
     # a friction lead is already fitted with either law beside its second
     assert other_friction_law("coulomb_friction", ["stribeck_friction"]) == []
+
+
+def test_coulomb_friction_beside_a_wrong_inertia_is_found_as_coulomb():
+    # gear_plant case 540/4 (issue 12, run D): before, Coulomb was fitted second as a Stribeck curve
+    # with its velocity at the top of its range, objected there, and a dead zone took its place
+    from backend.analysis.diagnosis import benchmark
+
+    names = benchmark.case_plan(18, 540)[4]
+    assert set(names) == {"coulomb_friction", "inertia_mismatch"}
+    case = benchmark.run_case((4, 540, names, 6.0, "gear"))
+    assert case.correct and not case.spurious
