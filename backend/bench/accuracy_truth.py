@@ -87,6 +87,10 @@ def job_breakdown(world, ok: list, placed: dict, point_stats: dict, t0_s: float,
             z2, zn = float(np.sum(np.square(z))), len(z)
         out[term] = {"real_rms_mm": float(np.sqrt(np.mean(e_c**2))), "budget_rms_mm": float(np.sqrt(np.mean(u**2))),
                      "z2_sum": z2, "z_n": zn, "mz_effect_mm": float(mz(x, y, s_plan + e) - truth_mz_mm)}
+    u_rep = np.array([float(r.get("repeatability", 0.0)) for r in point_budget_rows])
+    windows = [float(point_stats.get(str(p.index), {}).get("window_s", math.nan)) for p in ok]
+    out["repeatability"]["by_window"] = [[w, float(ei / ui)] for w, ei, ui in
+                                         zip(windows, real["repeatability"], u_rep, strict=True) if ui > 0]
     return out
 
 
@@ -105,4 +109,11 @@ def summarize_breakdown(rows: list[dict]) -> dict:
             "real_mz_effect_rms_mm": float(np.sqrt(np.mean([v["mz_effect_mm"] ** 2 for v in b]))) if b else None,
             "median_budget_u_flatness_mm": float(np.median([r["budget"].get(term, 0.0) for r in done])) if b else None,
         }
+    by: dict[float, list[float]] = {}
+    for r in done:
+        for w, z in r["breakdown"]["repeatability"].get("by_window", []):
+            by.setdefault(w, []).append(z)
+    # the repeatability's per-point z by the window's shortest length (s): which windows are honest
+    out["repeatability"]["by_window_s"] = {f"{w:g}": {"points": len(z), "rms_z": float(np.sqrt(np.mean(np.square(z))))}
+                                           for w, z in sorted(by.items()) if math.isfinite(w)}
     return out

@@ -88,6 +88,8 @@ def test_breakdown_of_one_job_compares_every_term_with_the_truth():
         assert tv[term]["real_point_rms_mm"] > 0 and tv[term]["budget_point_rms_mm"] > 0
         assert tv[term]["rms_z"] < 5  # a sign or unit slip in the split would show here
     assert 0.0 < out["subgrid_slope_mm_per_m"] < 3.0
+    by = tv["repeatability"]["by_window_s"]  # every measured point under its window length
+    assert sum(v["points"] for v in by.values()) == 9 and all(0 < v["rms_z"] < 5 for v in by.values())
 
 
 def test_stored_u_gives_the_same_jobs_without_their_final_wander_evidence():
