@@ -70,13 +70,19 @@ def grid_preview(body: GridPreview) -> list[GridPoint]:
 
 
 # ---- step metrics and alignment traces -------------------------------------------------------
+# a captured step: finite samples of a physical size (beyond these ITAE = int t |e| dt overflows a
+# float; a schemathesis input of 1e308 s made it inf, returned as null with a RuntimeWarning)
+TraceTime = Annotated[float, Field(allow_inf_nan=False, ge=-1e9, le=1e9)]
+TraceValue = Annotated[float, Field(allow_inf_nan=False, ge=-1e6, le=1e6)]
+
+
 class StepMetricsIn(BaseModel):
-    t_s: list[float] = Field(min_length=3)
-    theta_rad: list[float] = Field(min_length=3)
-    theta_ref_final_rad: float
-    theta0_rad: float
-    voltage_v: list[float] | None = None
-    t_step_s: float | None = None
+    t_s: list[TraceTime] = Field(min_length=3, description="sample times, s (finite, |t| <= 1e9)")
+    theta_rad: list[TraceValue] = Field(min_length=3, description="head angle, rad (finite, |theta| <= 1e6)")
+    theta_ref_final_rad: TraceValue
+    theta0_rad: TraceValue
+    voltage_v: list[TraceValue] | None = None
+    t_step_s: TraceTime | None = None
 
 
 def _clean(d: dict) -> dict:
