@@ -271,41 +271,55 @@ def fit_minimum_zone(
     return MinimumZone(_plane_from_centred(coef, mx, my), width, deviations, upper, lower, sensitivity)
 
 
-def minimum_zone_width_fn(x_mm: ArrayLike, y_mm: ArrayLike, height_mm: ArrayLike) -> Callable[[NDArray], float]:
-    """hk -> minimum-zone width of heights hk at the same points, for the Monte Carlo's thousand
-    draws near height_mm. Exact, not an approximation: the heights enter the LP only in its
-    right-hand side, so the dual solution at height_mm (the LP duals, non-zero on the contact
-    constraints) stays dual feasible for any heights (LP sensitivity analysis, e.g. Bertsimas &
-    Tsitsiklis, Introduction to Linear Optimization, 5.1). For a draw hk the zone is moved the
-    least that keeps those contacts exact (the base zone plus the pseudo-inverse step of the
-    contact equations); if that zone holds every point, complementary slackness with the same duals
-    proves it optimal. A draw that changes the contacts goes to the LP."""
-    x, y, h = _points(x_mm, y_mm, height_mm)
-    mz = fit_minimum_zone(x, y, h)
+MAX_BASES = 8  # optimal LP bases a Monte Carlo keeps for its later draws (``minimum_zone_width_fn``)
+
+
+def _zone_basis(rows: NDArray, x: NDArray, y: NDArray, h: NDArray, mz: MinimumZone):
+    """The optimal basis of the minimum zone ``mz`` of heights h: (contact rows, zone at h, the
+    pseudo-inverse step of the contact equations, the contact heights), or None without 1-4 contacts."""
     active = np.flatnonzero(np.abs(mz.height_sensitivity) > 1e-9)
-
-    def by_lp(hk: NDArray) -> float:
-        return fit_minimum_zone(x, y, hk).width_mm
-
     if active.size == 0 or active.size > 4:
-        return by_lp
-    A, _, _ = _centred_design(x, y)
-    s = max(float(np.ptp(x)), float(np.ptp(y))) / 2.0
-    rows = np.column_stack([A[:, 0] / s, A[:, 1] / s, np.ones(x.size)])
+        return None
     lower_plane = mz.plane.height_mm(x, y) - mz.width_mm / 2.0
     v0 = np.append(np.linalg.lstsq(rows, lower_plane, rcond=None)[0], mz.width_mm)
     upper = (mz.height_sensitivity[active] > 0).astype(float)  # upper contacts: h_i - plane_i = w
-    step = np.linalg.pinv(np.column_stack([rows[active], upper]))
-    h_active = h[active]
+    return active, v0, np.linalg.pinv(np.column_stack([rows[active], upper])), h[active]
+
+
+def minimum_zone_width_fn(x_mm: ArrayLike, y_mm: ArrayLike, height_mm: ArrayLike) -> Callable[[NDArray], float]:
+    """hk -> minimum-zone width of heights hk at the same points, for the Monte Carlo's thousand
+    draws near height_mm. Exact, not an approximation: the heights enter the LP only in its
+    right-hand side, so the dual solution of an optimal basis (the LP duals, non-zero on the contact
+    constraints) stays dual feasible for any heights (LP sensitivity analysis, e.g. Bertsimas &
+    Tsitsiklis, Introduction to Linear Optimization, 5.1). For a draw hk the zone is moved the
+    least that keeps a basis's contacts exact (its zone plus the pseudo-inverse step of the
+    contact equations); if that zone holds every point, complementary slackness with the same duals
+    proves it optimal. The bases tried are the one at height_mm and those of the draws that went to
+    the LP (up to ``MAX_BASES``, the last one that served first): near a tie of two contact sets
+    (a clean floor's 3 x 3 grid) half of the draws change the contacts, but among a few sets."""
+    x, y, h = _points(x_mm, y_mm, height_mm)
+    A, _, _ = _centred_design(x, y)
+    s = max(float(np.ptp(x)), float(np.ptp(y))) / 2.0
+    rows = np.column_stack([A[:, 0] / s, A[:, 1] / s, np.ones(x.size)])
+    first = _zone_basis(rows, x, y, h, fit_minimum_zone(x, y, h))
+    bases = [] if first is None else [first]
 
     def width(hk: NDArray) -> float:
         hk = np.asarray(hk, float)
-        v = v0 + step @ (hk[active] - h_active)
-        e = hk - rows @ v[:3]
         tol = 1e-9 * max(1.0, float(np.max(np.abs(hk))))
-        if v[3] >= -tol and float(np.min(e)) >= -tol and float(np.max(e)) <= v[3] + tol:
-            return float(max(v[3], 0.0))
-        return by_lp(hk)
+        for k, (active, v0, step, h_active) in enumerate(bases):
+            v = v0 + step @ (hk[active] - h_active)
+            e = hk - rows @ v[:3]
+            if v[3] >= -tol and float(np.min(e)) >= -tol and float(np.max(e)) <= v[3] + tol:
+                if k:
+                    bases.insert(0, bases.pop(k))
+                return float(max(v[3], 0.0))
+        mz = fit_minimum_zone(x, y, hk)
+        basis = _zone_basis(rows, x, y, hk, mz)
+        if basis is not None:
+            bases.insert(0, basis)
+            del bases[MAX_BASES:]
+        return mz.width_mm
 
     return width
 

@@ -405,3 +405,26 @@ def test_the_basis_evaluator_takes_draws_that_keep_the_contacts_without_the_lp(m
     got = [width(hk) for hk in draws]
     assert len(calls) < 10
     assert got == pytest.approx([real(x, y, hk).width_mm for hk in draws], abs=1e-12)
+
+
+def test_the_bases_of_earlier_draws_serve_later_ones_near_a_tie(monkeypatch):
+    """Two contact sets almost tied (a 3 x 3 grid whose centre and a corner nearly share the low
+    plane): draws alternate between them; after the first LP solve of each set its basis serves,
+    exactly (the widths of the LP), and the LP is called for a few draws only."""
+    import backend.analysis.flatness as flatness
+
+    x, y = grid(3, 5000.0)
+    h = np.array([0.0, 0.31, 0.52, 0.28, -0.001, 0.33, 0.49, 0.30, 0.02])
+    rng = np.random.default_rng(5)
+    draws = [h + rng.normal(0.0, 0.003, 9) for _ in range(300)]
+    expected = [fit_minimum_zone(x, y, d).width_mm for d in draws]
+    sets = {(fit_minimum_zone(x, y, d).upper_contact_points, fit_minimum_zone(x, y, d).lower_contact_points)
+            for d in draws}
+    assert len(sets) >= 2  # the draws do change the contacts
+    calls = []
+    real = flatness.fit_minimum_zone
+    monkeypatch.setattr(flatness, "fit_minimum_zone", lambda *a, **k: calls.append(1) or real(*a, **k))
+    width = flatness.minimum_zone_width_fn(x, y, h)
+    got = [width(d) for d in draws]
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
+    assert len(calls) <= 1 + 3 * len(sets)  # the start, then about one solve per contact set
