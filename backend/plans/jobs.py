@@ -100,10 +100,15 @@ class _Job:
         if last and last.get("located"):
             loc = last["located"]
             self.tracker.add(loc["x_mm"], loc["y_mm"], loc["distance_m"], loc["bearing_rad"])
+        stats = result.get("point_stats", {})
         for p in points:
             if (p.state == "measured" and p.distance_m is not None and p.bearing_rad is not None
                     and (p.sequence or 0) > after):
-                self.tracker.add(p.x_mm, p.y_mm, p.distance_m, p.bearing_rad)
+                # a resumed job registers each point with the distance's sigma it had (a fast-path
+                # point's range is a scan slope or a prediction, not a 2 mm fit)
+                sigma = (stats.get(str(p.index)) or {}).get("sigma_distance_m")
+                self.tracker.add(p.x_mm, p.y_mm, p.distance_m, p.bearing_rad,
+                                 **({} if sigma is None else {"sigma_distance_m": float(sigma)}))
         self.revisits = list(result.get("drift_revisits", []))
         self.checks = list(result.get("reboot_checks", []))
         self.sequence = max([p.sequence or 0 for p in points], default=0)
@@ -197,7 +202,8 @@ class _Job:
                                 "phases_s": out.phases, "distance_method": out.distance_method})
         yield m.RecordPoint(p.index, out.status, result, out.readings, docs, out.attempts)
         if out.status == "measured" and out.values.get("stats"):  # the budget's inputs (backend/jobs/results.py)
-            self.point_stats[str(p.index)] = out.values["stats"]
+            self.point_stats[str(p.index)] = out.values["stats"] | (
+                {} if out.sigma_distance_m is None else {"sigma_distance_m": out.sigma_distance_m})
             yield m.UpdateResult({"point_stats": self.point_stats, **self.evidence_update()})
         self.sequence += 1
         if out.status == "measured":

@@ -121,3 +121,22 @@ def test_the_scan_runs_at_the_readings_limited_speed_and_the_probe_only_when_it_
     assert not probe_pays(10.0, 1e-4, 25.0, 5, prior, cfg)  # the plan's 50 mm tolerance: P(on) ~ 0.3
     assert probe_pays(10.0, 1e-4, 2.0, 5, prior, cfg)  # placed to 2 mm: the probe lands
     assert not probe_pays(10.0, 1e-4, 2.0, 0, prior, cfg)  # nothing located yet
+
+
+def test_a_resumed_job_registers_each_point_with_its_stored_distance_sigma():
+    """The fast path's ranges (a scan slope: ~15 mm; a prediction: larger) are stored with the
+    point's statistics; a job resumed from its stored points and result registers them with
+    those sigmas, not as 2 mm fits (which would pull the resumed pose towards predicted ranges)."""
+    from backend.bench.jobsim import new_job
+    from backend.localization.setup import DISTANCE_SIGMA_M
+    from backend.plans.jobs import GridOptions, _Job
+
+    s = spec()
+    run = run_job(world(), s)
+    stats = run.result["point_stats"]
+    stored = [stats[str(p.index)].get("sigma_distance_m") for p in run.points]
+    assert any(v is not None and v > 5 * DISTANCE_SIGMA_M for v in stored)  # fast-path ranges are looser
+    job = new_job(s).model_copy(update={"result": run.result})
+    resumed = _Job(job, run.points, True, GridOptions())
+    sigmas = [r[4] for r in resumed.tracker.located]
+    assert sigmas == [DISTANCE_SIGMA_M if v is None else v for v in stored]
