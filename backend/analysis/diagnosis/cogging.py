@@ -32,7 +32,7 @@ angle does not tell where the motor is inside the play, which it crosses at ever
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import savgol_filter
+from scipy.signal import savgol_coeffs, savgol_filter
 
 from .motor import SPEED_WINDOW
 
@@ -60,14 +60,30 @@ def crawl_speed_rad_s(dt_s: float, periods: int = 6) -> float:
     return 2 * np.pi * CUTOFF_SHARE / dt_s / periods
 
 
+def speed_noise_rad_s(theta_motor: np.ndarray, dt_s: float) -> float:
+    """Standard deviation of the derivative filter's speed at standstill, from the angle's own
+    noise: the smoothing residual r = theta - SG(theta) has variance sigma^2 (1 - c_0) for white
+    noise (c_0 the filter's centre weight), and the derivative filter's gain is sqrt(sum d_k^2) / dt.
+    An encoder's rounding counts as about its q^2 / 12 where the angle moves."""
+    smooth = savgol_coeffs(WINDOW, ORDER)
+    resid = theta_motor - savgol_filter(theta_motor, WINDOW, ORDER)
+    # robust (1.4826 x the median absolute residual): a step in speed or a reversal leaves a few
+    # large residuals that a plain standard deviation would count as noise
+    sigma = 1.4826 * float(np.median(np.abs(resid))) / np.sqrt(max(1.0 - float(smooth[WINDOW // 2]), 1e-3))
+    return sigma * float(np.sqrt(np.sum(savgol_coeffs(WINDOW, ORDER, deriv=1) ** 2))) / dt_s
+
+
 def slow_share(theta_head: np.ndarray, gear_ratio: float, dt_s: float, periods: int = 6) -> float:
-    """Share of the samples that move (above 1 % of the 99th percentile of the speed) slowly enough
-    that a cogging of ``periods`` per motor turn is not averaged out: p |w_m| < w_c (the
-    excitation advisor's measure)."""
+    """Share of the samples that move (speed beyond 3 x its noise at standstill,
+    ``speed_noise_rad_s``) slowly enough that a cogging of ``periods`` per motor turn is not
+    averaged out: p |w_m| < w_c (the excitation advisor's measure). Until the fifth session
+    "moving" was 1 % of the 99th percentile of the speed (~14 rad/s on the benchmark's logs), so
+    only 14-16 rad/s counted as a crawl."""
     if len(theta_head) <= WINDOW:
         return 0.0
-    w = savgol_filter(theta_head * gear_ratio, WINDOW, ORDER, deriv=1, delta=dt_s)
-    moving = np.abs(w) > 0.01 * max(float(np.percentile(np.abs(w), 99)), 1e-12)
+    th = theta_head * gear_ratio
+    w = savgol_filter(th, WINDOW, ORDER, deriv=1, delta=dt_s)
+    moving = np.abs(w) > max(3.0 * speed_noise_rad_s(th, dt_s), 1e-9 * float(np.max(np.abs(w))))
     return float(np.mean(moving & (np.abs(w) < crawl_speed_rad_s(dt_s, periods))))
 
 

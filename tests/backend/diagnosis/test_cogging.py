@@ -64,3 +64,20 @@ def test_the_advisor_says_when_the_log_has_too_little_crawl_for_cogging():
     advice = excitation_advice(0.2, crawl_fast, speed)
     assert [a.effects[0] for a in advice] == ["cogging_torque"] and "crawl" in advice[0].reason
     assert excitation_advice(0.2, 0.5, speed) == []
+
+
+def test_a_crawl_at_a_few_rad_per_s_counts_as_moving():
+    """The advisor's 'moving' comes from the speed's noise, not from the log's top speed: a log
+    that crawls at 3 rad/s (motor) for half its length and runs at 300 rad/s for the rest has a
+    crawl share near one half (the old 1 %-of-top-speed threshold left it at 0)."""
+    from backend.analysis.diagnosis.cogging import speed_noise_rad_s
+
+    dt, n = 0.002, 2000
+    rng = np.random.default_rng(4)
+    w = np.where(np.arange(n) < n // 2, 3.0, 300.0)
+    theta_m = np.cumsum(w) * dt + rng.normal(0.0, 1e-4, n)
+    assert 0.5 * 0.0169 < speed_noise_rad_s(theta_m, dt) < 2.0 * 0.0169  # 1e-4 rad x the SG gain 0.338 / dt
+    share = slow_share(theta_m, 1.0, dt)
+    assert 0.4 < share < 0.55
+    still = rng.normal(0.0, 1e-4, n)  # at rest: noise only, nothing moves
+    assert slow_share(still, 1.0, dt) < 0.01
