@@ -17,6 +17,7 @@ from .motor_fit import DRIVE_KEYS, EffectFitter, refit_drive
 from .quant import quantization_evidence
 from .ranking import (
     COGGING_PERIODS,
+    FRICTION_LAWS,
     SINGLE_T,
     alike_warnings,
     excitation_advice,
@@ -97,7 +98,7 @@ def _test_fields(pred, effects, starts, e0) -> dict:
 N_REFINE = 4
 N_SECOND = 6
 N_FREE_DRIVE = {"encoder_quantization": 0}
-CONTAINS = frozenset({"coulomb_friction", "stribeck_friction"})
+CONTAINS = frozenset(FRICTION_LAWS)  # a Stribeck curve contains a Coulomb level
 
 
 def _use(pred, fit) -> None:
