@@ -35,6 +35,7 @@ import numpy as np
 from scipy.signal import savgol_coeffs, savgol_filter
 
 from .motor import SPEED_WINDOW
+from .quant import MIN_CHANGES, ON_GRID, on_grid_share, reading_changes
 
 WINDOW = 9
 ORDER = 3
@@ -137,14 +138,13 @@ def periodogram(data, drive, ranges: list[tuple[int, int]], runs: list[tuple[int
 
 
 def _reading_step(theta: np.ndarray) -> float:
-    """The reading's step when it sits on a grid (a quantizing encoder), else 0."""
-    d = np.abs(np.diff(theta))
-    d = d[d > 1e-9 * max(float(np.max(np.abs(theta))), 1e-12)]
-    if d.size < 20:
+    """The reading's step when it sits on a grid (a quantizing encoder: quant.py's test at the
+    smallest change), else 0."""
+    d = reading_changes(theta)
+    if d.size < MIN_CHANGES:
         return 0.0
     q = float(np.min(d))
-    r = d / q
-    return q if float(np.mean(np.abs(r - np.round(r)) < 0.01)) >= 0.95 else 0.0
+    return q if on_grid_share(d, q) >= ON_GRID else 0.0
 
 
 def grid_seeds(fitter, specs, fixed, base, make) -> list[dict]:
@@ -166,7 +166,7 @@ def grid_seeds(fitter, specs, fixed, base, make) -> list[dict]:
             fit_ranges(fitter.starts, fitter.pred.horizon, fitter.pred.warmup + SPEED_WINDOW),
             fitter.pred.data.run_ranges)}
     best_per_p = []
-    for p in range(1, 17):
+    for p in range(1, MAX_PERIODS + 1):
         cols = []
         for ph in (0.0, np.pi / 2):
             e = make("cogging_torque", {"amplitude_nm": amp, "phase_rad": ph}, {**fixed, "periods_per_rev": p})

@@ -33,6 +33,8 @@ from sim.effects import Rig
 from sim.params import NOMINAL, DriveParams
 from sim.plant import Plant, substep_matrices
 
+from .quant import on_grid_share, reading_changes
+
 SPEED_WINDOW = 15  # longest causal-derivative window (first start of a segment)
 HIST_BACK = 64  # command-history samples restored at each re-initialisation (delays < 128 ms)
 
@@ -51,14 +53,11 @@ def drive_from_model(model: DcMotorGearModel) -> DriveParams:
 def resolution_rad(theta: np.ndarray) -> float:
     """Smallest step between consecutive readings that is clearly above rounding (the encoder
     quantum of a quantized log; tiny for a continuous one)."""
-    d = np.abs(np.diff(theta))
-    d = d[d > 1e-9 * max(float(np.max(np.abs(theta))), 1e-12)]
+    d = reading_changes(theta)
     if not d.size:
         return 0.0
     q = float(np.min(d))
-    ratio = d / q
-    on_grid = np.mean(np.abs(ratio - np.round(ratio)) < 0.01)
-    return q if on_grid > 0.95 else float(np.percentile(d, 1))
+    return q if on_grid_share(d, q) > 0.95 else float(np.percentile(d, 1))
 
 
 def speed_window(theta: np.ndarray) -> int:

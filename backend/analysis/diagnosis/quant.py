@@ -12,20 +12,31 @@ ON_GRID = 0.95
 MIN_CHANGES = 20
 
 
+def reading_changes(pos: np.ndarray, runs=None) -> np.ndarray:
+    """|changes| between consecutive readings inside each run (``runs``: (start, end) pairs, the
+    whole log by default), those clearly above floating-point rounding."""
+    runs = runs or [(0, len(pos))]
+    d = np.concatenate([np.abs(np.diff(pos[a:b])) for a, b in runs])
+    return d[d > 1e-9 * max(float(np.max(np.abs(pos))), 1e-12)]
+
+
+def on_grid_share(d: np.ndarray, q: float) -> float:
+    """Share of the changes ``d`` that are integer multiples of ``q`` (within 1 % of q)."""
+    ratio = d / q
+    return float(np.mean(np.abs(ratio - np.round(ratio)) < 0.01))
+
+
 def quantization_evidence(pos: np.ndarray, runs, gear_ratio: float | None = None,
                           unit: str = "rad") -> dict[str, float | str]:
-    d = np.concatenate([np.abs(np.diff(pos[a:b])) for a, b in runs])
-    scale = max(float(np.max(np.abs(pos))), 1e-12)
-    d = d[d > 1e-9 * scale]
+    d = reading_changes(pos, runs)
     if d.size < MIN_CHANGES:
         return {"found": "no", "reason": "too few changes of the reading"}
     q = float(np.min(d))
-    ratio = d / q
-    on = float(np.mean(np.abs(ratio - np.round(ratio)) < 0.01))
+    on = on_grid_share(d, q)
     if on < ON_GRID:
         q = float(np.percentile(d, 1))
-        ratio = d / q
-        on = float(np.mean(np.abs(ratio - np.round(ratio)) < 0.01))
+        on = on_grid_share(d, q)
+    ratio = d / q
     out: dict[str, float | str] = {f"step_{unit}": q, "on_grid_fraction": on, "n_changes": float(d.size),
                                    "single_step_fraction": float(np.mean(np.round(ratio) == 1))}
     found = on >= ON_GRID
