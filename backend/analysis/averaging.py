@@ -155,6 +155,11 @@ def window_uncertainty(v_mm: ArrayLike, window_s: float, rule: AveragingRule) ->
     return MeanEstimate(est.mean_mm, est.spread_mm, est.n, n_eff, bound)
 
 
+def _result_parts(est: MeanEstimate, f: float, rule: AveragingRule) -> dict:
+    """What the job's result redoes u from (``MeanEstimate.white_var_mm2`` and the rest)."""
+    return {"white_var_mm2": rule.white_noise_mm**2 / est.n, "ou_factor": f, "white_only": _white_only(est, rule)}
+
+
 def reported_uncertainty(v_mm: ArrayLike, window_s: float, rule: AveragingRule) -> MeanEstimate:
     """The window's standard uncertainty as reported (the budget's repeatability input).
 
@@ -172,11 +177,12 @@ def reported_uncertainty(v_mm: ArrayLike, window_s: float, rule: AveragingRule) 
     ``white_only`` (the chi-square test), with which the job's result redoes u from the job's
     final wander evidence (backend/jobs/results.py ``point_inputs``).
     """
-    est = mean_with_uncertainty(v_mm)
     f = ou_mean_variance_factor(window_s, rule.assumed_correlation_s)
-    parts = {"white_var_mm2": rule.white_noise_mm**2 / est.n, "ou_factor": f, "white_only": _white_only(est, rule)}
-    if rule.correlated_estimate_mm2 is None:
-        return replace(window_uncertainty(v_mm, window_s, rule), **parts)
+    if rule.correlated_estimate_mm2 is None:  # its spread and n are the readings' (one n_eff computed)
+        closed = window_uncertainty(v_mm, window_s, rule)
+        return replace(closed, **_result_parts(closed, f, rule))
+    est = mean_with_uncertainty(v_mm)
+    parts = _result_parts(est, f, rule)
     own = max(est.spread_mm**2 - rule.white_noise_mm**2, 0.0) / max(1.0 - f, 1e-3)
     if not parts["white_only"] and own > rule.correlated_estimate_mm2:  # the floor changed: the window's own data
         u2 = rule.white_noise_mm**2 / est.n + own * f

@@ -269,6 +269,7 @@ def monte_carlo_flatness(evaluate: Callable[[NDArray], float], height_mm: ArrayL
     draws = np.empty(n_samples)
     mix, wmix = budget.placement_mix, budget.wander_mix
     var = sum(v ** 2 for k, v in normal.items() if mix is None or k != "placement")  # what no mixture draws
+    c_mean = float(np.mean(wmix[1])) if wmix is not None else 0.0  # the mean C the repeatability already counts
     for k in range(n_samples):
         if mix is not None or wmix is not None:
             var_k = var
@@ -276,7 +277,7 @@ def monte_carlo_flatness(evaluate: Callable[[NDArray], float], height_mm: ArrayL
                 c = mix[2][rng.integers(mix[2].size)]
                 var_k = var_k + mix[0] ** 2 + (c * mix[1]) ** 2
             if wmix is not None:  # this draw's wander variance, one for the job (``PointBudget.wander_mix``)
-                dc = wmix[1][rng.integers(wmix[1].size)] - float(np.mean(wmix[1]))
+                dc = wmix[1][rng.integers(wmix[1].size)] - c_mean
                 var_k = np.maximum(var_k + dc * wmix[0], 0.0)
             u = np.sqrt(var_k)
         hk = h + u * rng.standard_normal(h.size) + budget.psd_scale_u * rng.standard_normal() * centred
