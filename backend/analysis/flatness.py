@@ -286,7 +286,8 @@ def _zone_basis(rows: NDArray, x: NDArray, y: NDArray, h: NDArray, mz: MinimumZo
     return active, v0, np.linalg.pinv(np.column_stack([rows[active], upper])), h[active]
 
 
-def minimum_zone_width_fn(x_mm: ArrayLike, y_mm: ArrayLike, height_mm: ArrayLike) -> Callable[[NDArray], float]:
+def minimum_zone_width_fn(x_mm: ArrayLike, y_mm: ArrayLike, height_mm: ArrayLike,
+                          mz: MinimumZone | None = None) -> Callable[[NDArray], float]:
     """hk -> minimum-zone width of heights hk at the same points, for the Monte Carlo's thousand
     draws near height_mm. Exact, not an approximation: the heights enter the LP only in its
     right-hand side, so the dual solution of an optimal basis (the LP duals, non-zero on the contact
@@ -296,12 +297,13 @@ def minimum_zone_width_fn(x_mm: ArrayLike, y_mm: ArrayLike, height_mm: ArrayLike
     contact equations); if that zone holds every point, complementary slackness with the same duals
     proves it optimal. The bases tried are the one at height_mm and those of the draws that went to
     the LP (up to ``MAX_BASES``, the last one that served first): near a tie of two contact sets
-    (a clean floor's 3 x 3 grid) half of the draws change the contacts, but among a few sets."""
+    (a clean floor's 3 x 3 grid) half of the draws change the contacts, but among a few sets.
+    ``mz``: the zone of height_mm if the caller has it (its contact tolerance does not matter here)."""
     x, y, h = _points(x_mm, y_mm, height_mm)
     A, _, _ = _centred_design(x, y)
     s = max(float(np.ptp(x)), float(np.ptp(y))) / 2.0
     rows = np.column_stack([A[:, 0] / s, A[:, 1] / s, np.ones(x.size)])
-    first = _zone_basis(rows, x, y, h, fit_minimum_zone(x, y, h))
+    first = _zone_basis(rows, x, y, h, mz if mz is not None else fit_minimum_zone(x, y, h))
     bases = [] if first is None else [first]
 
     def width(hk: NDArray) -> float:
@@ -328,10 +330,12 @@ def minimum_zone_width_fn(x_mm: ArrayLike, y_mm: ArrayLike, height_mm: ArrayLike
 
 
 def _reference_fit(
-    x: NDArray, y: NDArray, h: NDArray, reference: str, ref_points: Sequence[int] | None, tol_mm: float
+    x: NDArray, y: NDArray, h: NDArray, reference: str, ref_points: Sequence[int] | None, tol_mm: float,
+    mz: MinimumZone | None = None,
 ) -> tuple[Plane, NDArray, tuple[int, ...], tuple[int, ...]]:
+    """(plane, deviations, upper and lower contacts); ``mz``: the minimum zone of h fitted with tol_mm."""
     if reference == "minimum-zone":
-        mz = fit_minimum_zone(x, y, h, contact_tol_mm=tol_mm)
+        mz = mz if mz is not None else fit_minimum_zone(x, y, h, contact_tol_mm=tol_mm)
         return mz.plane, mz.deviations_mm, mz.upper_contact_points, mz.lower_contact_points
     if reference == "least-squares":
         plane = fit_least_squares_plane(x, y, h)
@@ -357,10 +361,11 @@ def _projector(x: NDArray, y: NDArray, reference: str, ref_points: Sequence[int]
 
 
 def flatness_sensitivity(x: NDArray, y: NDArray, h: NDArray, reference: str,
-                         ref_points: Sequence[int] | None) -> NDArray:
-    """g = d(flatness)/d(height_i): LP duals for the minimum zone, max-min rows otherwise."""
+                         ref_points: Sequence[int] | None, mz: MinimumZone | None = None) -> NDArray:
+    """g = d(flatness)/d(height_i): LP duals for the minimum zone (``mz`` if the caller has it),
+    max-min rows otherwise."""
     if reference == "minimum-zone":
-        return fit_minimum_zone(x, y, h).height_sensitivity
+        return (mz if mz is not None else fit_minimum_zone(x, y, h)).height_sensitivity
     R = _projector(x, y, reference, ref_points)
     d = R @ h
     return R[int(np.argmax(d))] - R[int(np.argmin(d))]
@@ -436,7 +441,9 @@ def evaluate_flatness(
     for name, t in (("tolerance_mm", tolerance_mm), ("point_tolerance_mm", point_tolerance_mm)):
         if t is not None and not (np.isfinite(t) and t >= 0):
             raise ValueError(f"{name} must be finite and >= 0, got {t}")
-    plane, d, upper, lower = _reference_fit(x, y, h, reference, ref_points, contact_tol_mm)
+    # the minimum zone's LP solved once: the reference, the Monte Carlo's first basis, the sensitivity
+    mz = fit_minimum_zone(x, y, h, contact_tol_mm=contact_tol_mm) if reference == "minimum-zone" else None
+    plane, d, upper, lower = _reference_fit(x, y, h, reference, ref_points, contact_tol_mm, mz)
     flatness = float(np.ptp(d))
     refs = None if reference != "three-point" else tuple(int(i) for i in ref_points)  # type: ignore[union-attr]
     flat_ok = None if tolerance_mm is None else bool(flatness <= tolerance_mm + PASS_SLACK_MM)
@@ -453,9 +460,9 @@ def evaluate_flatness(
             return float(np.ptp(_reference_fit(x, y, hk, reference, refs, 0.0)[1]))
 
         if reference == "minimum-zone":  # the same LP, solved from its optimal basis where that holds
-            flatness_of = minimum_zone_width_fn(x, y, h)
+            flatness_of = minimum_zone_width_fn(x, y, h, mz)
 
-        mc = monte_carlo_flatness(flatness_of, h, budget, flatness_sensitivity(x, y, h, reference, refs),
+        mc = monte_carlo_flatness(flatness_of, h, budget, flatness_sensitivity(x, y, h, reference, refs, mz),
                                   n_samples=n_samples, seed=seed)
         u_flat, uncertainty_method = mc.u_mm, "monte-carlo"
         extra = {"expanded_mm": mc.expanded_mm, "coverage_interval_mm": mc.coverage_interval_mm,
