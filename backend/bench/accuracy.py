@@ -244,19 +244,25 @@ def ratio_interval(err_mm: np.ndarray, big_u_mm: np.ndarray, resamples: int = 40
     return [float(v) for v in np.percentile(ratios, [2.5, 97.5])]
 
 
+def coverage_figures(err_mm: np.ndarray, big_u_mm: np.ndarray) -> dict:
+    """Coverage (|error| <= U) with its Wilson interval, rms error, median U and their ratio."""
+    n = err_mm.size
+    k = int(np.sum(np.abs(err_mm) <= big_u_mm))
+    rms = float(np.sqrt(np.mean(err_mm**2))) if n else math.nan
+    med_u = float(np.median(big_u_mm)) if n else math.nan
+    return {"coverage": k / n if n else math.nan, "coverage_ci95": list(wilson_interval(k, n)),
+            "rms_error_mm": rms, "median_expanded_uncertainty_mm": med_u,
+            "ratio_u_to_rms": med_u / rms if rms > 0 else math.inf}
+
+
 def summarize(rows: list[dict], floor_name: str, seed: int) -> dict:
     done = [r for r in rows if not r["failed"]]
     err = np.array([r["error_mm"] for r in done])
     big_u = np.array([r["expanded_mm"] for r in done])
-    k = sum(r["covered"] for r in done)
-    rms = float(np.sqrt(np.mean(err**2))) if done else math.nan
-    med_u = float(np.median(big_u)) if done else math.nan
     terms = sorted({t for r in done for t in r["budget"]})
     s = SETUPS[floor_name]
     return {
-        "coverage": k / len(done) if done else math.nan, "coverage_ci95": list(wilson_interval(k, len(done))),
-        "rms_error_mm": rms, "median_expanded_uncertainty_mm": med_u,
-        "ratio_u_to_rms": med_u / rms if rms > 0 else math.inf,
+        **coverage_figures(err, big_u),
         "ratio_u_to_rms_ci95": ratio_interval(err, big_u) if done else [math.nan, math.nan],
         "interval_coverage": float(np.mean([r["in_interval"] for r in done])) if done else math.nan,
         "mean_error_mm": float(np.mean(err)) if done else math.nan,
@@ -293,10 +299,5 @@ def run(floor: str = "factory", jobs: int = 50, seed: int = 1, workers: int = 1,
 def summarize_stored_u(rows: list[dict]) -> dict:
     """Coverage and U / rms of the same jobs without their final wander evidence (``--stored-u``)."""
     done = [r["stored_u"] for r in rows if not r["failed"]]
-    err = np.array([r["error_mm"] for r in done])
-    big_u = np.array([r["expanded_mm"] for r in done])
-    k = int(np.sum(np.abs(err) <= big_u))
-    rms = float(np.sqrt(np.mean(err**2))) if done else math.nan
-    med_u = float(np.median(big_u)) if done else math.nan
-    return {"coverage": k / len(done) if done else math.nan, "coverage_ci95": list(wilson_interval(k, len(done))),
-            "median_expanded_uncertainty_mm": med_u, "ratio_u_to_rms": med_u / rms if rms > 0 else math.inf}
+    figs = coverage_figures(np.array([r["error_mm"] for r in done]), np.array([r["expanded_mm"] for r in done]))
+    return {k: v for k, v in figs.items() if k != "rms_error_mm"}  # the same errors as the main figure
