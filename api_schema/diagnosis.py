@@ -200,6 +200,9 @@ class DiagnosisReport(BaseModel):
                                 "against the (refitted) nominal model")
     quantization: dict[str, float | str] = Field(default_factory=dict, description="reading grid of the position "
                                                  "signal: step, counts per turn, evidence")
+    cogging: dict[str, float | str] = Field(default_factory=dict, description="detent torque read off the torque "
+                                            "balance (dc_motor_gear): fitted on the fit blocks, tested on the "
+                                            "held-out choice blocks; period count, amplitude, evidence")
     drive_refit: dict[str, float] = Field(default_factory=dict, description="the drive's own parameters "
                                           "refitted within the model file's tolerance (dc_motor_gear)")
     drive_uncertainty: dict[str, float] = Field(default_factory=dict, description="1-sigma of drive_refit")

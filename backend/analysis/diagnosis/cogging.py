@@ -88,17 +88,18 @@ def slow_share(theta_head: np.ndarray, gear_ratio: float, dt_s: float, periods: 
     return float(np.mean(moving & (np.abs(w) < crawl_speed_rad_s(dt_s, periods))))
 
 
-def periodogram(data, drive, ranges: list[tuple[int, int]], runs: list[tuple[int, int]] | None = None,
-                max_periods: int = MAX_PERIODS) -> list[tuple[float, int, float, float]]:
-    """(share of the weighted torque residual removed, p, amplitude_nm, phase_rad) per period count
-    p = 1 .. ``max_periods`` whose cogging the angle reading resolves, from the samples of
-    ``ranges`` (each cut at run boundaries; the filters never cross one), best first. Empty when
-    the log has no current or too few slow moving samples."""
-    if not getattr(data, "has_current", True):
-        return []
+def torque_rows(data, drive, ranges: list[tuple[int, int]], runs: list[tuple[int, int]] | None = None,
+                cluster_s: float = 0.05):
+    """(theta_m, w_m, dw_m/dt, i, y, cluster) over the samples of ``ranges``, each cut at run
+    boundaries (the Savitzky-Golay filters never cross one; their extrapolated edge samples are
+    left out): y = J dw/dt + b w - K_T i is the motor torque the drive model leaves unexplained
+    (J dw/dt = K_T i - b w + T_ext, so y = T_ext: cogging minus friction). ``cluster`` numbers
+    consecutive stretches of ``cluster_s`` (for errors robust to the residual's correlation in
+    time). None when no range holds enough samples."""
     n = drive.gear_ratio
     run_list = runs or [(0, len(data.theta_rad))]
-    cols = []
+    per = max(int(round(cluster_s / data.dt_s)), 1)
+    cols, cid, c0 = [], [], 0
     for a, b in ranges:
         for ra, rb in run_list:
             x, y = max(a, ra), min(b, rb)
@@ -109,10 +110,28 @@ def periodogram(data, drive, ranges: list[tuple[int, int]], runs: list[tuple[int
             acc = savgol_filter(th, WINDOW, ORDER, deriv=2, delta=data.dt_s)
             h = WINDOW // 2  # the filters' edge samples are extrapolated: left out
             cols.append(np.column_stack([th, w, acc, data.current_a[x:y]])[h:-h])
+            cid.append(c0 + np.arange(len(cols[-1])) // per)
+            c0 = int(cid[-1][-1]) + 1
     if not cols:
-        return []
+        return None
     th, w, acc, i = np.concatenate(cols).T
     y = drive.inertia_kg_m2 * acc + drive.viscous_damping_nm_s_per_rad * w - drive.torque_constant_nm_per_a * i
+    return th, w, acc, i, y, np.concatenate(cid)
+
+
+def periodogram(data, drive, ranges: list[tuple[int, int]], runs: list[tuple[int, int]] | None = None,
+                max_periods: int = MAX_PERIODS) -> list[tuple[float, int, float, float]]:
+    """(share of the weighted torque residual removed, p, amplitude_nm, phase_rad) per period count
+    p = 1 .. ``max_periods`` whose cogging the angle reading resolves, from the samples of
+    ``ranges`` (each cut at run boundaries; the filters never cross one), best first. Empty when
+    the log has no current or too few slow moving samples."""
+    if not getattr(data, "has_current", True):
+        return []
+    rows = torque_rows(data, drive, ranges, runs)
+    if rows is None:
+        return []
+    th, w, acc, _i, y, _c = rows
+    n = drive.gear_ratio
     moving = np.abs(w) > 0.01 * max(float(np.percentile(np.abs(w), 99)), 1e-12)
     step = _reading_step(data.theta_rad) * n
     wc = 2 * np.pi * CUTOFF_SHARE / data.dt_s

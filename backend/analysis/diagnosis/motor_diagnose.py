@@ -12,6 +12,7 @@ from sim.effects import CATALOG
 
 from . import gap as G
 from .cogging import crawl_speed_rad_s, slow_share
+from .detent import detent_evidence
 from .motor import MotorData, Predictor, combined_error, drive_from_model, scored_indices, segment_starts, smooth_speed
 from .motor_fit import DRIVE_KEYS, EffectFitter, refit_drive
 from .quant import quantization_evidence
@@ -289,6 +290,16 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
         # read off the grid, whether or not it moves the error (a fine grid barely does)
         found = [*found, "encoder_quantization"]
         explained = explained or len(found) == 1
+    # a detent torque read off the torque balance (fitted on the fit blocks, tested on the choice
+    # blocks): found with that evidence when the short-horizon predictions, rough in the detent's
+    # phase, do not show it significantly (detent.py)
+    detent = detent_evidence(fit_pred.data, fit_ranges, sd, score_ranges, base_drive) if not speed_only else \
+        {"found": "no", "reason": "no position readings (speed_column): the angle is the speed's integral"}
+    if detent.get("found") == "yes" and "cogging_torque" not in found:
+        found = [*found, "cogging_torque"]
+        explained = explained or len(found) == 1
+        warnings.append("cogging_torque found from the torque balance on held-out blocks (report.cogging), not "
+                            "from a significant gain of the short-horizon predictions: " + str(detent["evidence"]))
     found_fx = pair_fx.get(tuple(found[:2]), fits[found[0]].effects if found else ())
     score_pred.drive = pair_drive.get(tuple(found[:2]), fits[found[0]].drive if found else base_drive) or base_drive
     drive_refit = {k: getattr(score_pred.drive, k) for k in DRIVE_KEYS}
@@ -337,7 +348,7 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
         reference={"refitted_nominal_error": eb, "best_single_gain_over_refit": 1 - ranked[0].error_after / eb},
         drive_refit=drive_refit,
         drive_uncertainty=drive_unc,
-        quantization=quant)
+        quantization=quant, cogging=detent)
     plot_data = dict(kind="dc_motor_gear", t_s=sd.t_s[idx], speed=speed[idx], idx=idx,
                      before={"theta_rad": r0t, "current_a": r0i}, after={"theta_rad": fin[0], "current_a": fin[1]},
                      found=found, scales={"theta_rad": score_pred.scale_theta_rad,

@@ -1,0 +1,149 @@
+"""Cogging found from the torque balance on held-out blocks (issue 12, sixth session).
+
+The short-horizon predictor is a poor judge of cogging: where the motor is caught in a detent or
+just escapes one, a 0.1 s prediction's error depends sharply on the detent's phase and amplitude
+(an amplitude 15 % low lets the predicted motor escape where the real one is held), so the
+prediction error is rough in the cogging's parameters, its minimum on the fit blocks is not at
+the true detent torque, and a detent torque with a second or third harmonic (every real one has
+them) is fitted with a wrong phase. Measured on bench 460/13 (cogging alone, second harmonic
+0.17): the true detent torque removes 79 % of the choice blocks' prediction error, the fitted one
+32 %, with t = 1.0 (not significant); without the harmonic in the generator the fit finds it.
+
+The torque balance is local in time and needs no prediction. At each sample
+y = J dw/dt + b w - K_T i (``cogging.torque_rows``) is the torque the drive model leaves
+unexplained, T_cog(theta_m) minus friction (J dw/dt = K_T i - b w + T_cog - T_fric, the
+kernel's motor equation). The test:
+
+1. on the **fit blocks**, per period count p (the angle reading must place the motor within a
+   quarter period), a weighted least squares of y on nuisance columns [dw/dt, w, sgn w, 1] (a
+   wrong inertia, viscous or Coulomb friction, a current offset) and a Fourier series of
+   harmonics 1-3 of p theta_m; the p whose series removes the largest share of the weighted
+   residual is chosen, with its coefficients: a detent torque T_hat(theta_m);
+2. on the **choice blocks** (never seen by step 1), y is regressed on the same nuisance columns
+   (refitted there) and beta T_hat(theta_m): a real detent torque repeats with the motor angle, so
+   beta is near 1; a chance fit of step 1 (noise, friction, a speed-dependent error aliased onto
+   one period) does not carry to other blocks, and beta is near 0. Its standard error is
+   cluster-robust over stretches of 0.05 s (the residual is correlated in time).
+
+Weights as in ``cogging.periodogram``: moving samples only (at standstill the torque can be
+anything inside the static band) and 1 / (1 + (p w / w_c)^2) (the ripple at p w must lie in the
+derivative filter's pass band, where inertia does not filter it out of the measured acceleration).
+
+Cogging is found when step 1's share is at least ``MIN_SHARE``, beta lies in ``BETA_RANGE`` and
+its t is at least ``MIN_T`` (thresholds set on the tuning seeds 460-462 and 560-562, where they
+separate the 11 cogging cases that the torque balance can see from the 97 others; checked for
+false alarms on 440-442, 450-452, 540-542, 550-552). It is then reported as found with that
+evidence, like an encoder grid, whether or not it moves the prediction error.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .cogging import CUTOFF_SHARE, MAX_PERIODS, MIN_WEIGHT, _reading_step, torque_rows
+
+HARMONICS = 3
+MIN_SHARE = 0.3
+BETA_RANGE = (0.5, 2.0)
+MIN_T = 4.0
+CLUSTER_S = 0.05
+
+
+def _weights(w: np.ndarray, p: int, dt_s: float) -> np.ndarray:
+    moving = np.abs(w) > 0.01 * max(float(np.percentile(np.abs(w), 99)), 1e-12)
+    return moving / (1.0 + (p * w / (2 * np.pi * CUTOFF_SHARE / dt_s)) ** 2)
+
+
+def _series(th: np.ndarray, p: int) -> np.ndarray:
+    return np.column_stack([f(h * p * th) for h in range(1, HARMONICS + 1) for f in (np.sin, np.cos)])
+
+
+def _nuisance(w: np.ndarray, acc: np.ndarray) -> np.ndarray:
+    return np.column_stack([acc, w, np.sign(w), np.ones_like(w)])
+
+
+def _choose(rows, dt_s: float, step_motor_rad: float):
+    """Step 1 on the fit blocks: (share, p, Fourier coefficients) of the best period count."""
+    th, w, acc, _i, y, _c = rows
+    best = None
+    for p in range(1, MAX_PERIODS + 1):
+        if p * step_motor_rad > 0.5 * np.pi:  # the reading cannot place the motor within a quarter period
+            break
+        wt = _weights(w, p, dt_s)
+        if wt.sum() < MIN_WEIGHT:
+            continue
+        sw = np.sqrt(wt)
+        a0, yy = _nuisance(w, acc) * sw[:, None], y * sw
+        r0 = yy - a0 @ np.linalg.lstsq(a0, yy, rcond=None)[0]
+        a1 = np.column_stack([_nuisance(w, acc), _series(th, p)]) * sw[:, None]
+        c = np.linalg.lstsq(a1, yy, rcond=None)[0]
+        r1 = yy - a1 @ c
+        ss0 = float(r0 @ r0)
+        if ss0 <= 0:
+            continue
+        share = 1.0 - float(r1 @ r1) / ss0
+        if best is None or share > best[0]:
+            best = (share, p, c[4:])
+    return best
+
+
+def _held_out(rows, p: int, coef: np.ndarray, dt_s: float) -> dict[str, float] | None:
+    """Step 2 on the choice blocks: beta of the fixed detent torque, its cluster-robust t, and the
+    share of the weighted residual it removes there."""
+    th, w, acc, _i, y, cid = rows
+    wt = _weights(w, p, dt_s)
+    if wt.sum() < MIN_WEIGHT:
+        return None
+    sw = np.sqrt(wt)
+    x = np.column_stack([_nuisance(w, acc), _series(th, p) @ coef]) * sw[:, None]
+    yy = y * sw
+    sc = np.sqrt(np.mean(x**2, axis=0))
+    sc[sc == 0] = 1.0
+    xs = x / sc  # columns of like size: the torque is ~1e-4 N m, the acceleration ~1e5 rad/s^2
+    bs = np.linalg.lstsq(xs, yy, rcond=None)[0]
+    r = yy - xs @ bs
+    r0 = yy - xs[:, :-1] @ np.linalg.lstsq(xs[:, :-1], yy, rcond=None)[0]
+    bread = np.linalg.pinv(xs.T @ xs)
+    meat = np.zeros((xs.shape[1], xs.shape[1]))
+    for g in np.unique(cid[wt > 0]):
+        m = cid == g
+        v = xs[m].T @ r[m]
+        meat += np.outer(v, v)
+    cov = bread @ meat @ bread
+    beta = float(bs[-1] / sc[-1])
+    se = float(np.sqrt(max(cov[-1, -1], 1e-300)) / sc[-1])
+    return {"beta": beta, "t": beta / se, "share_choice": 1.0 - float(r @ r) / max(float(r0 @ r0), 1e-300),
+            "clusters": float(len(np.unique(cid[wt > 0])))}
+
+
+def detent_evidence(fit_data, fit_ranges, score_data, score_ranges, drive) -> dict[str, float | str]:
+    """Whether the log shows a detent torque (module docstring): ``found`` "yes" / "no", with the
+    period count, the fundamental's amplitude and phase (T = A sin(p theta_m + phase), the sign of
+    sim/effects.py ``CoggingTorque``), the two steps' figures and a sentence of evidence."""
+    if not (getattr(fit_data, "has_current", True) and getattr(score_data, "has_current", True)):
+        return {"found": "no", "reason": "needs current_a: the torque balance reads the motor torque from the current"}
+    fit_rows = torque_rows(fit_data, drive, fit_ranges, fit_data.run_ranges, CLUSTER_S)
+    score_rows = torque_rows(score_data, drive, score_ranges, score_data.run_ranges, CLUSTER_S)
+    if fit_rows is None or score_rows is None:
+        return {"found": "no", "reason": "blocks too short for the torque balance"}
+    step = _reading_step(fit_data.theta_rad) * drive.gear_ratio
+    chosen = _choose(fit_rows, fit_data.dt_s, step)
+    if chosen is None:
+        return {"found": "no", "reason": "too few slow moving samples, or an angle reading too coarse to place the "
+                                         "motor within a quarter of a detent period"}
+    share, p, coef = chosen
+    held = _held_out(score_rows, p, coef, score_data.dt_s)
+    if held is None:
+        return {"found": "no", "reason": "too few slow moving samples in the held-out blocks", "periods_per_rev": p,
+                "share_fit": share}
+    lo, hi = BETA_RANGE
+    found = share >= MIN_SHARE and lo <= held["beta"] <= hi and held["t"] >= MIN_T
+    out: dict[str, float | str] = {
+        "found": "yes" if found else "no", "periods_per_rev": float(p), "amplitude_nm": float(np.hypot(*coef[:2])),
+        "phase_rad": float(np.arctan2(coef[1], coef[0])), "share_fit": share, **held}
+    out["evidence"] = (
+        f"the torque-balance residual repeats {p} times per motor turn: a detent torque fitted on the fit blocks "
+        f"(harmonics 1-{HARMONICS}, {100 * share:.0f} % of their slow-motion residual) predicts the held-out choice "
+        f"blocks' residual with scale {held['beta']:.2f} (t = {held['t']:.1f} over {int(held['clusters'])} stretches "
+        f"of {CLUSTER_S:g} s; found when share >= {MIN_SHARE:g}, scale in [{lo:g}, {hi:g}], t >= {MIN_T:g})")
+    return out

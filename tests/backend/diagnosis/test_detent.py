@@ -1,0 +1,77 @@
+"""Cogging found from the torque balance on held-out blocks (detent.detent_evidence): fitted on one
+part of a log of the independent gear_plant (its own integrator, a compliant gear, a third
+harmonic), tested on another; not found without a detent torque, with friction or an
+angle-independent disturbance outside the catalog, nor when the held-out part has no cogging."""
+
+import numpy as np
+import pytest
+
+from backend.analysis.diagnosis import gear_plant as GP
+from backend.analysis.diagnosis.detent import detent_evidence
+from backend.analysis.diagnosis.logio import log_from_arrays, parse_model
+from backend.analysis.diagnosis.motor import MotorData, drive_from_model
+
+COG = {"torque_nm": 2.0e-4, "per_rev": 7, "phase": 2.0, "third": 0.15}
+
+
+def _data(effects: dict, seed: int = 3, duration_s: float = 4.0) -> tuple[MotorData, object]:
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(duration_s / GP.DT_S)) * GP.DT_S
+    # slow sines through zero and a few steps: the motor crawls at each crossing
+    u = 1.3 * np.sin(2 * np.pi * 0.7 * t) + 0.8 * np.sign(np.sin(2 * np.pi * 1.3 * t + 0.4))
+    drive = GP.true_drive(rng, spread=0.05)
+    log = GP.simulate(u, drive, effects, rng, current_noise_a=0.003)
+    data = MotorData.from_log(log_from_arrays(log, source="gear"))
+    return data, drive_from_model(parse_model(GP.model_doc()))
+
+
+def _halves(data):
+    n = len(data)
+    return [(0, n // 2)], [(n // 2, n)]
+
+
+def test_a_detent_torque_fitted_on_one_half_predicts_the_other():
+    data, drive = _data({"cogging_torque": COG})
+    fit, held = _halves(data)
+    ev = detent_evidence(data, fit, data, held, drive)
+    assert ev["found"] == "yes", ev
+    assert ev["periods_per_rev"] == COG["per_rev"]
+    assert 0.5 < ev["beta"] < 2.0 and ev["t"] > 4.0
+    # gear_plant subtracts its detent torque, the kernel's convention adds A sin(p theta + phase)
+    assert np.angle(np.exp(1j * (ev["phase_rad"] - COG["phase"] - np.pi))) == pytest.approx(0.0, abs=0.6)
+    assert "repeats 7 times per motor turn" in ev["evidence"]
+
+
+@pytest.mark.parametrize("effects", [
+    {},
+    {"coulomb_friction": {"level_nm": 3e-4}},
+    {"stribeck_friction": {"kinetic_nm": 1.5e-4, "breakaway_ratio": 3.0, "decay_rad_s": 40.0, "extra_viscous": 0.1}},
+    {"external_torque": {"torque_nm": 8e-4, "hz": (6.3, 15.1)}},
+], ids=["nominal", "coulomb", "stribeck", "external_torque"])
+def test_no_detent_torque_is_found_without_one(effects):
+    data, drive = _data(effects)
+    fit, held = _halves(data)
+    ev = detent_evidence(data, fit, data, held, drive)
+    assert ev["found"] == "no", ev
+
+
+def test_a_detent_torque_that_does_not_carry_to_the_held_out_data_is_not_found():
+    """The held-out step is what decides: fitted on a log with cogging, tested on one without."""
+    with_cog, drive = _data({"cogging_torque": COG})
+    without, _ = _data({}, seed=4)
+    fit, _ = _halves(with_cog)
+    _, held = _halves(without)
+    assert detent_evidence(with_cog, fit, with_cog, fit, drive)["found"] == "yes"  # in-sample it looks real
+    ev = detent_evidence(with_cog, fit, without, held, drive)
+    assert ev["found"] == "no" and abs(ev["beta"]) < 0.5, ev
+
+
+def test_without_current_or_with_a_coarse_encoder_nothing_is_read():
+    data, drive = _data({"cogging_torque": COG}, duration_s=2.0)
+    fit, held = _halves(data)
+    data.has_current = False
+    ev = detent_evidence(data, fit, data, held, drive)
+    assert ev["found"] == "no" and "current_a" in ev["reason"]
+    coarse, drive = _data({"cogging_torque": COG, "encoder_quantization": {"counts": 64}}, duration_s=2.0)
+    ev = detent_evidence(coarse, fit, coarse, held, drive)
+    assert ev["found"] == "no" and "coarse" in ev["reason"]
