@@ -228,6 +228,7 @@ class BenchmarkCase(BaseModel):
     significance: float = Field(default=0.0, description="its paired t over choice segments")
     excitation: str
     current_noise_a: float
+    error: str = Field(default="", description="why the diagnosis refused this case's log (counted as a miss)")
 
 
 class Rate(BaseModel):

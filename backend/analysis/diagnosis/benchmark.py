@@ -86,15 +86,20 @@ def run_case(args) -> BenchmarkCase:
     index, seed, names, duration_s, generator = (*args, "bench")[:5]
     G = GENERATORS[generator]
     log, effects, drive, kinds, noise_a = make_case(index, seed, names, duration_s, generator)
-    rep = diagnose(log, G.model_doc(), nested=True)
     truth = list(names)
-    top1 = rep.found[0] if rep.found else "nothing"
-    correct = (top1 == truth[0]) if len(truth) == 1 else set(truth) <= set(rep.found)
-    spurious = sorted(set(rep.found) - set(truth))
     params: dict[str, dict[str, float | str]] = {k: dict(v) for k, v in effects.items()}
     params["drive_off_nominal"] = {k: drive[k] / G.DATASHEET[k] for k in
                                    ("resistance_ohm", "torque_constant_nm_per_a", "inertia_kg_m2",
                                     "viscous_damping_nm_s_per_rad")}
+    try:
+        rep = diagnose(log, G.model_doc(), nested=True)
+    except ValueError as exc:  # a refused log is a miss of the diagnosis, not the end of the benchmark
+        return BenchmarkCase(index=index, seed=seed, true_effects=truth, true_params=params, found=[],
+                             top1="nothing", correct=False, spurious=[], shrink=0.0, excitation=kinds,
+                             current_noise_a=noise_a, error=str(exc))
+    top1 = rep.found[0] if rep.found else "nothing"
+    correct = (top1 == truth[0]) if len(truth) == 1 else set(truth) <= set(rep.found)
+    spurious = sorted(set(rep.found) - set(truth))
     return BenchmarkCase(index=index, seed=seed, true_effects=truth, true_params=params, found=rep.found,
                          top1=top1, correct=bool(correct), spurious=spurious,
                          shrink=float(rep.shrink_test if rep.shrink_test is not None else 0.0),
@@ -128,7 +133,8 @@ def run_benchmark(cases: int = 40, seeds: tuple[int, ...] = (100, 101, 102), wor
         done[0] += 1
         progress(f"diagnose-benchmark: {done[0]}/{len(jobs)} seed {r.seed} case {r.index} "
                  f"true={'+'.join(r.true_effects)} found={'+'.join(r.found) or 'nothing'} "
-                 f"{'ok' if r.correct else 'MISS'} spurious={'+'.join(r.spurious) or '-'} shrink_test={r.shrink:.3f}")
+                 f"{'ok' if r.correct else 'MISS'} spurious={'+'.join(r.spurious) or '-'} shrink_test={r.shrink:.3f}"
+                 + (f" REFUSED: {r.error}" if r.error else ""))
 
     results = run_jobs(run_case, jobs, workers=workers, cluster=cluster, on_result=tell)
     per_seed = [_score([r for r in results if r.seed == s], s) for s in seeds]

@@ -30,10 +30,11 @@ anything inside the static band) and 1 / (1 + (p w / w_c)^2) (the ripple at p w 
 derivative filter's pass band, where inertia does not filter it out of the measured acceleration).
 
 Cogging is found when step 1's share is at least ``MIN_SHARE``, beta lies in ``BETA_RANGE`` and
-its t is at least ``MIN_T`` (thresholds set on the tuning seeds 460-462 and 560-562, where they
-separate the 11 cogging cases that the torque balance can see from the 97 others; checked for
-false alarms on 440-442, 450-452, 540-542, 550-552). It is then reported as found with that
-evidence, like an encoder grid, whether or not it moves the prediction error.
+its t is at least ``MIN_T``. Thresholds set on seeds 460-462 and 560-562 (tuning seeds since): with
+the model file's drive they find 7 of those seeds' 12 cogging cases and flag none of the 96 others;
+on 440-442, 450-452, 540-542 and 550-552, 14 of 31 and none of 185 (docs/diagnosis.md). It is then
+reported as found with that evidence, like an encoder grid, whether or not it moves the prediction
+error.
 """
 
 from __future__ import annotations

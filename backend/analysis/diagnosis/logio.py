@@ -16,6 +16,8 @@ from pydantic import ValidationError
 
 from api_schema.diagnosis import MODEL_FILE_ADAPTER, DcMotorGearModel, LinearAxisModel
 
+from .quant import reading_changes
+
 
 @dataclass(frozen=True)
 class Log:
@@ -118,7 +120,13 @@ def find_runs(t: np.ndarray, pos: np.ndarray | None, source: str,
         cuts.setdefault(int(k) + 1, f"time jumps from {t[k]:g} to {t[k + 1]:g} s")
     if pos is not None and len(pos) > 10:
         d = np.abs(np.diff(pos))
-        ref = float(np.percentile(d, 99))
+        # the reference is the 99th percentile of the reading's *changes*: a coarse encoder's
+        # reading changes in fewer than 1 % of the samples, and a percentile over all steps then
+        # falls between 0 and one count, which made every count a "jump" (sixth session: a 24-count
+        # head encoder, fresh seed 472 case 10, split into 46-sample runs and refused)
+        # (with fewer than 200 changes the 99th percentile would be the jump itself: their median)
+        moved = reading_changes(pos)
+        ref = float(np.percentile(moved, 99 if moved.size >= 200 else 50)) if moved.size else 0.0
         if ref > 0:
             for k in np.flatnonzero(d > JUMP_FACTOR * ref):
                 cuts.setdefault(int(k) + 1, f"position jumps from {pos[k]:.6g} to {pos[k + 1]:.6g}")

@@ -52,3 +52,15 @@ def test_benchmark_plant_is_independent_of_the_fitters_simulator():
     assert set(log) == {"t_s", "voltage_v", "current_a", "theta_rad"} and len(log["t_s"]) == 500
     off = [drive[k] / bp.DATASHEET[k] for k in ("resistance_ohm", "inertia_kg_m2")]
     assert all(0.9 <= x <= 1.1 for x in off) and off != [1.0, 1.0]
+
+
+def test_a_refused_case_is_a_miss_with_its_reason_not_the_end_of_the_benchmark(monkeypatch):
+    from backend.analysis.diagnosis import benchmark, engine
+
+    def refuse(*_a, **_k):
+        raise ValueError("run at rows 0..45 has only 46 samples")
+
+    monkeypatch.setattr(engine, "diagnose", refuse)
+    r = benchmark.run_case((3, 7, ("coulomb_friction",), 1.0, "bench"))
+    assert not r.correct and r.found == [] and r.top1 == "nothing" and "46 samples" in r.error
+    assert r.true_params["coulomb_friction"] and r.true_params["drive_off_nominal"]

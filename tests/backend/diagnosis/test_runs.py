@@ -75,6 +75,25 @@ def test_glued_log_is_split_with_a_warning(model_doc):
     assert rep.found[0] == "coulomb_friction"
 
 
+def test_a_coarse_encoder_whose_reading_rarely_changes_is_one_run():
+    """A 24-count head encoder changes its reading in fewer than 1 % of the samples; each count is a
+    change, not a jump (the 99th percentile of all steps fell between 0 and one count, and every
+    count split the log: fresh seed 472 case 10 was refused). A restart far beyond the reading's
+    changes is still a jump."""
+    n = 3000
+    t = np.arange(n) * 0.002
+    q = 2 * np.pi / 24
+    angle = 0.6 * np.sin(2 * np.pi * 0.4 * t)
+    theta = np.floor(angle / q) * q
+    cols = {"t_s": t, "voltage_v": np.sin(t), "current_a": np.zeros(n), "theta_rad": theta}
+    assert np.mean(np.diff(theta) != 0) < 0.01
+    log = check_log(log_from_arrays(cols), REQ, "theta_rad")
+    assert log.run_ranges == [(0, n)] and not log.warnings
+    cols["theta_rad"] = theta + np.where(np.arange(n) >= 1500, 40 * q, 0.0)
+    log = check_log(log_from_arrays(cols), REQ, "theta_rad")
+    assert log.run_ranges == [(0, 1500), (1500, n)] and "position jumps" in log.warnings[0]
+
+
 def test_several_run_files_and_a_repeated_time_stamp(model_doc):
     a, b = _two_runs()
     rep = diagnose([a, b], model_doc, n_pairs=1)
