@@ -19,6 +19,7 @@ from .quant import quantization_evidence
 from .ranking import (
     COGGING_PERIODS,
     FRICTION_LAWS,
+    PAIR_GAIN,
     SINGLE_T,
     alike_warnings,
     excitation_advice,
@@ -106,6 +107,36 @@ def _use(pred, fit) -> None:
     """Score with the drive refitted beside this fit's effects."""
     if fit.drive is not None:
         pred.drive = fit.drive
+
+
+def _friction_beside_detent(found, fits, fitter, score_pred, score_starts, base_drive, after_res, pair_res,
+                            pair_fx, pair_drive, warnings) -> list[str]:
+    """With a detent torque established from the torque balance, a friction law the predictor chose
+    as the lead must add beyond it: a detent that holds the motor and lets it go at its peak looks
+    like breakaway friction to a short-horizon prediction (fifth session: cogging and Stribeck traded
+    case by case). The lead is kept when, beside the cogging fit, it passes the second effect's test
+    (t >= SINGLE_T over the segments it changes and a further PAIR_GAIN of the choice-block error);
+    else it is dropped with a warning (sixth session: fresh 621/3 and 631/14, cogging alone reported
+    as Stribeck + cogging)."""
+    lead = found[0] if found else ""
+    if lead not in FRICTION_LAWS or not (fits[lead].effects and fits["cogging_torque"].effects):
+        return found
+    key = (lead, "cogging_torque")
+    if key not in pair_res:
+        fit = fitter.fit_pair(fits[lead], fits["cogging_torque"])
+        _use(score_pred, fit)
+        pair_res[key] = _errs(score_pred, fit.effects, score_starts)[3:]
+        pair_fx[key], pair_drive[key] = fit.effects, fit.drive
+        score_pred.drive = base_drive
+    cog = after_res["cogging_torque"]
+    t = segment_t(cog, pair_res[key], score_pred.horizon)
+    gain = 1.0 - combined_error(*pair_res[key]) / max(combined_error(*cog), 1e-300)
+    if t >= SINGLE_T and gain >= PAIR_GAIN:
+        return found
+    warnings.append(f"{lead} dropped: beside the detent torque read off the torque balance it adds a further "
+                    f"{100 * gain:.0f} % of the choice-block error with t = {t:.1f} (needs {100 * PAIR_GAIN:.0f} % "
+                    f"and t >= {SINGLE_T:g}); a detent that holds the motor looks like breakaway friction")
+    return [f for f in found if f != lead]
 
 
 def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int = 50, warmup: int = 25,
@@ -296,6 +327,8 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
     detent = detent_evidence(fit_pred.data, fit_ranges, sd, score_ranges, base_drive) if not speed_only else \
         {"found": "no", "reason": "no position readings (speed_column): the angle is the speed's integral"}
     if detent.get("found") == "yes" and "cogging_torque" not in found:
+        found = _friction_beside_detent(found, fits, fitter, score_pred, score_starts, base_drive, after_res,
+                                        pair_res, pair_fx, pair_drive, warnings)
         found = [*found, "cogging_torque"]
         explained = explained or len(found) == 1
         warnings.append("cogging_torque found from the torque balance on held-out blocks (report.cogging), not "

@@ -75,3 +75,21 @@ def test_without_current_or_with_a_coarse_encoder_nothing_is_read():
     coarse, drive = _data({"cogging_torque": COG, "encoder_quantization": {"counts": 64}}, duration_s=2.0)
     ev = detent_evidence(coarse, fit, coarse, held, drive)
     assert ev["found"] == "no" and "coarse" in ev["reason"]
+
+
+def test_a_cogging_the_predictor_missed_or_took_for_stribeck_is_found_from_the_torque_balance():
+    """End to end on two benchmark cases of the independent bench plant (cogging alone, a second
+    harmonic the predictor's pure sine does not have). 460/13: the short-horizon predictions leave
+    it "nothing" (t ~ 1); 621/3: the predictor leads with Stribeck friction, which adds nothing
+    beside the detent torque and is dropped."""
+    from backend.analysis.diagnosis import benchmark as B
+    from backend.analysis.diagnosis.engine import diagnose
+
+    for seed, index in ((460, 13), (621, 3)):
+        log, *_ = B.make_case(index, seed, ("cogging_torque",), 6.0, "bench")
+        rep = diagnose(log, B.GENERATORS["bench"].model_doc(), nested=True)
+        assert rep.found == ["cogging_torque"], (seed, index, rep.found)
+        assert rep.cogging["found"] == "yes" and rep.cogging["beta"] > 0.5
+        assert any("found from the torque balance" in w for w in rep.warnings)
+        if (seed, index) == (621, 3):
+            assert any(w.startswith("stribeck_friction dropped") for w in rep.warnings)
