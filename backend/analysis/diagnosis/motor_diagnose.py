@@ -109,6 +109,18 @@ def _use(pred, fit) -> None:
         pred.drive = fit.drive
 
 
+def _joint_fit(key, fits, fitter, score_pred, score_starts, base_drive, pair_res, pair_fx, pair_drive) -> None:
+    """The joint fit of the pair ``key`` (with the drive), its choice-block residuals, effects and
+    drive, unless the pair search has them already."""
+    if key in pair_res or not (fits[key[0]].effects and fits[key[1]].effects):
+        return
+    fit = fitter.fit_pair(fits[key[0]], fits[key[1]])
+    _use(score_pred, fit)
+    pair_res[key] = _errs(score_pred, fit.effects, score_starts)[3:]
+    pair_fx[key], pair_drive[key] = fit.effects, fit.drive
+    score_pred.drive = base_drive
+
+
 def _friction_beside_detent(found, fits, fitter, score_pred, score_starts, base_drive, after_res, pair_res,
                             pair_fx, pair_drive, warnings) -> list[str]:
     """With a detent torque established from the torque balance, a friction law the predictor chose
@@ -122,12 +134,7 @@ def _friction_beside_detent(found, fits, fitter, score_pred, score_starts, base_
     if lead not in FRICTION_LAWS or not (fits[lead].effects and fits["cogging_torque"].effects):
         return found
     key = (lead, "cogging_torque")
-    if key not in pair_res:
-        fit = fitter.fit_pair(fits[lead], fits["cogging_torque"])
-        _use(score_pred, fit)
-        pair_res[key] = _errs(score_pred, fit.effects, score_starts)[3:]
-        pair_fx[key], pair_drive[key] = fit.effects, fit.drive
-        score_pred.drive = base_drive
+    _joint_fit(key, fits, fitter, score_pred, score_starts, base_drive, pair_res, pair_fx, pair_drive)
     cog = after_res["cogging_torque"]
     t = segment_t(cog, pair_res[key], score_pred.horizon)
     gain = 1.0 - combined_error(*pair_res[key]) / max(combined_error(*cog), 1e-300)
@@ -330,6 +337,9 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
         found = _friction_beside_detent(found, fits, fitter, score_pred, score_starts, base_drive, after_res,
                                         pair_res, pair_fx, pair_drive, warnings)
         found = [*found, "cogging_torque"]
+        if len(found) >= 2:  # the found model's shrink, plots and drive are those of the pair, cogging included
+            _joint_fit(tuple(found[:2]), fits, fitter, score_pred, score_starts, base_drive, pair_res, pair_fx,
+                       pair_drive)
         explained = explained or len(found) == 1
         warnings.append("cogging_torque found from the torque balance on held-out blocks (report.cogging), not "
                             "from a significant gain of the short-horizon predictions: " + str(detent["evidence"]))
