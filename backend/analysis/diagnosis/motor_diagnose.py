@@ -15,7 +15,7 @@ from .cogging import crawl_speed_rad_s, slow_share
 from .detent import detent_evidence
 from .motor import MotorData, Predictor, combined_error, drive_from_model, scored_indices, segment_starts, smooth_speed
 from .motor_fit import DRIVE_KEYS, EffectFitter, refit_drive
-from .quant import quantization_evidence
+from .quant import quantization_evidence, sparse_reading_note
 from .ranking import (
     COGGING_PERIODS,
     FRICTION_LAWS,
@@ -110,8 +110,7 @@ def _use(pred, fit) -> None:
 
 
 def _joint_fit(key, fits, fitter, score_pred, score_starts, base_drive, pair_res, pair_fx, pair_drive) -> None:
-    """The joint fit of the pair ``key`` (with the drive), its choice-block residuals, effects and
-    drive, unless the pair search has them already."""
+    """The joint fit of the pair ``key`` with the drive, unless the pair search has it already."""
     if key in pair_res or not (fits[key[0]].effects and fits[key[1]].effects):
         return
     fit = fitter.fit_pair(fits[key[0]], fits[key[1]])
@@ -324,6 +323,7 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
                                 crawl_speed_rad_s(data.dt_s, COGGING_PERIODS))
     quant = quantization_evidence(data.theta_rad, data.run_ranges, model.gear_ratio) if not speed_only else \
         {"found": "no", "reason": "no position readings (speed_column)"}
+    not_identified += [n for n in [sparse_reading_note(data.theta_rad, data.run_ranges, quant)] if n and not speed_only]
     if quant.get("found") == "yes" and "encoder_quantization" not in found:
         # read off the grid, whether or not it moves the error (a fine grid barely does)
         found = [*found, "encoder_quantization"]

@@ -49,3 +49,22 @@ def quantization_evidence(pos: np.ndarray, runs, gear_ratio: float | None = None
     turn = f" ({int(out['counts_per_rev'])} counts per {out['location']} turn)" if unit == "rad" else ""
     out["evidence"] = f"{100 * on:.1f} % of {d.size} reading changes are integer multiples of {q:.6g} {unit}{turn}"
     return out
+
+
+SPARSE_CHANGES = 200
+
+
+def sparse_reading_note(pos: np.ndarray, runs, quant: dict) -> str:
+    """What a log whose position reading rarely changes cannot identify ("" when it changes often
+    enough). A coarse encoder is found from its grid (``quantization_evidence``), but with a few
+    dozen reading changes a second effect cannot be told from the grid's own error (sixth session:
+    benchmark pairs beside a 24-count head encoder, 28-39 changes in 6 s, and a 64-count one,
+    67-117 changes, were missed; with 256 counts and more, 281 or more changes, they were found)."""
+    n = int(reading_changes(pos, runs).size)
+    if n >= SPARSE_CHANGES:
+        return ""
+    grid = (f" on a grid of {int(quant['counts_per_rev'])} counts per {quant['location']} turn"
+            if quant.get("found") == "yes" and "counts_per_rev" in quant else "")
+    return (f"effects beside the position reading: it changes only {n} times in this log{grid}, too few to tell "
+            f"a further effect from the reading's own steps (below {SPARSE_CHANGES}); log longer or with faster "
+            "motion, or use a finer encoder")

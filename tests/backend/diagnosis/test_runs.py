@@ -101,3 +101,18 @@ def test_several_run_files_and_a_repeated_time_stamp(model_doc):
     a["t_s"][700] = a["t_s"][699]
     with pytest.raises(ValueError, match="row 700"):
         diagnose([a, b], model_doc, n_pairs=1)
+
+
+def test_a_log_whose_reading_rarely_changes_says_what_it_cannot_identify(model_doc):
+    """A 24-count head encoder: the grid is found, and the report says that a further effect cannot
+    be told from its steps (47 reading changes in 6 s); a 256-count one (504 changes) says nothing."""
+    from backend.analysis.diagnosis.quant import quantization_evidence, sparse_reading_note
+
+    coarse = sim_log(make_effect("encoder_quantization", counts_per_rev=24, location="head"), n=3000)
+    rep = diagnose(coarse, model_doc, n_pairs=1)
+    assert "encoder_quantization" in rep.found
+    notes = [n for n in rep.not_identified if "changes only" in n]
+    assert len(notes) == 1 and "24 counts per head turn" in notes[0]
+    fine = sim_log(make_effect("encoder_quantization", counts_per_rev=256, location="head"), n=3000)
+    q = quantization_evidence(fine["theta_rad"], [(0, 3000)], 1.0)
+    assert q["found"] == "yes" and sparse_reading_note(fine["theta_rad"], [(0, 3000)], q) == ""
