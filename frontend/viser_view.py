@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import threading
-import time
 
 import numpy as np
 import viser
@@ -244,13 +244,21 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--port", type=int, default=8080)
     p.add_argument("--ca-file", default=os.environ.get("LASERALIGN_CA_FILE"),
                    help="the service's TLS certificate, to verify an https --api")
+    p.add_argument("--exit-with-stdin", action="store_true",
+                   help="exit when standard input closes (laseralign serve holds it open: the view never outlives "
+                        "the service, however the service ends)")
     args = p.parse_args(argv)
     # the bearer token comes from the environment only: a command line is visible to every user (ps)
     view = ViserView(args.api, args.host, args.port, os.environ.get("LASERALIGN_TOKEN"), ca_file=args.ca_file).start()
     print(f"laseralign 3D view: {view.url}", flush=True)
+    done = threading.Event()
+    if args.exit_with_stdin:
+        # the kernel closes the pipe when the service ends, also on SIGTERM (uvicorn re-raises it, so the
+        # service's own clean-up may not run) and on kill -9
+        threading.Thread(target=lambda: (sys.stdin.buffer.read(), done.set()), daemon=True).start()
     try:
-        while True:
-            time.sleep(3600)
+        while not done.wait(3600):
+            pass
     except KeyboardInterrupt:
         pass
     finally:

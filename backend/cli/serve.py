@@ -107,11 +107,13 @@ def _start_viser(settings, auth, scheme: str):
     reads and commands with an in-memory operator token handed over in its environment (never shown)."""
     host = "127.0.0.1" if settings.host in ("0.0.0.0", "::") else settings.host
     cmd = [sys.executable, "-m", "frontend.viser_view", "--api", f"{scheme}://{host}:{settings.port}",
-           "--host", "127.0.0.1", "--port", str(settings.viser_port)]
+           "--host", "127.0.0.1", "--port", str(settings.viser_port), "--exit-with-stdin"]
     env = {**os.environ, "LASERALIGN_TOKEN": auth.internal_token}
     if settings.tls:
         env["LASERALIGN_CA_FILE"] = str(settings.tls_cert)
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, env=env)
+    # its stdin is a pipe held by this process: it exits when the pipe closes, so it never outlives the
+    # service (SIGTERM ends serve inside uvicorn, before the clean-up below; kill -9 runs none)
+    proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, env=env)
     print(f"3D view:        http://127.0.0.1:{settings.viser_port}/ (on this machine)", flush=True)
     return proc
 
