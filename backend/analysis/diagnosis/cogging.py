@@ -119,6 +119,49 @@ def torque_rows(data, drive, ranges: list[tuple[int, int]], runs: list[tuple[int
     return th, w, acc, i, y, np.concatenate(cid)
 
 
+def moving_samples(w: np.ndarray) -> np.ndarray:
+    """Samples that move (beyond 1 % of the 99th percentile of |w|): at standstill the torque can be
+    anything inside the static band."""
+    return np.abs(w) > 0.01 * max(float(np.percentile(np.abs(w), 99)), 1e-12)
+
+
+def series_fit(th, w, acc, y, p: int, dt_s: float, harmonics: int, moving: np.ndarray):
+    """(share of the weighted residual removed, Fourier coefficients [sin, cos] x harmonics 1..h) of
+    y on the nuisance columns [dw/dt, w, sgn w, 1] (a wrong inertia, viscous or Coulomb friction, a
+    current offset) and the harmonics of p theta_m; weights ``moving`` / (1 + (p w / w_c)^2), the
+    ripple at p w inside the derivative filter's pass band. None when the weight is below
+    MIN_WEIGHT or nothing is left to explain."""
+    wt = slow_weights(w, p, dt_s, moving)
+    if wt.sum() < MIN_WEIGHT:
+        return None
+    sw = np.sqrt(wt)
+    nuis = nuisance(w, acc)
+    a0, yy = nuis * sw[:, None], y * sw
+    r0 = yy - a0 @ np.linalg.lstsq(a0, yy, rcond=None)[0]
+    a1 = np.column_stack([nuis, fourier(th, p, harmonics)]) * sw[:, None]
+    c = np.linalg.lstsq(a1, yy, rcond=None)[0]
+    r1 = yy - a1 @ c
+    ss0 = float(r0 @ r0)
+    if ss0 <= 0:
+        return None
+    return 1.0 - float(r1 @ r1) / ss0, c[4:]
+
+
+def slow_weights(w: np.ndarray, p: int, dt_s: float, moving: np.ndarray) -> np.ndarray:
+    """``moving`` / (1 + (p w / w_c)^2): the cogging ripple at p w inside the derivative filter's pass band."""
+    return moving / (1.0 + (p * w / (2 * np.pi * CUTOFF_SHARE / dt_s)) ** 2)
+
+
+def nuisance(w: np.ndarray, acc: np.ndarray) -> np.ndarray:
+    """[dw/dt, w, sgn w, 1]: a wrong inertia, viscous or Coulomb friction, a current offset."""
+    return np.column_stack([acc, w, np.sign(w), np.ones_like(w)])
+
+
+def fourier(th: np.ndarray, p: int, harmonics: int) -> np.ndarray:
+    """Columns sin(h p theta), cos(h p theta) for h = 1 .. ``harmonics``."""
+    return np.column_stack([f(h * p * th) for h in range(1, harmonics + 1) for f in (np.sin, np.cos)])
+
+
 def periodogram(data, drive, ranges: list[tuple[int, int]], runs: list[tuple[int, int]] | None = None,
                 max_periods: int = MAX_PERIODS) -> list[tuple[float, int, float, float]]:
     """(share of the weighted torque residual removed, p, amplitude_nm, phase_rad) per period count
@@ -131,32 +174,20 @@ def periodogram(data, drive, ranges: list[tuple[int, int]], runs: list[tuple[int
     if rows is None:
         return []
     th, w, acc, _i, y, _c = rows
-    n = drive.gear_ratio
-    moving = np.abs(w) > 0.01 * max(float(np.percentile(np.abs(w), 99)), 1e-12)
-    step = _reading_step(data.theta_rad) * n
-    wc = 2 * np.pi * CUTOFF_SHARE / data.dt_s
-    nuis = np.column_stack([acc, w, np.sign(w), np.ones_like(w)])
+    step = reading_step(data.theta_rad) * drive.gear_ratio
+    moving = moving_samples(w)
     out = []
     for p in range(1, max_periods + 1):
         if p * step > 0.5 * np.pi:  # the reading cannot place the motor within a quarter period
             break
-        wt = moving / (1.0 + (p * w / wc) ** 2)
-        if wt.sum() < MIN_WEIGHT:
-            continue
-        sw = np.sqrt(wt)
-        a0, yy = nuis * sw[:, None], y * sw
-        r0 = yy - a0 @ np.linalg.lstsq(a0, yy, rcond=None)[0]
-        a1 = np.column_stack([nuis, np.sin(p * th), np.cos(p * th)]) * sw[:, None]
-        c = np.linalg.lstsq(a1, yy, rcond=None)[0]
-        r1 = yy - a1 @ c
-        ss0 = float(r0 @ r0)
-        if ss0 <= 0:
-            continue
-        out.append((1.0 - float(r1 @ r1) / ss0, p, float(np.hypot(c[4], c[5])), float(np.arctan2(c[5], c[4]))))
+        fit = series_fit(th, w, acc, y, p, data.dt_s, 1, moving)
+        if fit is not None:
+            share, c = fit
+            out.append((share, p, float(np.hypot(c[0], c[1])), float(np.arctan2(c[1], c[0]))))
     return sorted(out, reverse=True)
 
 
-def _reading_step(theta: np.ndarray) -> float:
+def reading_step(theta: np.ndarray) -> float:
     """The reading's step when it sits on a grid (a quantizing encoder: quant.py's test at the
     smallest change), else 0."""
     d = reading_changes(theta)

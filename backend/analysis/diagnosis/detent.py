@@ -42,7 +42,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from .cogging import CUTOFF_SHARE, MAX_PERIODS, MIN_WEIGHT, _reading_step, torque_rows
+from .cogging import (
+    MAX_PERIODS,
+    MIN_WEIGHT,
+    fourier,
+    moving_samples,
+    nuisance,
+    reading_step,
+    series_fit,
+    slow_weights,
+    torque_rows,
+)
 
 HARMONICS = 3
 MIN_SHARE = 0.15
@@ -51,41 +61,17 @@ MIN_T = 4.0
 CLUSTER_S = 0.05
 
 
-def _weights(w: np.ndarray, p: int, dt_s: float) -> np.ndarray:
-    moving = np.abs(w) > 0.01 * max(float(np.percentile(np.abs(w), 99)), 1e-12)
-    return moving / (1.0 + (p * w / (2 * np.pi * CUTOFF_SHARE / dt_s)) ** 2)
-
-
-def _series(th: np.ndarray, p: int) -> np.ndarray:
-    return np.column_stack([f(h * p * th) for h in range(1, HARMONICS + 1) for f in (np.sin, np.cos)])
-
-
-def _nuisance(w: np.ndarray, acc: np.ndarray) -> np.ndarray:
-    return np.column_stack([acc, w, np.sign(w), np.ones_like(w)])
-
-
 def _choose(rows, dt_s: float, step_motor_rad: float):
     """Step 1 on the fit blocks: (share, p, Fourier coefficients) of the best period count."""
     th, w, acc, _i, y, _c = rows
+    moving = moving_samples(w)
     best = None
     for p in range(1, MAX_PERIODS + 1):
         if p * step_motor_rad > 0.5 * np.pi:  # the reading cannot place the motor within a quarter period
             break
-        wt = _weights(w, p, dt_s)
-        if wt.sum() < MIN_WEIGHT:
-            continue
-        sw = np.sqrt(wt)
-        a0, yy = _nuisance(w, acc) * sw[:, None], y * sw
-        r0 = yy - a0 @ np.linalg.lstsq(a0, yy, rcond=None)[0]
-        a1 = np.column_stack([_nuisance(w, acc), _series(th, p)]) * sw[:, None]
-        c = np.linalg.lstsq(a1, yy, rcond=None)[0]
-        r1 = yy - a1 @ c
-        ss0 = float(r0 @ r0)
-        if ss0 <= 0:
-            continue
-        share = 1.0 - float(r1 @ r1) / ss0
-        if best is None or share > best[0]:
-            best = (share, p, c[4:])
+        fit = series_fit(th, w, acc, y, p, dt_s, HARMONICS, moving)
+        if fit is not None and (best is None or fit[0] > best[0]):
+            best = (fit[0], p, fit[1])
     return best
 
 
@@ -93,11 +79,11 @@ def _held_out(rows, p: int, coef: np.ndarray, dt_s: float) -> dict[str, float] |
     """Step 2 on the choice blocks: beta of the fixed detent torque, its cluster-robust t, and the
     share of the weighted residual it removes there."""
     th, w, acc, _i, y, cid = rows
-    wt = _weights(w, p, dt_s)
+    wt = slow_weights(w, p, dt_s, moving_samples(w))
     if wt.sum() < MIN_WEIGHT:
         return None
     sw = np.sqrt(wt)
-    x = np.column_stack([_nuisance(w, acc), _series(th, p) @ coef]) * sw[:, None]
+    x = np.column_stack([nuisance(w, acc), fourier(th, p, HARMONICS) @ coef]) * sw[:, None]
     yy = y * sw
     sc = np.sqrt(np.mean(x**2, axis=0))
     sc[sc == 0] = 1.0
@@ -128,7 +114,7 @@ def detent_evidence(fit_data, fit_ranges, score_data, score_ranges, drive) -> di
     score_rows = torque_rows(score_data, drive, score_ranges, score_data.run_ranges, CLUSTER_S)
     if fit_rows is None or score_rows is None:
         return {"found": "no", "reason": "blocks too short for the torque balance"}
-    step = _reading_step(fit_data.theta_rad) * drive.gear_ratio
+    step = reading_step(fit_data.theta_rad) * drive.gear_ratio
     chosen = _choose(fit_rows, fit_data.dt_s, step)
     if chosen is None:
         return {"found": "no", "reason": "too few slow moving samples, or an angle reading too coarse to place the "
