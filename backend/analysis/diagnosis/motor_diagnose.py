@@ -323,7 +323,7 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
                                 crawl_speed_rad_s(data.dt_s, COGGING_PERIODS))
     quant = quantization_evidence(data.theta_rad, data.run_ranges, model.gear_ratio) if not speed_only else \
         {"found": "no", "reason": "no position readings (speed_column)"}
-    not_identified += [n for n in [sparse_reading_note(data.theta_rad, data.run_ranges, quant)] if n and not speed_only]
+    not_identified += [note for note in [sparse_reading_note(quant)] if note]
     if quant.get("found") == "yes" and "encoder_quantization" not in found:
         # read off the grid, whether or not it moves the error (a fine grid barely does)
         found = [*found, "encoder_quantization"]

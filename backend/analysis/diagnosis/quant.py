@@ -30,7 +30,7 @@ def quantization_evidence(pos: np.ndarray, runs, gear_ratio: float | None = None
                           unit: str = "rad") -> dict[str, float | str]:
     d = reading_changes(pos, runs)
     if d.size < MIN_CHANGES:
-        return {"found": "no", "reason": "too few changes of the reading"}
+        return {"found": "no", "reason": "too few changes of the reading", "n_changes": float(d.size)}
     q = float(np.min(d))
     on = on_grid_share(d, q)
     if on < ON_GRID:
@@ -54,15 +54,16 @@ def quantization_evidence(pos: np.ndarray, runs, gear_ratio: float | None = None
 SPARSE_CHANGES = 200
 
 
-def sparse_reading_note(pos: np.ndarray, runs, quant: dict) -> str:
+def sparse_reading_note(quant: dict) -> str:
     """What a log whose position reading rarely changes cannot identify ("" when it changes often
     enough). A coarse encoder is found from its grid (``quantization_evidence``), but with a few
     dozen reading changes a second effect cannot be told from the grid's own error (sixth session:
     benchmark pairs beside a 24-count head encoder, 28-39 changes in 6 s, and a 64-count one,
-    67-117 changes, were missed; with 256 counts and more, 281 or more changes, they were found)."""
-    n = int(reading_changes(pos, runs).size)
-    if n >= SPARSE_CHANGES:
+    67-117 changes, were missed; with 256 counts and more, 281 or more changes, they were found).
+    ``quant``: the reading's ``quantization_evidence`` (its change count; none without position readings)."""
+    if "n_changes" not in quant or quant["n_changes"] >= SPARSE_CHANGES:
         return ""
+    n = int(quant["n_changes"])
     grid = (f" on a grid of {int(quant['counts_per_rev'])} counts per {quant['location']} turn"
             if quant.get("found") == "yes" and "counts_per_rev" in quant else "")
     return (f"effects beside the position reading: it changes only {n} times in this log{grid}, too few to tell "

@@ -115,4 +115,4 @@ def test_a_log_whose_reading_rarely_changes_says_what_it_cannot_identify(model_d
     assert len(notes) == 1 and "24 counts per head turn" in notes[0]
     fine = sim_log(make_effect("encoder_quantization", counts_per_rev=256, location="head"), n=3000)
     q = quantization_evidence(fine["theta_rad"], [(0, 3000)], 1.0)
-    assert q["found"] == "yes" and sparse_reading_note(fine["theta_rad"], [(0, 3000)], q) == ""
+    assert q["found"] == "yes" and sparse_reading_note(q) == ""
