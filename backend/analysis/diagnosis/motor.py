@@ -15,8 +15,9 @@ the next ``horizon`` samples only:
   saturation / dead zone as the kernel does.
 
 The error metric: ``short_horizon_nrmse`` = sqrt((nrmse_theta^2 + nrmse_current^2) / 2), with
-theta normalised by the RMS motion within a horizon and current by the RMS current of the whole
-log (both fixed per log, so errors before and after an effect compare).
+theta normalised by the RMS motion within a horizon (not below ``THETA_SCALE_STEPS`` steps of
+the reading) and current by the RMS current of the whole log (both fixed per log, so errors
+before and after an effect compare).
 """
 
 from __future__ import annotations
@@ -35,6 +36,16 @@ from sim.plant import Plant, substep_matrices
 
 from .quant import on_grid_share, reading_changes
 
+# The angle error is normalised by the RMS motion within a horizon, but not by less than this many
+# steps of the reading: a coarse encoder's reading error is at least q / sqrt(12) per sample
+# whatever the model (a floor no effect can remove), and normalised by a motion of one or two
+# counts it swamps the current's error, where an effect beside the encoder shows (seventh
+# session: gear 750/12, a 64-count head encoder beside a Coulomb friction; the Coulomb fit cut
+# the current's error 4x, the combined error 6 %). At 6 steps the floor adds at most
+# 1 / (6 sqrt(12)) = 0.05 to the angle's normalised error; a fine or continuous reading moves far
+# more than 6 steps within a horizon and keeps its scale. 3, 6 and 12 steps were tried on 62
+# benchmark cases with a grid (seeds 620-652, 720-752): 3, 7 and 7 pairs gained, none lost.
+THETA_SCALE_STEPS = 6.0
 SPEED_WINDOW = 15  # longest causal-derivative window (first start of a segment)
 HIST_BACK = 64  # command-history samples restored at each re-initialisation (delays < 128 ms)
 
@@ -290,7 +301,9 @@ class Predictor:
         all_starts = segment_starts(data.run_ranges, self.horizon, self.warmup)
         idx = scored_indices(all_starts, self.horizon)
         motion = data.theta_rad[idx] - np.repeat(data.theta_rad[all_starts], self.horizon)
-        self.scale_theta_rad = max(float(np.sqrt(np.mean(motion**2))), 1e-12)
+        # not below THETA_SCALE_STEPS reading steps: see THETA_SCALE_STEPS
+        self.scale_theta_rad = max(float(np.sqrt(np.mean(motion**2))),
+                                   THETA_SCALE_STEPS * resolution_rad(data.theta_rad), 1e-12)
         self.scale_current_a = max(float(np.sqrt(np.mean(data.current_a**2))), 1e-12) if data.has_current else 1.0
 
     def _substep_matrices(self, cfg: np.ndarray) -> np.ndarray:

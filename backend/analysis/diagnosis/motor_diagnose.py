@@ -35,8 +35,8 @@ from .split import NESTED_PATTERN, run_blocks
 METRIC = "short_horizon_nrmse"
 METRIC_DESCRIPTION = (
     "sqrt((nrmse_theta^2 + nrmse_current^2)/2) of {h}-sample ({hs:g} s) predictions re-initialised from "
-    "the log ({w}-sample warm-up on measured voltage); theta normalised by its RMS motion within a horizon, "
-    "current by its RMS; on held-out data")
+    "the log ({w}-sample warm-up on measured voltage); theta normalised by its RMS motion within a horizon "
+    "(at least 6 reading steps: motor.THETA_SCALE_STEPS), current by its RMS; on held-out data")
 
 
 def _require_motion(theta: np.ndarray, runs, source: str) -> None:
