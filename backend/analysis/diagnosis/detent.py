@@ -75,6 +75,26 @@ def _choose(rows, dt_s: float, step_motor_rad: float):
     return best
 
 
+def _last_beta(x: np.ndarray, yy: np.ndarray, cid: np.ndarray, used: np.ndarray) -> tuple[float, float, float]:
+    """(beta of the last column, its cluster-robust standard error, share of the residual it
+    removes) of the least squares yy ~ x; clusters ``cid`` over the ``used`` samples."""
+    sc = np.sqrt(np.mean(x**2, axis=0))
+    sc[sc == 0] = 1.0
+    xs = x / sc  # columns of like size: the torque is ~1e-4 N m, the acceleration ~1e5 rad/s^2
+    bs = np.linalg.lstsq(xs, yy, rcond=None)[0]
+    r = yy - xs @ bs
+    r0 = yy - xs[:, :-1] @ np.linalg.lstsq(xs[:, :-1], yy, rcond=None)[0]
+    bread = np.linalg.pinv(xs.T @ xs)
+    meat = np.zeros((xs.shape[1], xs.shape[1]))
+    for g in np.unique(cid[used]):
+        m = cid == g
+        v = xs[m].T @ r[m]
+        meat += np.outer(v, v)
+    cov = bread @ meat @ bread
+    return (float(bs[-1] / sc[-1]), float(np.sqrt(max(cov[-1, -1], 1e-300)) / sc[-1]),
+            1.0 - float(r @ r) / max(float(r0 @ r0), 1e-300))
+
+
 def _held_out(rows, p: int, coef: np.ndarray, dt_s: float) -> dict[str, float] | None:
     """Step 2 on the choice blocks: beta of the fixed detent torque, its cluster-robust t, and the
     share of the weighted residual it removes there."""
@@ -84,24 +104,72 @@ def _held_out(rows, p: int, coef: np.ndarray, dt_s: float) -> dict[str, float] |
         return None
     sw = np.sqrt(wt)
     x = np.column_stack([nuisance(w, acc), fourier(th, p, HARMONICS) @ coef]) * sw[:, None]
-    yy = y * sw
-    sc = np.sqrt(np.mean(x**2, axis=0))
-    sc[sc == 0] = 1.0
-    xs = x / sc  # columns of like size: the torque is ~1e-4 N m, the acceleration ~1e5 rad/s^2
-    bs = np.linalg.lstsq(xs, yy, rcond=None)[0]
-    r = yy - xs @ bs
-    r0 = yy - xs[:, :-1] @ np.linalg.lstsq(xs[:, :-1], yy, rcond=None)[0]
-    bread = np.linalg.pinv(xs.T @ xs)
-    meat = np.zeros((xs.shape[1], xs.shape[1]))
-    for g in np.unique(cid[wt > 0]):
-        m = cid == g
-        v = xs[m].T @ r[m]
-        meat += np.outer(v, v)
-    cov = bread @ meat @ bread
-    beta = float(bs[-1] / sc[-1])
-    se = float(np.sqrt(max(cov[-1, -1], 1e-300)) / sc[-1])
-    return {"beta": beta, "t": beta / se, "share_choice": 1.0 - float(r @ r) / max(float(r0 @ r0), 1e-300),
-            "clusters": float(len(np.unique(cid[wt > 0])))}
+    beta, se, share = _last_beta(x, y * sw, cid, wt > 0)
+    return {"beta": beta, "t": beta / se, "share_choice": share, "clusters": float(len(np.unique(cid[wt > 0])))}
+
+
+# Stribeck velocities tried for the breakaway hump (motor shaft; the catalog's law, thesis eq 4.16)
+HUMP_VELOCITIES_RAD_S = np.geomspace(5.0, 400.0, 16)
+# the choice between the two laws is a nested test of one more column beside a friction already
+# there, held to the second effect's t (ranking.SINGLE_T), not the detent's 4 (a detection over 16
+# period counts); set on tuning cases: Coulomb + cogging gave t -3.0 to 0.7 (670/15, 672/7, 670/12,
+# 632/3), Stribeck + cogging 0.7, 2.2 and 2.8 (gear 750/14, bench 450/12, gear 731/8)
+HUMP_T = 2.0
+
+
+def _hump(w: np.ndarray, v: float) -> np.ndarray:
+    """The friction a Stribeck breakaway adds to a Coulomb level, per unit of f_max - f_k (eq 4.16),
+    with the sign of the torque balance's residual y = T_cog - T_fric."""
+    return -np.sign(w) * np.exp(-((w / v) ** 2))
+
+
+def friction_law(fit_rows, score_rows, p: int, dt_s: float) -> dict[str, float | str]:
+    """Which dry-friction law the torque balance shows beside an established detent torque of p
+    periods per motor turn: a detent that holds the motor and lets it go looks like breakaway to a
+    short-horizon prediction whose own cogging fit is rough (seventh session: Coulomb + cogging
+    reported as Stribeck + cogging on fresh 670/15 and 672/7, cogging alone as Stribeck + cogging on
+    670/12), but in the torque balance the detent is its own column. On the fit blocks the
+    Stribeck velocity is chosen (``HUMP_VELOCITIES_RAD_S``) for a breakaway column beside the
+    nuisance columns (Coulomb's sgn w among them) and the detent's harmonics 1-3; on the choice
+    blocks the breakaway's beta is tested beside the nuisance columns and the fixed detent torque
+    (cluster-robust t, as the detent's). Moving samples, unweighted: the breakaway acts at low
+    speed, which the cogging weights favour too. ``friction_law`` is "stribeck_friction" when t >=
+    ``HUMP_T`` and beta > 0, else "coulomb_friction" (used one way only: ``law_beside_detent``)."""
+    th, w, acc, _i, y, _c = fit_rows
+    moving = moving_samples(w).astype(float)
+    base = np.column_stack([nuisance(w, acc), fourier(th, p, HARMONICS)]) * moving[:, None]
+    yy = y * moving
+    best = None
+    for v in HUMP_VELOCITIES_RAD_S:
+        x = np.column_stack([base, _hump(w, v) * moving])
+        c = np.linalg.lstsq(x, yy, rcond=None)[0]
+        r = yy - x @ c
+        if best is None or float(r @ r) < best[0]:
+            best = (float(r @ r), float(v), c[len(c) - 1 - 2 * HARMONICS:-1])
+    _, v, coef = best
+    th, w, acc, _i, y, cid = score_rows
+    moving = moving_samples(w)
+    mf = moving.astype(float)[:, None]
+    x = np.column_stack([nuisance(w, acc), fourier(th, p, HARMONICS) @ coef, _hump(w, v)]) * mf
+    beta, se, _ = _last_beta(x, y * mf[:, 0], cid, moving)
+    law = "stribeck_friction" if beta > 0 and beta / se >= HUMP_T else "coulomb_friction"
+    return {"friction_law": law, "breakaway_t": beta / se, "breakaway_nm": beta, "stribeck_velocity_rad_s": v}
+
+
+def law_beside_detent(found: list[str], detent: dict, fitted: set[str]) -> tuple[list[str], str]:
+    """``found`` with a Stribeck curve replaced by a Coulomb level when, beside the detent, the torque
+    balance shows no breakaway (``friction_law``, when Coulomb was fitted); and a warning ("" when
+    nothing changed). One way only: on the tuning seeds' cogging logs without any friction the
+    breakaway column reached t >= 2 in 15 of 93 (slow samples near a stop, where the derivative
+    filter smears the detent's catch, look like a hump), so the torque balance may veto a breakaway
+    the predictions chose, not promote one they did not."""
+    if detent.get("friction_law") != "coulomb_friction" or "stribeck_friction" not in found \
+            or "coulomb_friction" not in fitted:
+        return found, ""
+    return [("coulomb_friction" if f == "stribeck_friction" else f) for f in found], (
+        f"stribeck_friction replaced by coulomb_friction: beside the detent torque the torque balance shows no "
+        f"breakaway at low speed (t = {detent['breakaway_t']:.1f} on the choice blocks, needs >= {HUMP_T:g}); a "
+        "detent that holds the motor looks like breakaway to a short-horizon prediction")
 
 
 def detent_evidence(fit_data, fit_ranges, score_data, score_ranges, drive) -> dict[str, float | str]:
@@ -134,4 +202,6 @@ def detent_evidence(fit_data, fit_ranges, score_data, score_ranges, drive) -> di
         f"(harmonics 1-{HARMONICS}, {100 * share:.0f} % of their slow-motion residual) predicts the held-out choice "
         f"blocks' residual with scale {held['beta']:.2f} (t = {held['t']:.1f} over {int(held['clusters'])} stretches "
         f"of {CLUSTER_S:g} s; found when share >= {MIN_SHARE:g}, scale in [{lo:g}, {hi:g}], t >= {MIN_T:g})")
+    if found:
+        out.update(friction_law(fit_rows, score_rows, p, fit_data.dt_s))
     return out

@@ -12,7 +12,7 @@ from sim.effects import CATALOG
 
 from . import gap as G
 from .cogging import crawl_speed_rad_s, slow_share
-from .detent import detent_evidence
+from .detent import detent_evidence, law_beside_detent
 from .motor import MotorData, Predictor, combined_error, drive_from_model, scored_indices, segment_starts, smooth_speed
 from .motor_fit import DRIVE_KEYS, EffectFitter, refit_drive
 from .quant import quantization_evidence, sparse_reading_note
@@ -334,6 +334,8 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
     detent = detent_evidence(fit_pred.data, fit_ranges, sd, score_ranges, base_drive) if not speed_only else \
         {"found": "no", "reason": "no position readings (speed_column): the angle is the speed's integral"}
     if detent.get("found") == "yes" and "cogging_torque" not in found:
+        found, why = law_beside_detent(found, detent, {n for n in CATALOG if fits[n].effects})
+        warnings += [why] if why else []
         found = _friction_beside_detent(found, fits, fitter, score_pred, score_starts, base_drive, after_res,
                                         pair_res, pair_fx, pair_drive, warnings)
         found = [*found, "cogging_torque"]

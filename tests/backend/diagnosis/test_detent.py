@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from backend.analysis.diagnosis import gear_plant as GP
-from backend.analysis.diagnosis.detent import detent_evidence
+from backend.analysis.diagnosis.detent import detent_evidence, friction_law, law_beside_detent
 from backend.analysis.diagnosis.logio import log_from_arrays, parse_model
 from backend.analysis.diagnosis.motor import MotorData, drive_from_model
 
@@ -93,3 +93,57 @@ def test_a_cogging_the_predictor_missed_or_took_for_stribeck_is_found_from_the_t
         assert any("found from the torque balance" in w for w in rep.warnings)
         if (seed, index) == (621, 3):
             assert any(w.startswith("stribeck_friction dropped") for w in rep.warnings)
+
+
+def _rows(friction, seed: int, n: int = 6000, p: int = 6):
+    """Torque-balance rows (theta_m, w, dw/dt, i, y, cluster) of a motor sweeping slowly through
+    zero speed with a detent torque and a dry friction ``friction(w)``: y = T_cog - T_fric + noise."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * 2e-3
+    w = 300.0 * np.sin(2 * np.pi * 0.4 * t) + 40.0 * np.sin(2 * np.pi * 3.1 * t)
+    th = np.cumsum(w) * 2e-3
+    acc = np.gradient(w, 2e-3)
+    cog = 2e-4 * (np.sin(p * th + 1.0) + 0.2 * np.sin(2 * p * th + 2.0))
+    y = cog - friction(w) + rng.normal(0.0, 3e-5, n)
+    return th, w, acc, np.zeros(n), y, np.arange(n) // 25
+
+
+@pytest.mark.parametrize(("law", "friction"), [
+    ("coulomb_friction", lambda w: 1.5e-4 * np.sign(w)),
+    ("stribeck_friction", lambda w: (1.0e-4 + 2.5e-4 * np.exp(-((w / 30.0) ** 2))) * np.sign(w)),
+], ids=["coulomb", "stribeck"])
+def test_the_friction_law_beside_a_detent_is_read_from_the_torque_balance(law, friction):
+    """The breakaway column is chosen on one half and tested on the other beside the fixed detent."""
+    fit, held = _rows(friction, 1), _rows(friction, 2)
+    out = friction_law(fit, held, 6, 2e-3)
+    assert out["friction_law"] == law, out
+    if law == "stribeck_friction":
+        assert out["breakaway_t"] > 4 and 15.0 < out["stribeck_velocity_rad_s"] < 60.0
+        assert out["breakaway_nm"] == pytest.approx(2.5e-4, rel=0.3)
+
+
+def test_a_breakaway_the_torque_balance_does_not_show_is_replaced_by_a_coulomb_level():
+    detent = {"friction_law": "coulomb_friction", "breakaway_t": 0.4}
+    found, why = law_beside_detent(["stribeck_friction", "backlash"], detent, {"coulomb_friction", "backlash"})
+    assert found == ["coulomb_friction", "backlash"] and why.startswith("stribeck_friction replaced by coulomb")
+    assert law_beside_detent(["stribeck_friction"], detent, {"stribeck_friction"}) == (["stribeck_friction"], "")
+    assert law_beside_detent(["backlash"], {}, {"coulomb_friction"}) == (["backlash"], "")
+    # one way only: a breakaway in the torque balance does not turn a Coulomb level into a Stribeck curve
+    hump = {"friction_law": "stribeck_friction", "breakaway_t": 5.0}
+    both = {"coulomb_friction", "stribeck_friction"}
+    assert law_beside_detent(["coulomb_friction"], hump, both) == (["coulomb_friction"], "")
+    assert law_beside_detent(["stribeck_friction"], hump, both) == (["stribeck_friction"], "")
+
+
+def test_coulomb_beside_cogging_is_not_reported_as_stribeck():
+    """Bench 672/7 (Coulomb + cogging): the short-horizon predictions preferred a Stribeck curve (its
+    breakaway stands in for the detent that holds the motor) until the law was read off the torque
+    balance beside the detent."""
+    from backend.analysis.diagnosis import benchmark as B
+    from backend.analysis.diagnosis.engine import diagnose
+
+    log, *_ = B.make_case(7, 672, ("coulomb_friction", "cogging_torque"), 6.0, "bench")
+    rep = diagnose(log, B.GENERATORS["bench"].model_doc(), nested=True)
+    assert rep.found == ["coulomb_friction", "cogging_torque"], rep.found
+    assert rep.cogging["friction_law"] == "coulomb_friction"
+    assert any(w.startswith("stribeck_friction replaced by coulomb_friction") for w in rep.warnings)
