@@ -36,6 +36,11 @@ false alarm, the nearest cases without cogging that pass the beta and t tests ha
 and 0.043), then MIN_SHARE lowered from 0.3 to 0.15 after fresh seed 580 case 1 (true period 13,
 share 0.17, beta 1.7, t 10) (docs/diagnosis.md). Cogging is then reported as found with that
 evidence, like an encoder grid, whether or not it moves the prediction error.
+
+With the detent established, the same two steps read the dry-friction law beside it
+(``friction_law``, seventh session): a Stribeck breakaway column chosen on the fit blocks and
+tested on the choice blocks beside the fixed detent torque; without a breakaway there, a
+Stribeck curve the predictions chose is reported as a Coulomb level (``law_beside_detent``).
 """
 
 from __future__ import annotations
@@ -123,7 +128,7 @@ def _hump(w: np.ndarray, v: float) -> np.ndarray:
     return -np.sign(w) * np.exp(-((w / v) ** 2))
 
 
-def friction_law(fit_rows, score_rows, p: int, dt_s: float) -> dict[str, float | str]:
+def friction_law(fit_rows, score_rows, p: int) -> dict[str, float | str]:
     """Which dry-friction law the torque balance shows beside an established detent torque of p
     periods per motor turn: a detent that holds the motor and lets it go looks like breakaway to a
     short-horizon prediction whose own cogging fit is rough (seventh session: Coulomb + cogging
@@ -203,5 +208,5 @@ def detent_evidence(fit_data, fit_ranges, score_data, score_ranges, drive) -> di
         f"blocks' residual with scale {held['beta']:.2f} (t = {held['t']:.1f} over {int(held['clusters'])} stretches "
         f"of {CLUSTER_S:g} s; found when share >= {MIN_SHARE:g}, scale in [{lo:g}, {hi:g}], t >= {MIN_T:g})")
     if found:
-        out.update(friction_law(fit_rows, score_rows, p, fit_data.dt_s))
+        out.update(friction_law(fit_rows, score_rows, p))
     return out

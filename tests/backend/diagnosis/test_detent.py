@@ -115,7 +115,7 @@ def _rows(friction, seed: int, n: int = 6000, p: int = 6):
 def test_the_friction_law_beside_a_detent_is_read_from_the_torque_balance(law, friction):
     """The breakaway column is chosen on one half and tested on the other beside the fixed detent."""
     fit, held = _rows(friction, 1), _rows(friction, 2)
-    out = friction_law(fit, held, 6, 2e-3)
+    out = friction_law(fit, held, 6)
     assert out["friction_law"] == law, out
     if law == "stribeck_friction":
         assert out["breakaway_t"] > 4 and 15.0 < out["stribeck_velocity_rad_s"] < 60.0
