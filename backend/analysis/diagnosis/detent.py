@@ -30,7 +30,9 @@ anything inside the static band) and 1 / (1 + (p w / w_c)^2) (the ripple at p w 
 derivative filter's pass band, where inertia does not filter it out of the measured acceleration).
 
 Cogging is found when step 1's share is at least ``MIN_SHARE``, beta lies in ``BETA_RANGE`` and
-its t is at least ``MIN_T``. Thresholds set on seeds 440-442, 450-452, 460-462, 540-542, 550-552
+its t is at least ``MIN_T`` — or, crossed (``_crossed``: step 1 at the same p on the choice blocks,
+step 2 on the fit blocks, the two tests together), the mean beta lies in ``BETA_RANGE`` and the
+combined t is at least ``CROSSED_T``. Thresholds set on seeds 440-442, 450-452, 460-462, 540-542, 550-552
 and 560-562 (324 cases, 43 with cogging; with the model file's drive: at a share of 0.1 to 0.3 no
 false alarm, the nearest cases without cogging that pass the beta and t tests have shares 0.095
 and 0.043), then MIN_SHARE lowered from 0.3 to 0.15 after fresh seed 580 case 1 (true period 13,
@@ -111,6 +113,28 @@ def _held_out(rows, p: int, coef: np.ndarray, dt_s: float) -> dict[str, float] |
     x = np.column_stack([nuisance(w, acc), fourier(th, p, HARMONICS) @ coef]) * sw[:, None]
     beta, se, share = _last_beta(x, y * sw, cid, wt > 0)
     return {"beta": beta, "t": beta / se, "share_choice": share, "clusters": float(len(np.unique(cid[wt > 0])))}
+
+
+# the crossed test's bar (seventh session, on the 486 tuning cases without cogging of seeds 640-652,
+# 660-692, 740-752, 760-792 with the model file's drive: crossed t at most 4.7 where the share and the
+# scale passed, /work/notes/s7/xfit.py; true detents the forward test missed: 6.7 to 14.9)
+CROSSED_T = 5.0
+
+
+def _crossed(fit_rows, score_rows, p: int, held: dict, dt_s: float) -> dict[str, float]:
+    """The detent test with the blocks' roles swapped at the period count p chosen on the fit blocks:
+    harmonics 1-3 fitted on the choice blocks predict the fit blocks' residual (``beta_reverse``,
+    ``t_reverse``), and both held-out tests together (mean scale, t summed / sqrt 2). A detent
+    torque fitted on a few slow crossings carries their noise, which shrinks its held-out scale
+    below 1 (fresh 680/15, true period 7: forward scale 0.45, t 3.4; crossed 1.96, t 10.3); under
+    no detent the two directions' fits are independent noise. {} when a side is too short."""
+    th, w, acc, _i, y, _c = score_rows
+    rev = series_fit(th, w, acc, y, p, dt_s, HARMONICS, moving_samples(w))
+    back = _held_out(fit_rows, p, rev[1], dt_s) if rev is not None else None
+    if back is None:
+        return {}
+    return {"beta_reverse": back["beta"], "t_reverse": back["t"], "beta_crossed": 0.5 * (held["beta"] + back["beta"]),
+            "t_crossed": float((held["t"] + back["t"]) / np.sqrt(2.0))}
 
 
 # Stribeck velocities tried for the breakaway hump (motor shaft; the catalog's law, thesis eq 4.16)
@@ -199,14 +223,20 @@ def detent_evidence(fit_data, fit_ranges, score_data, score_ranges, drive) -> di
                 "share_fit": share}
     lo, hi = BETA_RANGE
     found = share >= MIN_SHARE and lo <= held["beta"] <= hi and held["t"] >= MIN_T
+    cross = _crossed(fit_rows, score_rows, p, held, fit_data.dt_s)
+    found = found or (share >= MIN_SHARE and bool(cross) and lo <= cross["beta_crossed"] <= hi
+                      and cross["t_crossed"] >= CROSSED_T)
     out: dict[str, float | str] = {
         "found": "yes" if found else "no", "periods_per_rev": float(p), "amplitude_nm": float(np.hypot(*coef[:2])),
-        "phase_rad": float(np.arctan2(coef[1], coef[0])), "share_fit": share, **held}
+        "phase_rad": float(np.arctan2(coef[1], coef[0])), "share_fit": share, **held, **cross}
+    both = (f"; crossed (fitted on the choice blocks at p = {p}, tested on the fit blocks: scale "
+            f"{cross['beta_reverse']:.2f}, t = {cross['t_reverse']:.1f}), together scale {cross['beta_crossed']:.2f}, "
+            f"t = {cross['t_crossed']:.1f} (found when t >= {CROSSED_T:g})") if cross else ""
     out["evidence"] = (
         f"the torque-balance residual repeats {p} times per motor turn: a detent torque fitted on the fit blocks "
         f"(harmonics 1-{HARMONICS}, {100 * share:.0f} % of their slow-motion residual) predicts the held-out choice "
         f"blocks' residual with scale {held['beta']:.2f} (t = {held['t']:.1f} over {int(held['clusters'])} stretches "
-        f"of {CLUSTER_S:g} s; found when share >= {MIN_SHARE:g}, scale in [{lo:g}, {hi:g}], t >= {MIN_T:g})")
+        f"of {CLUSTER_S:g} s; found when share >= {MIN_SHARE:g}, scale in [{lo:g}, {hi:g}], t >= {MIN_T:g}){both}")
     if found:
         out.update(friction_law(fit_rows, score_rows, p))
     return out

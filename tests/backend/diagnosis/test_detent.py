@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from backend.analysis.diagnosis import gear_plant as GP
-from backend.analysis.diagnosis.detent import detent_evidence, friction_law, law_beside_detent
+from backend.analysis.diagnosis.detent import CROSSED_T, detent_evidence, friction_law, law_beside_detent
 from backend.analysis.diagnosis.logio import log_from_arrays, parse_model
 from backend.analysis.diagnosis.motor import MotorData, drive_from_model
 
@@ -37,6 +37,8 @@ def test_a_detent_torque_fitted_on_one_half_predicts_the_other():
     assert ev["found"] == "yes", ev
     assert ev["periods_per_rev"] == COG["per_rev"]
     assert 0.5 < ev["beta"] < 2.0 and ev["t"] > 4.0
+    # crossed: fitted on the held-out half at the same period count, it predicts the first half too
+    assert ev["t_reverse"] > 4.0 and 0.5 < ev["beta_crossed"] < 2.0 and ev["t_crossed"] > CROSSED_T
     # gear_plant subtracts its detent torque, the kernel's convention adds A sin(p theta + phase)
     assert np.angle(np.exp(1j * (ev["phase_rad"] - COG["phase"] - np.pi))) == pytest.approx(0.0, abs=0.6)
     assert "repeats 7 times per motor turn" in ev["evidence"]
@@ -53,6 +55,7 @@ def test_no_detent_torque_is_found_without_one(effects):
     fit, held = _halves(data)
     ev = detent_evidence(data, fit, data, held, drive)
     assert ev["found"] == "no", ev
+    assert ev.get("t_crossed", 0.0) < CROSSED_T, ev
 
 
 def test_a_detent_torque_that_does_not_carry_to_the_held_out_data_is_not_found():
@@ -147,3 +150,19 @@ def test_coulomb_beside_cogging_is_not_reported_as_stribeck():
     assert rep.found == ["coulomb_friction", "cogging_torque"], rep.found
     assert rep.cogging["friction_law"] == "coulomb_friction"
     assert any(w.startswith("stribeck_friction replaced by coulomb_friction") for w in rep.warnings)
+
+
+def test_a_detent_the_forward_test_misses_is_found_crossed():
+    """Bench 680/15 (cogging alone, period 7): fitted on a few slow crossings of the fit blocks the
+    detent torque's held-out scale is below 0.5 (t < 4); with the blocks' roles swapped as well it
+    is found."""
+    from backend.analysis.diagnosis import benchmark as B
+    from backend.analysis.diagnosis.detent import MIN_T
+    from backend.analysis.diagnosis.engine import diagnose
+
+    log, *_ = B.make_case(15, 680, ("cogging_torque",), 6.0, "bench")
+    rep = diagnose(log, B.GENERATORS["bench"].model_doc(), nested=True)
+    assert rep.found == ["cogging_torque"], rep.found
+    assert rep.cogging["periods_per_rev"] == 7
+    assert rep.cogging["t"] < MIN_T and rep.cogging["t_crossed"] >= CROSSED_T, rep.cogging
+    assert "crossed" in rep.cogging["evidence"]
