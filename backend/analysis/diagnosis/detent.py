@@ -32,8 +32,9 @@ derivative filter's pass band, where inertia does not filter it out of the measu
 Cogging is found when step 1's share is at least ``MIN_SHARE``, beta lies in ``BETA_RANGE`` and
 its t is at least ``MIN_T`` — or, crossed (``_crossed``: step 1 at the same p on the choice blocks,
 step 2 on the fit blocks, the two tests together), the mean beta lies in ``BETA_RANGE`` and the
-combined t is at least ``CROSSED_T``. Thresholds set on seeds 440-442, 450-452, 460-462, 540-542, 550-552
-and 560-562 (324 cases, 43 with cogging; with the model file's drive: at a share of 0.1 to 0.3 no
+combined t is at least ``CROSSED_T`` (its bar set in the seventh session: see ``CROSSED_T``). The
+forward test's thresholds were set on seeds 440-442, 450-452, 460-462, 540-542, 550-552 and
+560-562 (324 cases, 43 with cogging; with the model file's drive: at a share of 0.1 to 0.3 no
 false alarm, the nearest cases without cogging that pass the beta and t tests have shares 0.095
 and 0.043), then MIN_SHARE lowered from 0.3 to 0.15 after fresh seed 580 case 1 (true period 13,
 share 0.17, beta 1.7, t 10) (docs/diagnosis.md). Cogging is then reported as found with that
