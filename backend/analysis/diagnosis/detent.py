@@ -138,6 +138,56 @@ def _crossed(fit_rows, score_rows, p: int, held: dict, dt_s: float) -> dict[str,
             "t_crossed": float((held["t"] + back["t"]) / np.sqrt(2.0))}
 
 
+
+# the scan's bars (eighth session), set on the tuning logs of seeds 660-692 and 760-792 (432) and
+# 440-482, 540-582, 620-652, 720-752 (756), with the model file's drive (/work/notes/s8/xfit2.py,
+# xrule.py): beside the forward and crossed tests the scan found 12 more of 165 true detents and
+# flagged 1 of 1023 logs without one (gear 751/12, Stribeck + inertia, p 15, t 4.7 and 4.9)
+SCAN_T = 6.0  # crossed t at the passing period count
+SCAN_MIN_T = 3.0  # each direction's held-out t
+SCAN_MIN_SHARE = 0.05  # each direction's fit removes at least this share (the larger one MIN_SHARE)
+SCAN_MIN_BETA = 0.3  # each direction's held-out scale
+
+
+def _scan(fit_rows, score_rows, dt_s: float, step_motor_rad: float) -> dict[str, float] | None:
+    """The crossed test at every period count, not only at the one the fit blocks chose: the fit
+    blocks' largest share picks a wrong p where a few slow crossings carry a chance pattern (eighth
+    session: tuning 681/9, true period 9, share 0.13 on the fit blocks and 0.76 on the choice blocks;
+    760/2, 762/7, 790/11 chose another p). At each p, harmonics 1-3 fitted on either block set
+    predict the other's residual; p passes when the larger share is at least ``MIN_SHARE``, the
+    smaller ``SCAN_MIN_SHARE``, each direction's scale at least ``SCAN_MIN_BETA`` and its t at least
+    ``SCAN_MIN_T``, the mean scale lies in ``BETA_RANGE`` and the crossed t (summed / sqrt 2) is at
+    least ``SCAN_T`` — a bar above the crossed test's, for the best of up to 16 period counts. A
+    detent torque repeats at one period count (and so at its divisors and multiples, through its
+    harmonics); a pattern that passes at period counts unrelated to each other is not one (tuning
+    461/15, inertia + play: p 6, 8 and 11 passed). The passing p with the largest t when every
+    passing p divides it or is a multiple of it, else None."""
+    lo, hi = BETA_RANGE
+    moving = [moving_samples(rows[1]) for rows in (fit_rows, score_rows)]
+    passing = []
+    for p in range(1, MAX_PERIODS + 1):
+        if p * step_motor_rad > 0.5 * np.pi:
+            break
+        fits = [series_fit(*rows[:3], rows[4], p, dt_s, HARMONICS, m)
+                for rows, m in zip((fit_rows, score_rows), moving, strict=True)]
+        if fits[0] is None or fits[1] is None:
+            continue
+        fwd, rev = _held_out(score_rows, p, fits[0][1], dt_s), _held_out(fit_rows, p, fits[1][1], dt_s)
+        if fwd is None or rev is None:
+            continue
+        shares, betas, ts = (fits[0][0], fits[1][0]), (fwd["beta"], rev["beta"]), (fwd["t"], rev["t"])
+        t_x = float(sum(ts) / np.sqrt(2.0))
+        if (max(shares) >= MIN_SHARE and min(shares) >= SCAN_MIN_SHARE and min(betas) >= SCAN_MIN_BETA
+                and min(ts) >= SCAN_MIN_T and lo <= 0.5 * sum(betas) <= hi and t_x >= SCAN_T):
+            passing.append({"periods_per_rev": p, "coef": fits[0][1], "share_fit": shares[0],
+                            "share_scan_choice": shares[1], "beta_scan": 0.5 * sum(betas), "t_scan": t_x,
+                            "held": fwd})
+    if not passing:
+        return None
+    best = max(passing, key=lambda c: c["t_scan"])
+    b = best["periods_per_rev"]
+    return best if all(b % c["periods_per_rev"] == 0 or c["periods_per_rev"] % b == 0 for c in passing) else None
+
 # Stribeck velocities tried for the breakaway hump (motor shaft; the catalog's law, thesis eq 4.16)
 HUMP_VELOCITIES_RAD_S = np.geomspace(5.0, 400.0, 16)
 # the choice between the two laws is a nested test of one more column beside a friction already
@@ -227,6 +277,10 @@ def detent_evidence(fit_data, fit_ranges, score_data, score_ranges, drive) -> di
     cross = _crossed(fit_rows, score_rows, p, held, fit_data.dt_s)
     found = found or (share >= MIN_SHARE and bool(cross) and lo <= cross["beta_crossed"] <= hi
                       and cross["t_crossed"] >= CROSSED_T)
+    scan = None if found else _scan(fit_rows, score_rows, fit_data.dt_s, step)
+    if scan is not None:  # another period count passes the crossed test at the scan's bar
+        found, p, coef, share, held = True, scan["periods_per_rev"], scan["coef"], scan["share_fit"], scan["held"]
+        cross = _crossed(fit_rows, score_rows, p, held, fit_data.dt_s)
     out: dict[str, float | str] = {
         "found": "yes" if found else "no", "periods_per_rev": float(p), "amplitude_nm": float(np.hypot(*coef[:2])),
         "phase_rad": float(np.arctan2(coef[1], coef[0])), "share_fit": share, **held, **cross}
@@ -238,6 +292,12 @@ def detent_evidence(fit_data, fit_ranges, score_data, score_ranges, drive) -> di
         f"(harmonics 1-{HARMONICS}, {100 * share:.0f} % of their slow-motion residual) predicts the held-out choice "
         f"blocks' residual with scale {held['beta']:.2f} (t = {held['t']:.1f} over {int(held['clusters'])} stretches "
         f"of {CLUSTER_S:g} s; found when share >= {MIN_SHARE:g}, scale in [{lo:g}, {hi:g}], t >= {MIN_T:g}){both}")
+    if scan is not None:
+        out.update(found_by="scan", share_scan_choice=scan["share_scan_choice"], beta_scan=scan["beta_scan"],
+                   t_scan=scan["t_scan"])
+        out["evidence"] += (f"; found by the scan over period counts: at p = {p} both directions' fits carry to the "
+                            f"other blocks (scale {scan['beta_scan']:.2f}, t = {scan['t_scan']:.1f}, found when t >= "
+                            f"{SCAN_T:g})")
     if found:
         out.update(friction_law(fit_rows, score_rows, p))
     return out

@@ -9,7 +9,11 @@ from __future__ import annotations
 import numpy as np
 
 ON_GRID = 0.95
-MIN_CHANGES = 20
+# fewest changes read (eighth session, was 20): a continuous reading's change lies within 1 % of q of
+# a multiple of q by chance with probability 0.02, so 7 changes beside the smallest all on the grid
+# happen by chance about once in 1e12; a 24-count head encoder moved slowly changes 16 times in 6 s
+# (benchmark 812/4), and below 20 its grid was neither reported nor used to bound the detent test
+MIN_CHANGES = 8
 
 
 def reading_changes(pos: np.ndarray, runs=None) -> np.ndarray:

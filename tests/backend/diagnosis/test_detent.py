@@ -166,3 +166,18 @@ def test_a_detent_the_forward_test_misses_is_found_crossed():
     assert rep.cogging["periods_per_rev"] == 7
     assert rep.cogging["t"] < MIN_T and rep.cogging["t_crossed"] >= CROSSED_T, rep.cogging
     assert "crossed" in rep.cogging["evidence"]
+
+
+def test_a_detent_at_a_period_count_the_fit_blocks_did_not_choose_is_found_by_the_scan():
+    """Bench 681/9 (cogging alone, period 9): the fit blocks' few slow crossings favour another
+    period count (share 0.13 at p = 9), so neither the forward nor the crossed test at that count
+    finds it; the crossed test at every period count does, at p = 9."""
+    from backend.analysis.diagnosis import benchmark as B
+    from backend.analysis.diagnosis.detent import SCAN_T
+    from backend.analysis.diagnosis.engine import diagnose
+
+    log, *_ = B.make_case(9, 681, ("cogging_torque",), 6.0, "bench")
+    rep = diagnose(log, B.GENERATORS["bench"].model_doc(), nested=True)
+    assert rep.found == ["cogging_torque"], rep.found
+    assert rep.cogging["found_by"] == "scan" and rep.cogging["periods_per_rev"] == 9, rep.cogging
+    assert rep.cogging["t_scan"] >= SCAN_T and "scan over period counts" in rep.cogging["evidence"]

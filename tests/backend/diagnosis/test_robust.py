@@ -25,6 +25,19 @@ def test_quantization_is_read_off_the_reading_grid():
     assert quantization_evidence(np.cumsum(rng.normal(0, 0.01, 3000)), [(0, 3000)], 297.0)["found"] == "no"
 
 
+def test_a_coarse_grid_is_read_from_a_dozen_changes():
+    """A 24-count head encoder moved slowly (12 changes in 3000 samples) sits on its grid; a
+    reading that holds as long but moves by arbitrary amounts does not."""
+    q = 2 * np.pi / 24
+    head = np.concatenate([np.linspace(0.1, 2.2, 1500), np.linspace(2.2, 0.7, 1500)])
+    theta = np.floor((head + 0.05) / q) * q - 0.05
+    ev = quantization_evidence(theta, [(0, 3000)], gear_ratio=297.0)
+    assert 8 <= ev["n_changes"] < 20
+    assert ev["found"] == "yes" and ev["counts_per_rev"] == 24 and ev["location"] == "head"
+    held = np.repeat(np.cumsum(np.random.default_rng(1).uniform(0.05, 0.4, 12)), 250)
+    assert quantization_evidence(held, [(0, 3000)], 297.0)["found"] == "no"
+
+
 def test_a_ten_percent_wrong_drive_gives_no_spurious_effect():
     drive = NOMINAL.with_changes(resistance_ohm=NOMINAL.resistance_ohm * 1.1,
                                  torque_constant_nm_per_a=NOMINAL.torque_constant_nm_per_a * 0.92,
