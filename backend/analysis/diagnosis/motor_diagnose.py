@@ -15,6 +15,7 @@ from .cogging import crawl_speed_rad_s, slow_share
 from .detent import detent_evidence, law_beside_detent
 from .motor import MotorData, Predictor, combined_error, drive_from_model, scored_indices, segment_starts, smooth_speed
 from .motor_fit import DRIVE_KEYS, EffectFitter, refit_drive
+from .offset import offset_evidence
 from .quant import quantization_evidence, sparse_reading_note
 from .ranking import (
     COGGING_PERIODS,
@@ -328,6 +329,13 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
         # read off the grid, whether or not it moves the error (a fine grid barely does)
         found = [*found, "encoder_quantization"]
         explained = explained or len(found) == 1
+    offset = offset_evidence(data.voltage_v, data.current_a, data.theta_rad, data.dt_s, model.gear_ratio,
+                             data.run_ranges) if data.has_current and not speed_only else {}
+    if offset.get("found") == "yes" and "current_sensor_offset" not in found:  # the current's zero at rest
+        found = [*found, "current_sensor_offset"]
+        explained = explained or len(found) == 1
+        warnings.append("current_sensor_offset read off the samples at rest with zero command (report.current_offset), "
+                        "not from a significant gain of the short-horizon predictions: " + str(offset["evidence"]))
     # a detent torque read off the torque balance (fitted on the fit blocks, tested on the choice
     # blocks): found with that evidence when the short-horizon predictions, rough in the detent's
     # phase, do not show it significantly (detent.py)
@@ -393,7 +401,7 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
         reference={"refitted_nominal_error": eb, "best_single_gain_over_refit": 1 - ranked[0].error_after / eb},
         drive_refit=drive_refit,
         drive_uncertainty=drive_unc,
-        quantization=quant, cogging=detent)
+        quantization=quant, cogging=detent, current_offset=offset)
     plot_data = dict(kind="dc_motor_gear", t_s=sd.t_s[idx], speed=speed[idx], idx=idx,
                      before={"theta_rad": r0t, "current_a": r0i}, after={"theta_rad": fin[0], "current_a": fin[1]},
                      found=found, scales={"theta_rad": score_pred.scale_theta_rad,
