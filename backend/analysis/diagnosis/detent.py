@@ -32,7 +32,9 @@ derivative filter's pass band, where inertia does not filter it out of the measu
 Cogging is found when step 1's share is at least ``MIN_SHARE``, beta lies in ``BETA_RANGE`` and
 its t is at least ``MIN_T`` — or, crossed (``_crossed``: step 1 at the same p on the choice blocks,
 step 2 on the fit blocks, the two tests together), the mean beta lies in ``BETA_RANGE`` and the
-combined t is at least ``CROSSED_T`` (its bar set in the seventh session: see ``CROSSED_T``). The
+combined t is at least ``CROSSED_T`` (its bar set in the seventh session: see ``CROSSED_T``) — or,
+when neither passes, the crossed test at every period count (``_scan``, eighth session, with a higher
+bar and a veto on unrelated period counts; ``found_by`` "scan" in the report). The
 forward test's thresholds were set on seeds 440-442, 450-452, 460-462, 540-542, 550-552 and
 560-562 (324 cases, 43 with cogging; with the model file's drive: at a share of 0.1 to 0.3 no
 false alarm, the nearest cases without cogging that pass the beta and t tests have shares 0.095
@@ -138,7 +140,6 @@ def _crossed(fit_rows, score_rows, p: int, held: dict, dt_s: float) -> dict[str,
             "t_crossed": float((held["t"] + back["t"]) / np.sqrt(2.0))}
 
 
-
 # the scan's bars (eighth session), set on the tuning logs of seeds 660-692 and 760-792 (432) and
 # 440-482, 540-582, 620-652, 720-752 (756), with the model file's drive (/work/notes/s8/xfit2.py,
 # xrule.py): beside the forward and crossed tests the scan found 12 more of 165 true detents and
@@ -187,6 +188,7 @@ def _scan(fit_rows, score_rows, dt_s: float, step_motor_rad: float) -> dict[str,
     best = max(passing, key=lambda c: c["t_scan"])
     b = best["periods_per_rev"]
     return best if all(b % c["periods_per_rev"] == 0 or c["periods_per_rev"] % b == 0 for c in passing) else None
+
 
 # Stribeck velocities tried for the breakaway hump (motor shaft; the catalog's law, thesis eq 4.16)
 HUMP_VELOCITIES_RAD_S = np.geomspace(5.0, 400.0, 16)

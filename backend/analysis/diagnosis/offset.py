@@ -9,7 +9,9 @@ of the catalog's range, 2-12 ms) and whose motor speed has stayed within 3 x its
 (``cogging.speed_noise_rad_s``) over the same window, and reads the mean current with a
 cluster-robust standard error over stretches of ``CLUSTER_S`` (the current noise may be coloured).
 Unlike the short-horizon predictions, it does not weigh the offset against the angle's error, so
-it holds beside a coarse encoder whose steps dominate that error (benchmark 801/7, fresh 782/13).
+it holds beside a friction or a coarse encoder that dominates that error (benchmark 801/7: -22 mA
+beside a Coulomb friction, reported as the friction alone; 782/13, beside a 64-count encoder, has
+no rest at zero command and stays unread).
 
 Found when |t| >= ``MIN_T`` over at least ``MIN_CLUSTERS`` stretches. Set on the tuning logs of
 seeds 660-692 and 760-792 (`/work/notes/s8/offscr.py`): of the 195 logs without an offset that had
