@@ -124,6 +124,22 @@ def _held_out(rows, p: int, coef: np.ndarray, dt_s: float) -> dict[str, float] |
 CROSSED_T = 5.0
 
 
+def _fit_and_test(train_rows, test_rows, p: int, dt_s: float):
+    """Harmonics 1-3 of p theta_m fitted on ``train_rows`` (``series_fit``), their fixed detent
+    torque tested on ``test_rows`` (``_held_out``): (share on the train rows, coefficients, held-out
+    figures), or None when a side is too short."""
+    th, w, acc, _i, y, _c = train_rows
+    fit = series_fit(th, w, acc, y, p, dt_s, HARMONICS, moving_samples(w))
+    held = _held_out(test_rows, p, fit[1], dt_s) if fit is not None else None
+    return None if held is None else (fit[0], fit[1], held)
+
+
+def _cross_fields(held: dict, back: dict) -> dict[str, float]:
+    """The two directions' held-out tests together: mean scale, t summed / sqrt 2."""
+    return {"beta_reverse": back["beta"], "t_reverse": back["t"], "beta_crossed": 0.5 * (held["beta"] + back["beta"]),
+            "t_crossed": float((held["t"] + back["t"]) / np.sqrt(2.0))}
+
+
 def _crossed(fit_rows, score_rows, p: int, held: dict, dt_s: float) -> dict[str, float]:
     """The detent test with the blocks' roles swapped at the period count p chosen on the fit blocks:
     harmonics 1-3 fitted on the choice blocks predict the fit blocks' residual (``beta_reverse``,
@@ -131,13 +147,8 @@ def _crossed(fit_rows, score_rows, p: int, held: dict, dt_s: float) -> dict[str,
     torque fitted on a few slow crossings carries their noise, which shrinks its held-out scale
     below 1 (fresh 680/15, true period 7: forward scale 0.45, t 3.4; crossed 1.96, t 10.3); under
     no detent the two directions' fits are independent noise. {} when a side is too short."""
-    th, w, acc, _i, y, _c = score_rows
-    rev = series_fit(th, w, acc, y, p, dt_s, HARMONICS, moving_samples(w))
-    back = _held_out(fit_rows, p, rev[1], dt_s) if rev is not None else None
-    if back is None:
-        return {}
-    return {"beta_reverse": back["beta"], "t_reverse": back["t"], "beta_crossed": 0.5 * (held["beta"] + back["beta"]),
-            "t_crossed": float((held["t"] + back["t"]) / np.sqrt(2.0))}
+    back = _fit_and_test(score_rows, fit_rows, p, dt_s)
+    return {} if back is None else _cross_fields(held, back[2])
 
 
 # the scan's bars (eighth session), set on the tuning logs of seeds 660-692 and 760-792 (432) and
@@ -164,25 +175,21 @@ def _scan(fit_rows, score_rows, dt_s: float, step_motor_rad: float) -> dict[str,
     461/15, inertia + play: p 6, 8 and 11 passed). The passing p with the largest t when every
     passing p divides it or is a multiple of it, else None."""
     lo, hi = BETA_RANGE
-    moving = [moving_samples(rows[1]) for rows in (fit_rows, score_rows)]
     passing = []
     for p in range(1, MAX_PERIODS + 1):
         if p * step_motor_rad > 0.5 * np.pi:
             break
-        fits = [series_fit(*rows[:3], rows[4], p, dt_s, HARMONICS, m)
-                for rows, m in zip((fit_rows, score_rows), moving, strict=True)]
-        if fits[0] is None or fits[1] is None:
-            continue
-        fwd, rev = _held_out(score_rows, p, fits[0][1], dt_s), _held_out(fit_rows, p, fits[1][1], dt_s)
+        fwd, rev = _fit_and_test(fit_rows, score_rows, p, dt_s), _fit_and_test(score_rows, fit_rows, p, dt_s)
         if fwd is None or rev is None:
             continue
-        shares, betas, ts = (fits[0][0], fits[1][0]), (fwd["beta"], rev["beta"]), (fwd["t"], rev["t"])
-        t_x = float(sum(ts) / np.sqrt(2.0))
-        if (max(shares) >= MIN_SHARE and min(shares) >= SCAN_MIN_SHARE and min(betas) >= SCAN_MIN_BETA
-                and min(ts) >= SCAN_MIN_T and lo <= 0.5 * sum(betas) <= hi and t_x >= SCAN_T):
-            passing.append({"periods_per_rev": p, "coef": fits[0][1], "share_fit": shares[0],
-                            "share_scan_choice": shares[1], "beta_scan": 0.5 * sum(betas), "t_scan": t_x,
-                            "held": fwd})
+        shares, (held, back) = (fwd[0], rev[0]), (fwd[2], rev[2])
+        cross = _cross_fields(held, back)
+        if (max(shares) >= MIN_SHARE and min(shares) >= SCAN_MIN_SHARE
+                and min(held["beta"], back["beta"]) >= SCAN_MIN_BETA and min(held["t"], back["t"]) >= SCAN_MIN_T
+                and lo <= cross["beta_crossed"] <= hi and cross["t_crossed"] >= SCAN_T):
+            passing.append({"periods_per_rev": p, "coef": fwd[1], "share_fit": shares[0],
+                            "share_scan_choice": shares[1], "beta_scan": cross["beta_crossed"],
+                            "t_scan": cross["t_crossed"], "held": held, "cross": cross})
     if not passing:
         return None
     best = max(passing, key=lambda c: c["t_scan"])
@@ -281,8 +288,8 @@ def detent_evidence(fit_data, fit_ranges, score_data, score_ranges, drive) -> di
                       and cross["t_crossed"] >= CROSSED_T)
     scan = None if found else _scan(fit_rows, score_rows, fit_data.dt_s, step)
     if scan is not None:  # another period count passes the crossed test at the scan's bar
-        found, p, coef, share, held = True, scan["periods_per_rev"], scan["coef"], scan["share_fit"], scan["held"]
-        cross = _crossed(fit_rows, score_rows, p, held, fit_data.dt_s)
+        found, p, coef, share, held, cross = (True, scan["periods_per_rev"], scan["coef"], scan["share_fit"],
+                                              scan["held"], scan["cross"])
     out: dict[str, float | str] = {
         "found": "yes" if found else "no", "periods_per_rev": float(p), "amplitude_nm": float(np.hypot(*coef[:2])),
         "phase_rad": float(np.arctan2(coef[1], coef[0])), "share_fit": share, **held, **cross}
