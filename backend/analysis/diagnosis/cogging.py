@@ -74,6 +74,13 @@ def speed_noise_rad_s(theta_motor: np.ndarray, dt_s: float) -> float:
     return sigma * float(np.sqrt(np.sum(savgol_coeffs(WINDOW, ORDER, deriv=1) ** 2))) / dt_s
 
 
+def motor_speed(theta_head: np.ndarray, gear_ratio: float, dt_s: float) -> tuple[np.ndarray, float]:
+    """(motor speed from the head angle by the Savitzky-Golay derivative, rad/s; its noise at
+    standstill, ``speed_noise_rad_s``). ``theta_head`` longer than ``WINDOW``."""
+    th = theta_head * gear_ratio
+    return savgol_filter(th, WINDOW, ORDER, deriv=1, delta=dt_s), speed_noise_rad_s(th, dt_s)
+
+
 def slow_share(theta_head: np.ndarray, gear_ratio: float, dt_s: float, periods: int = 6) -> float:
     """Share of the samples that move (speed beyond 3 x its noise at standstill,
     ``speed_noise_rad_s``) slowly enough that a cogging of ``periods`` per motor turn is not
@@ -82,9 +89,8 @@ def slow_share(theta_head: np.ndarray, gear_ratio: float, dt_s: float, periods: 
     only 14-16 rad/s counted as a crawl."""
     if len(theta_head) <= WINDOW:
         return 0.0
-    th = theta_head * gear_ratio
-    w = savgol_filter(th, WINDOW, ORDER, deriv=1, delta=dt_s)
-    moving = np.abs(w) > max(3.0 * speed_noise_rad_s(th, dt_s), 1e-9 * float(np.max(np.abs(w))))
+    w, noise = motor_speed(theta_head, gear_ratio, dt_s)
+    moving = np.abs(w) > max(3.0 * noise, 1e-9 * float(np.max(np.abs(w))))
     return float(np.mean(moving & (np.abs(w) < crawl_speed_rad_s(dt_s, periods))))
 
 

@@ -6,7 +6,7 @@ drive's parameters (L di/dt = v - R i - K_e w with v = 0 and w = 0: i decays to 
 shorter than a sample), so the current read there is the sensor's offset plus its noise. The test
 takes the samples whose command has been zero for the last ``HOLD_S`` (longer than any input delay
 of the catalog's range, 2-12 ms) and whose motor speed has stayed within 3 x its noise at standstill
-(``cogging.speed_noise_rad_s``) over the same window, and reads the mean current with a
+(``cogging.motor_speed``) over the same window, and reads the mean current with a
 cluster-robust standard error over stretches of ``CLUSTER_S`` (the current noise may be coloured).
 Unlike the short-horizon predictions, it does not weigh the offset against the angle's error, so
 it holds beside a friction or a coarse encoder that dominates that error (benchmark 801/7: -22 mA
@@ -22,9 +22,8 @@ zero command (half of the benchmark's) are not read.
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import savgol_filter
 
-from .cogging import ORDER, WINDOW, speed_noise_rad_s
+from .cogging import WINDOW, motor_speed
 
 HOLD_S = 0.02
 CLUSTER_S = 0.05
@@ -50,9 +49,8 @@ def offset_evidence(voltage_v: np.ndarray, current_a: np.ndarray, theta_rad: np.
     for a, b in runs:
         if b - a < max(WINDOW, n_hold) + 1:
             continue
-        th = theta_rad[a:b] * gear_ratio
-        w = savgol_filter(th, WINDOW, ORDER, deriv=1, delta=dt_s)
-        still = np.abs(w) <= 3.0 * speed_noise_rad_s(th, dt_s) + 1e-12
+        w, noise = motor_speed(theta_rad[a:b], gear_ratio, dt_s)
+        still = np.abs(w) <= 3.0 * noise + 1e-12
         zero = np.abs(voltage_v[a:b]) < 1e-9
         ok = _held(zero, n_hold) & _held(still, n_hold)
         ok[:WINDOW // 2] = ok[len(ok) - WINDOW // 2:] = False  # the filter's extrapolated edges
