@@ -203,9 +203,11 @@ class DiagnosisReport(BaseModel):
     cogging: dict[str, float | str] = Field(default_factory=dict, description="detent torque read off the torque "
                                             "balance (dc_motor_gear): fitted on the fit blocks, tested on the "
                                             "held-out choice blocks; period count, amplitude, evidence")
-    current_offset: dict[str, float | str] = Field(default_factory=dict, description="the current read at rest "
-                                                   "with zero command, where the true current is zero "
-                                                   "(dc_motor_gear): offset, t, evidence")
+    current_offset: dict[str, float | str] = Field(default_factory=dict, description="the current sensor's zero "
+                                                   "(dc_motor_gear): read at rest with zero command, where the "
+                                                   "true current is zero (found_by rest), else as the intercept "
+                                                   "of the armature equation at held commands (found_by "
+                                                   "armature): offset, t, evidence")
     drive_refit: dict[str, float] = Field(default_factory=dict, description="the drive's own parameters "
                                           "refitted within the model file's tolerance (dc_motor_gear)")
     drive_uncertainty: dict[str, float] = Field(default_factory=dict, description="1-sigma of drive_refit")

@@ -334,8 +334,10 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
     if offset.get("found") == "yes" and "current_sensor_offset" not in found:  # the current's zero at rest
         found = [*found, "current_sensor_offset"]
         explained = explained or len(found) == 1
-        warnings.append("current_sensor_offset read off the samples at rest with zero command (report.current_offset), "
-                        "not from a significant gain of the short-horizon predictions: " + str(offset["evidence"]))
+        where = "the samples at rest with zero command" if offset.get("found_by") == "rest" else \
+            "the armature equation at held commands"
+        warnings.append(f"current_sensor_offset read off {where} (report.current_offset), not from a significant "
+                        "gain of the short-horizon predictions: " + str(offset["evidence"]))
     # a detent torque read off the torque balance (fitted on the fit blocks, tested on the choice
     # blocks): found with that evidence when the short-horizon predictions, rough in the detent's
     # phase, do not show it significantly (detent.py)

@@ -49,3 +49,36 @@ def test_an_offset_beside_a_coulomb_friction_is_found_end_to_end():
     rep = diagnose(log, B.GENERATORS["bench"].model_doc(), nested=True)
     assert set(rep.found) == {"coulomb_friction", "current_sensor_offset"}, rep.found
     assert rep.current_offset["found"] == "yes" and rep.current_offset["offset_a"] < 0
+
+
+def _steps_log(offset_a: float, deadzone_v: float = 0.0, seed: int = 7, one_sign: bool = False):
+    """Held commands of random levels, never zero: no rest to read the zero at."""
+    rng = np.random.default_rng(seed)
+    n = 3000
+    lv = rng.uniform(0.4, 2.0, 40) * (1.0 if one_sign else rng.choice([-1.0, 1.0], 40))
+    u = np.resize(np.repeat(lv, 75), n)
+    effects = {"current_sensor_offset": {"offset_a": offset_a}} if offset_a else {}
+    if deadzone_v:
+        effects["input_deadzone"] = {"band_v": deadzone_v}
+    return GP.simulate(u, GP.true_drive(rng), effects, rng, current_noise_a=0.003)
+
+
+@pytest.mark.parametrize("offset_a, deadzone_v", [(0.015, 0.0), (-0.025, 0.35)])
+def test_without_a_rest_the_offset_is_read_off_the_armature_equation(offset_a, deadzone_v):
+    ev = _ev(_steps_log(offset_a, deadzone_v))
+    assert ev["found"] == "yes" and ev["found_by"] == "armature", ev
+    assert ev["offset_a"] == pytest.approx(offset_a, abs=0.002)
+    assert "armature equation" in ev["evidence"]
+
+
+@pytest.mark.parametrize("deadzone_v", [0.0, 0.35])
+def test_the_armature_equation_finds_no_offset_without_one(deadzone_v):
+    """A dead zone's -d sgn(v)/R is not taken for an offset (its terminal voltage is profiled)."""
+    for seed in (7, 8):
+        ev = _ev(_steps_log(0.0, deadzone_v, seed))
+        assert ev["found_by"] == "armature" and ev["found"] == "no" and abs(ev["offset_a"]) < 0.002, ev
+
+
+def test_commands_of_one_sign_do_not_separate_an_offset_from_a_dead_zone():
+    ev = _ev(_steps_log(0.02, 0.3, one_sign=True))
+    assert ev["found"] == "no" and "do not separate" in ev["reason"], ev
