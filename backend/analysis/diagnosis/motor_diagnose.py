@@ -14,7 +14,7 @@ from . import gap as G
 from .cogging import crawl_speed_rad_s, slow_share
 from .detent import detent_evidence, law_beside_detent
 from .motor import MotorData, Predictor, combined_error, drive_from_model, scored_indices, segment_starts, smooth_speed
-from .motor_fit import DRIVE_KEYS, EffectFitter, refit_drive
+from .motor_fit import DRIVE_KEYS, EffectFitter, Fit, refit_drive
 from .offset import offset_evidence
 from .quant import quantization_evidence, sparse_reading_note
 from .ranking import (
@@ -24,6 +24,7 @@ from .ranking import (
     SINGLE_T,
     alike_warnings,
     excitation_advice,
+    immaterial,
     other_friction_law,
     pair_objection_warnings,
     rank,
@@ -225,6 +226,14 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
                 ref = fitter.refine((fits[name],))
                 if ref.fit_error <= fits[name].fit_error:
                     fits[name] = ref
+    # an effect too small to matter is not a candidate (ranking.immaterial: a dead zone of mV)
+    v_max = float(np.max(np.abs(data.voltage_v)))
+    for name, fit in list(fits.items()):
+        why = immaterial(name, fit.params.get(name, {}), v_max)
+        if fit.effects and why:
+            fitter.pred.drive = fitter.drive0
+            fits[name] = Fit((name,), fit.params, fit.uncertainty, fitter.error(()), (), fitter.drive0, note=why)
+
     def score_single(name: str) -> EffectResult:
         fit = fits[name]
         _use(score_pred, fit)
@@ -236,7 +245,7 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
             uncertainty=fit.uncertainty.get(name, {}), error_before=e0, error_after=e1, shrink=1 - e1 / e0,
             per_signal={"theta_rad": (e0t, e1t), "current_a": (e0i, e1i)},
             per_regime=_regime_pairs(reg0, _combined_regimes(r1t, r1i, idx, masks)),
-            note="" if fit.effects else "not identifiable from this log (no grid found)",
+            note="" if fit.effects else (fit.note or "not identifiable from this log (no grid found)"),
             **_test_fields(score_pred, fit.effects, test_starts, e0_test))
         res.params.update({f"drive_{k}": v for k, v in ((k2, getattr(fit.drive, k2)) for k2 in fit.drive_scales)})
         score_pred.drive = base_drive
@@ -274,7 +283,8 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
         if fits[first].effects:
             progress(f"diagnose: fitting {name} on top of {first}")
             seconds.append(fitter.fit_single(name, base=fits[first].effects))
-    seconds = sorted((f for f in seconds if f.effects), key=lambda f: f.fit_error)[:n_pairs - 1]
+    seconds = sorted((f for f in seconds if f.effects and not immaterial(f.names[0], f.params[f.names[0]], v_max)),
+                     key=lambda f: f.fit_error)[:n_pairs - 1]
     # a friction law chosen second is chosen again with the other law, as a friction lead is: a
     # Stribeck curve whose velocity ends at the top of the log's speed range never decays inside
     # the log, and is a Coulomb level (gear 540/4: Coulomb beside a wrong inertia, fitted as a
@@ -299,7 +309,7 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
             pair_fx[(lead, b)] = fit.effects
             pb = fit.params.get(b, {})
             why = second_effect_objection(lead, b, pb, fit.at_bound.get(b, ()), model.drive_tolerance,
-                                          z=size_z(b, pb, fit.uncertainty.get(b, {})))
+                                          z=size_z(b, pb, fit.uncertainty.get(b, {}))) or immaterial(b, pb, v_max)
             if why:
                 objections[(lead, b)] = why
             pairs.append(PairResult(names=(lead, b), params={n: {k2: v for k2, v in p.items() if k2 != "name"}

@@ -33,6 +33,7 @@ class Fit:
     # free parameters that ended at a bound of their range other than 0 (the effect's absence):
     # the data wanted a value outside the physical range, the estimate is not identified
     at_bound: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    note: str = ""  # why a fit without effects is not reported (ranking.immaterial)
 
 
 @dataclass

@@ -140,6 +140,24 @@ def size_z(name: str, params: dict, uncertainty: dict) -> float | None:
     return abs(v - null) / sd
 
 
+MIN_DEADZONE_SHARE = 0.01
+
+
+def immaterial(name: str, params: dict, v_max: float) -> str:
+    """Why a fitted effect is too small to matter ("" when it is not): a dead zone below
+    ``MIN_DEADZONE_SHARE`` of the log's largest command shifts the terminal voltage by less than
+    1 % of the command's range and zeroes it for a few samples at each zero crossing; fitted there
+    it stands in for something else (ninth session: gear 931/4, a play reported as a 13-19 mV dead
+    zone + the play, 0.4 % of its 4.4 V; gear 940/7, a detent as a 1.7 mV dead zone + the
+    detent). The catalog's dead zones on the benchmark are 0.15-0.6 V, 3-24 % of the command."""
+    if name == "input_deadzone" and v_max > 0:
+        d = params.get("voltage_v")
+        if isinstance(d, float) and d < MIN_DEADZONE_SHARE * v_max:
+            return (f"a dead zone of {d:.3g} V is below {MIN_DEADZONE_SHARE:.0%} of the largest command "
+                    f"({v_max:.3g} V): not material")
+    return ""
+
+
 def second_effect_objection(lead: str, second: str, params: dict, at_bound: tuple[str, ...] = (),
                             drive_tolerance: float = 0.0, z: float | None = None) -> str:
     """Why the second effect of a pair is not a physical departure of its own ("" when it is).

@@ -9,6 +9,7 @@ import numpy as np
 from api_schema.diagnosis import EffectResult, PairResult
 from backend.analysis.diagnosis.motor_fit import ParamSpec, bounds_hit
 from backend.analysis.diagnosis.ranking import (
+    immaterial,
     other_friction_law,
     pair_objection_warnings,
     second_effect_objection,
@@ -91,3 +92,25 @@ def test_coulomb_friction_beside_a_wrong_inertia_is_found_as_coulomb():
     assert set(names) == {"coulomb_friction", "inertia_mismatch"}
     case = benchmark.run_case((4, 540, names, 6.0, "gear"))
     assert case.correct and not case.spurious
+
+
+def test_a_dead_zone_of_millivolts_is_not_material():
+    """Ninth session: gear 931/4 (a play) and 940/7 (a detent) were led by dead zones of 13-19 mV
+    and 1.7 mV beside a 4-5 V command; the catalog's dead zones are 0.15 V and up."""
+    assert "not material" in immaterial("input_deadzone", {"voltage_v": 0.013}, 4.4)
+    assert immaterial("input_deadzone", {"voltage_v": 0.15}, 5.0) == ""
+    assert immaterial("input_deadzone", {"voltage_v": 0.013}, 0.0) == ""  # no command: nothing to compare
+    assert immaterial("coulomb_friction", {"torque_nm": 1e-9}, 4.4) == ""
+
+
+def test_the_millivolt_dead_zone_no_longer_leads_a_detent_end_to_end():
+    """Gear 940/7: cogging alone was reported as a 1.7 mV dead zone + the cogging (found by the
+    torque balance); with the dead zone not material the detent is the answer."""
+    from backend.analysis.diagnosis import benchmark as B
+    from backend.analysis.diagnosis.engine import diagnose
+
+    log, *_ = B.make_case(7, 940, B.case_plan(18, 940)[7], 6.0, "gear")
+    rep = diagnose(log, B.GENERATORS["gear"].model_doc(), nested=True)
+    assert rep.found == ["cogging_torque"], rep.found
+    dz = next(e for e in rep.effects if e.name == "input_deadzone")
+    assert "not material" in dz.note
