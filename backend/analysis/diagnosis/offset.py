@@ -159,7 +159,10 @@ def armature_evidence(voltage_v: np.ndarray, current_a: np.ndarray, theta_rad: n
         ok = _held(np.abs(np.diff(v, prepend=v[0])) < 1e-9, n_hold) & (np.abs(v) <= v_cap)
         ok[:WINDOW // 2] = ok[len(ok) - WINDOW // 2:] = False
         k = np.nonzero(ok)[0]
-        vs.append(v[k]), ws.append(w[k]), cs.append(current_a[a:b][k]), cid.append(c0 + k // per)
+        vs.append(v[k])
+        ws.append(w[k])
+        cs.append(current_a[a:b][k])
+        cid.append(c0 + k // per)
         c0 += (b - a) // per + 1
     v, w, i = (np.concatenate(z) if z else np.zeros(0) for z in (vs, ws, cs))
     g = np.unique(np.concatenate(cid), return_inverse=True)[1] if cid else np.zeros(0, int)
@@ -172,6 +175,7 @@ def armature_evidence(voltage_v: np.ndarray, current_a: np.ndarray, theta_rad: n
         return {"found": "no", "reason": "the held commands (both signs, three levels, eight stretches of "
                                          f"{CLUSTER_S:g} s) do not separate an offset from 1/R and K_e/R"}
     lin, lin_se = robust_ols(np.column_stack([ones, v, w]), i, g)
+
     def design(share):
         return np.column_stack([ones, np.sign(v) * np.maximum(np.abs(v) - share * v_max, 0.0), w])
 
