@@ -100,7 +100,7 @@ def _test_fields(pred, effects, starts, e0) -> dict:
 
 
 N_REFINE = 4
-N_SECOND = 6
+N_SECOND = len(CATALOG)  # every effect is tried as a second one (ninth session; six before)
 N_FREE_DRIVE = {"encoder_quantization": 0}
 CONTAINS = frozenset(FRICTION_LAWS)  # a Stribeck curve contains a Coulomb level
 
@@ -274,9 +274,10 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
     # grids searched again), the three best seconds (fit-set error) are then refitted jointly.
     seconds = []
     fitter.drive0 = fits[first].drive or base_drive
-    # second candidates: the N_SECOND best singles on the fit segments (a second effect that
-    # changes nothing alone is not looked for on top of the first); not an effect the first
-    # contains (a Stribeck curve has a Coulomb level: the pair is the first again)
+    # second candidates: every effect of the catalog, best singles first (until the ninth session
+    # only the six best singles on the fit segments: a play beside a friction or a viscous error
+    # changes little alone and was never tried on top, gear 982/4 and bench 892/9 of run V); not an
+    # effect the first contains (a Stribeck curve has a Coulomb level: the pair is the first again)
     cands = [n for n in sorted(CATALOG, key=lambda n: fits[n].fit_error)
              if n != first and frozenset({n, first}) != CONTAINS][:N_SECOND]
     for name in cands if n_pairs > 1 else ():
