@@ -114,3 +114,14 @@ def test_the_millivolt_dead_zone_no_longer_leads_a_detent_end_to_end():
     assert rep.found == ["cogging_torque"], rep.found
     dz = next(e for e in rep.effects if e.name == "input_deadzone")
     assert "not material" in dz.note
+
+
+def test_a_small_play_beside_a_friction_is_tried_and_found_as_the_second_effect():
+    """Gear 982/4 of run V (Coulomb + a 0.005 rad play): the play changes little alone, and while
+    only the six best singles were tried as second effects it was never fitted on top."""
+    from backend.analysis.diagnosis import benchmark as B
+    from backend.analysis.diagnosis.engine import diagnose
+
+    log, *_ = B.make_case(4, 982, B.case_plan(18, 982)[4], 6.0, "gear")
+    rep = diagnose(log, B.GENERATORS["gear"].model_doc(), nested=True)
+    assert set(rep.found) == {"coulomb_friction", "backlash"}, rep.found
