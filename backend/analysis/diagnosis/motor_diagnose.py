@@ -100,7 +100,6 @@ def _test_fields(pred, effects, starts, e0) -> dict:
 
 
 N_REFINE = 4
-N_SECOND = len(CATALOG)  # every effect is tried as a second one (ninth session; six before)
 N_FREE_DRIVE = {"encoder_quantization": 0}
 CONTAINS = frozenset(FRICTION_LAWS)  # a Stribeck curve contains a Coulomb level
 
@@ -279,7 +278,7 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
     # changes little alone and was never tried on top, gear 982/4 and bench 892/9 of run V); not an
     # effect the first contains (a Stribeck curve has a Coulomb level: the pair is the first again)
     cands = [n for n in sorted(CATALOG, key=lambda n: fits[n].fit_error)
-             if n != first and frozenset({n, first}) != CONTAINS][:N_SECOND]
+             if n != first and frozenset({n, first}) != CONTAINS]
     for name in cands if n_pairs > 1 else ():
         if fits[first].effects:
             progress(f"diagnose: fitting {name} on top of {first}")
