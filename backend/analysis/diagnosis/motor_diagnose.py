@@ -340,7 +340,7 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
         found = [*found, "encoder_quantization"]
         explained = explained or len(found) == 1
     offset = offset_evidence(data.voltage_v, data.current_a, data.theta_rad, data.dt_s, model.gear_ratio,
-                             data.run_ranges) if data.has_current and not speed_only else {}
+                             data.run_ranges, grid=quant) if data.has_current and not speed_only else {}
     if offset.get("found") == "yes" and "current_sensor_offset" not in found:  # the current's zero at rest
         found = [*found, "current_sensor_offset"]
         explained = explained or len(found) == 1

@@ -87,13 +87,15 @@ def _conditioning(x: np.ndarray) -> float:
 
 
 def offset_evidence(voltage_v: np.ndarray, current_a: np.ndarray, theta_rad: np.ndarray, dt_s: float,
-                    gear_ratio: float, runs: list[tuple[int, int]]) -> dict[str, float | str]:
+                    gear_ratio: float, runs: list[tuple[int, int]],
+                    grid: dict | None = None) -> dict[str, float | str]:
     """The offset read at rest with zero command (``rest_evidence``) where the log has such rests,
-    else off the armature equation (``armature_evidence``); ``found_by`` says which."""
+    else off the armature equation (``armature_evidence``); ``found_by`` says which. ``grid``: the
+    reading's ``quantization_evidence`` when the caller has it (read here otherwise)."""
     rest = rest_evidence(voltage_v, current_a, theta_rad, dt_s, gear_ratio, runs)
     if "reason" not in rest:
         return {**rest, "found_by": "rest"}
-    arm = armature_evidence(voltage_v, current_a, theta_rad, dt_s, gear_ratio, runs)
+    arm = armature_evidence(voltage_v, current_a, theta_rad, dt_s, gear_ratio, runs, grid)
     if "reason" in arm:
         return {**rest, "reason": f"{rest['reason']}; {arm['reason']}"}
     return {**arm, "found_by": "armature"}
@@ -137,10 +139,12 @@ def rest_evidence(voltage_v: np.ndarray, current_a: np.ndarray, theta_rad: np.nd
 
 
 def armature_evidence(voltage_v: np.ndarray, current_a: np.ndarray, theta_rad: np.ndarray, dt_s: float,
-                      gear_ratio: float, runs: list[tuple[int, int]]) -> dict[str, float | str]:
+                      gear_ratio: float, runs: list[tuple[int, int]],
+                      grid: dict | None = None) -> dict[str, float | str]:
     """The offset as the intercept of i = (v_t - K_e w)/R + offset on the samples whose command was
-    held for ``HOLD_S`` (module docstring); ``reason`` when the log cannot tell it."""
-    grid = quantization_evidence(theta_rad, runs, gear_ratio)
+    held for ``HOLD_S`` (module docstring); ``reason`` when the log cannot tell it. ``grid`` as for
+    ``offset_evidence``."""
+    grid = quantization_evidence(theta_rad, runs, gear_ratio) if grid is None else grid
     step = float(grid["step_rad"]) * gear_ratio if grid.get("found") == "yes" else 0.0
     if step > ARMATURE_MAX_STEP_RAD:
         return {"found": "no", "reason": f"the readings' step at the motor is {step:.3g} rad (above "
