@@ -341,7 +341,7 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
         explained = explained or len(found) == 1
     offset = offset_evidence(data.voltage_v, data.current_a, data.theta_rad, data.dt_s, model.gear_ratio,
                              data.run_ranges, grid=quant) if data.has_current and not speed_only else {}
-    if offset.get("found") == "yes" and "current_sensor_offset" not in found:  # the current's zero at rest
+    if offset.get("found") == "yes" and "current_sensor_offset" not in found:  # read at rest or off the armature
         found = [*found, "current_sensor_offset"]
         explained = explained or len(found) == 1
         where = "the samples at rest with zero command" if offset.get("found_by") == "rest" else \
