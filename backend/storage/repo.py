@@ -168,6 +168,8 @@ class Repo:
         if role not in TOKEN_ROLES:
             raise ValueError(f"unknown role {role!r}: one of {', '.join(TOKEN_ROLES)}")
         token = secrets.token_urlsafe(32)
+        while token.startswith("-"):  # one in 64 would read as an option after `--token` on a command line
+            token = secrets.token_urlsafe(32)
         with self.sessions.begin() as s:
             s.add(TokenRow(name=name, token_sha256=hashlib.sha256(token.encode()).hexdigest(), created_at=_now(),
                            role=role))

@@ -61,6 +61,19 @@ def test_writes_need_a_token(settings):
         assert r.status_code == 401
 
 
+def test_a_token_never_starts_with_a_dash(client, monkeypatch):
+    """A token is pasted after `--token` (the examples, the CLI); one starting with "-" is read as an
+    option by argparse: examples/run_live_job.py exited 2 in CI when secrets drew one (1 in 64)."""
+    import secrets
+
+    drawn = iter(["-dash-first", "plain-second"])
+    monkeypatch.setattr(secrets, "token_urlsafe", lambda n: next(drawn))
+    token = client.app.state.service.repo.create_token("dash", "operator")
+    assert token == "plain-second"
+    r = client.get("/api/v1/health", headers={"Authorization": f"Bearer {token}"})
+    assert r.status_code == 200
+
+
 def test_malformed_job_names_the_field(client):
     r = client.post("/api/v1/jobs", json={"kind": "flatness_grid", "grid": {"kind": "rectangular", "rows": 0,
                                                                            "columns": 3, "spacing_x_mm": 1,
