@@ -160,7 +160,13 @@ def _live_routes(client):
     assert x.shim_mm > 0.01, state  # the simulated floor under the feet is not flat
     cycles = state.cycles
     assert client.sim_adjust_foot(job.id, x.label, -0.4)["detector"] == x.detector
-    state = client.wait_live(job.id, lambda s: _foot(s, x.label).shim_mm - x.shim_mm > 0.3, timeout_s=300,
+    # a reading under way when the foot sank averages samples from before and after: wait for the
+    # second reading that ends after the adjustment, which began after it (the first may straddle it)
+    t_adjusted_s = client.live(job.id).t_s
+    first = client.wait_live(job.id, lambda s: (_foot(s, x.label).updated_at_s or 0.0) > t_adjusted_s,
+                             timeout_s=300, poll_s=0.05)
+    t_first_s = _foot(first, x.label).updated_at_s
+    state = client.wait_live(job.id, lambda s: _foot(s, x.label).updated_at_s > t_first_s, timeout_s=300,
                              poll_s=0.05)
     assert 0.35 < _foot(state, x.label).shim_mm - x.shim_mm < 0.45, (x, _foot(state, x.label))
     assert state.cycles - cycles <= 3  # followed within a few cycles (of every foot)
