@@ -34,8 +34,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import savgol_coeffs, savgol_filter
 
-from .motor import SPEED_WINDOW
-from .quant import MIN_CHANGES, ON_GRID, on_grid_share, reading_changes
+from .motor_data import SPEED_WINDOW
+from .quant import reading_step
 
 WINDOW = 9
 ORDER = 3
@@ -191,16 +191,6 @@ def periodogram(data, drive, ranges: list[tuple[int, int]], runs: list[tuple[int
             share, c = fit
             out.append((share, p, float(np.hypot(c[0], c[1])), float(np.arctan2(c[1], c[0]))))
     return sorted(out, reverse=True)
-
-
-def reading_step(theta: np.ndarray) -> float:
-    """The reading's step when it sits on a grid (a quantizing encoder: quant.py's test at the
-    smallest change), else 0."""
-    d = reading_changes(theta)
-    if d.size < MIN_CHANGES:
-        return 0.0
-    q = float(np.min(d))
-    return q if on_grid_share(d, q) >= ON_GRID else 0.0
 
 
 def grid_seeds(fitter, specs, fixed, base, make) -> list[dict]:

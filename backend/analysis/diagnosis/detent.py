@@ -58,11 +58,11 @@ from .cogging import (
     fourier,
     moving_samples,
     nuisance,
-    reading_step,
     series_fit,
     slow_weights,
     torque_rows,
 )
+from .quant import reading_step
 
 HARMONICS = 3
 MIN_SHARE = 0.15

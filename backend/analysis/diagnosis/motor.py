@@ -22,11 +22,8 @@ before and after an effect compare).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from numba import njit
-from scipy.signal import savgol_coeffs
 
 from api_schema.diagnosis import DcMotorGearModel
 from sim import kernel as K
@@ -34,7 +31,8 @@ from sim.effects import Rig
 from sim.params import NOMINAL, DriveParams
 from sim.plant import Plant, substep_matrices
 
-from .quant import on_grid_share, reading_changes
+from .motor_data import MotorData, resolution_rad, scored_indices, segment_starts
+from .quant import reading_step
 
 # The angle error is normalised by the RMS motion within a horizon, but not by less than this many
 # steps of the reading: a coarse encoder's reading error is at least q / sqrt(12) per sample
@@ -46,7 +44,6 @@ from .quant import on_grid_share, reading_changes
 # more than 6 steps within a horizon and keeps its scale. 3, 6 and 12 steps were tried on 62
 # benchmark cases with a grid (seeds 620-652, 720-752): 3, 7 and 7 pairs gained, none lost.
 THETA_SCALE_STEPS = 6.0
-SPEED_WINDOW = 15  # longest causal-derivative window (first start of a segment)
 HIST_BACK = 64  # command-history samples restored at each re-initialisation (delays < 128 ms)
 
 
@@ -61,62 +58,6 @@ def drive_from_model(model: DcMotorGearModel) -> DriveParams:
         gear_ratio=model.gear_ratio, supply_voltage_v=model.supply_voltage_v, head_inertia_fraction=frac)
 
 
-def resolution_rad(theta: np.ndarray) -> float:
-    """Smallest step between consecutive readings that is clearly above rounding (the encoder
-    quantum of a quantized log; tiny for a continuous one)."""
-    d = reading_changes(theta)
-    if not d.size:
-        return 0.0
-    q = float(np.min(d))
-    return q if on_grid_share(d, q) > 0.95 else float(np.percentile(d, 1))
-
-
-def speed_window(theta: np.ndarray) -> int:
-    """Past samples used by the causal derivative: short for a fine sensor, long for a coarse one
-    (the quadratic's noise gain falls as window^-1.5)."""
-    step = np.sqrt(np.mean(np.diff(theta) ** 2))
-    r = resolution_rad(theta) / max(step, 1e-15)
-    return 5 if r < 0.02 else (9 if r < 0.1 else 15)
-
-
-def per_run(fn, x: np.ndarray, runs: list[tuple[int, int]] | None) -> np.ndarray:
-    """``fn`` applied to each run of ``x`` separately (no filter crosses a run boundary)."""
-    if not runs or len(runs) == 1:
-        return fn(x)
-    out = np.empty_like(x)
-    for a, b in runs:
-        out[a:b] = fn(x[a:b])
-    return out
-
-
-def causal_speed(theta: np.ndarray, dt_s: float, window: int | None = None,
-                 runs: list[tuple[int, int]] | None = None) -> np.ndarray:
-    """d theta/dt at sample k from a quadratic fit through samples k-window+1 .. k (past only,
-    same run only: zero over the first window - 1 samples of each run). Three equal readings in
-    a row mean standstill (a stop by dry friction is abrupt and a polynomial through the past
-    would still see the motion before it)."""
-    window = speed_window(theta) if window is None else window
-    c = savgol_coeffs(window, 2, deriv=1, delta=dt_s, pos=window - 1, use="dot")
-
-    def one(th):
-        w = np.zeros_like(th)
-        if len(th) >= window:
-            w[window - 1:] = np.convolve(th, c[::-1], mode="valid")
-        still = np.zeros(th.shape, dtype=bool)
-        still[2:] = (th[2:] == th[1:-1]) & (th[1:-1] == th[:-2])
-        w[still] = 0.0
-        return w
-
-    return per_run(one, theta, runs)
-
-
-def smooth_speed(theta: np.ndarray, dt_s: float, runs: list[tuple[int, int]] | None = None) -> np.ndarray:
-    """Zero-phase derivative for classifying operating regimes (not used in any prediction)."""
-    from scipy.signal import savgol_filter
-
-    return per_run(lambda th: savgol_filter(th, 15, 2, deriv=1, delta=dt_s, mode="interp"), theta, runs)
-
-
 @njit(cache=True)
 def _shape_all(u, cfg):
     out = np.empty_like(u)
@@ -126,9 +67,9 @@ def _shape_all(u, cfg):
 
 
 @njit(cache=True)
-def _predict_segments(cfg, mats, u, shaped, starts, lo, horizon, warmup, x0s, angle0, angle_at_head, meas,
-                      play_offsets, out):
-    """For each start k0: state x0s[s] at k0 - warmup, command history from ``shaped`` (back to
+def _predict_segments(cfg, mats, u, shaped, starts, lo, horizon, kws, x0s, angle0, angle_at_head, meas,
+                      play_offsets, step, out):
+    """For each start k0: state x0s[s] at kws[s], command history from ``shaped`` (back to
     the start lo[s] of its run at most, zero before it); run the
     warm-up (the stable speed dynamics forget the crude initial speed), move the angle to
     angle0[s] (motor-shaft units) keeping speed, current and gear play; then simulate
@@ -136,19 +77,28 @@ def _predict_segments(cfg, mats, u, shaped, starts, lo, horizon, warmup, x0s, an
 
     With a gear play the position of the motor side inside it is not read by the sensor: each
     of ``play_offsets`` (motor minus head, in half-widths: -1 and 1 are in contact) is tried as
-    the state at k0 - warmup, and the one whose warm-up reproduces the measured angle changes
-    ``meas`` over the warm-up (past samples only) is kept."""
+    the state at the warm-up's start kws[s] (k0 - warmup, or earlier: ``Predictor.predict``), and
+    the one whose warm-up reproduces the measured angle changes ``meas`` over the warm-up (past
+    samples only; a mismatch within one reading ``step`` of a grid is none) is kept.
+
+    On a tie the first offset is kept, not the flank of the last clear motion (tried in the tenth
+    session): a motor that creeps to a stop is braked by the head's inertia, which then presses on
+    the other flank (bench 1032/2, a creep in a dead zone before a reversal)."""
     hist = np.zeros(K.HIST_LEN)
     x = np.zeros(K.N_STATE)
     xb = np.zeros(K.N_STATE)
-    noise = np.zeros(horizon + 1 + warmup)
+    w_max = 1
+    for s in range(starts.shape[0]):
+        w_max = max(w_max, starts[s] - kws[s])
+    noise = np.zeros(horizon + 1 + w_max)
     buf = np.zeros((horizon + 1, K.N_OUT))
-    wbuf = np.zeros((max(warmup, 1), K.N_OUT))
+    wbuf = np.zeros((w_max, K.N_OUT))
     half = 0.5 * cfg[K.C_BACKLASH]
-    n_off = play_offsets.shape[0] if (half > 0.0 and warmup > 1) else 1
     for s in range(starts.shape[0]):
         k0 = starts[s]
-        kw = k0 - warmup
+        kw = kws[s]
+        warmup = k0 - kw
+        n_off = play_offsets.shape[0] if (half > 0.0 and warmup > 1) else 1
         nb = min(kw - lo[s], HIST_BACK)
         for b in range(HIST_BACK + 1):
             hist[(kw - b) % K.HIST_LEN] = 0.0
@@ -167,11 +117,12 @@ def _predict_segments(cfg, mats, u, shaped, starts, lo, horizon, warmup, x0s, an
                     x[K.X_TL] = x[K.X_TM] - rel
                 x[K.X_SIDE] = 1.0 if play_offsets[c] >= 1.0 else (-1.0 if play_offsets[c] <= -1.0 else 0.0)
             if warmup > 0:
-                K.advance(x, hist, cfg, mats, u[kw:k0], noise[:warmup], wbuf)
+                K.advance(x, hist, cfg, mats, u[kw:k0], noise[:warmup], wbuf[:warmup])
             if n_off > 1:
                 sse = 0.0
                 for j in range(1, warmup):
-                    e = (wbuf[j, K.O_THETA_MEAS] - wbuf[0, K.O_THETA_MEAS]) - (meas[kw + j] - meas[kw])
+                    e = abs((wbuf[j, K.O_THETA_MEAS] - wbuf[0, K.O_THETA_MEAS]) - (meas[kw + j] - meas[kw]))
+                    e = max(e - step, 0.0)  # two readings of a grid differ from the angle change by < a step
                     sse += e * e
                 if sse < best:
                     best = sse
@@ -192,99 +143,9 @@ def _predict_segments(cfg, mats, u, shaped, starts, lo, horizon, warmup, x0s, an
 
 
 PLAY_OFFSETS = np.array([-1.0, -0.5, 0.0, 0.5, 1.0])
+PLAY_MAX_S = 2.0  # the longest rest a play's warm-up reaches back over (the benchmarks' dwells: 0.8-1.6 s)
 # the config entries sim.plant.substep_matrices reads
 _MATRIX_KEYS = (K.C_R, K.C_L, K.C_KT, K.C_KE, K.C_J, K.C_B, K.C_DT, K.C_NSUB, K.C_JL_FRAC, K.C_BL_BFRAC)
-
-
-@dataclass
-class MotorData:
-    """A transmitter log prepared for prediction."""
-
-    t_s: np.ndarray
-    voltage_v: np.ndarray
-    current_a: np.ndarray
-    theta_rad: np.ndarray
-    dt_s: float
-    runs: list[tuple[int, int]] | None = None
-
-    has_current: bool = True
-
-    @classmethod
-    def from_log(cls, log) -> MotorData:
-        cur = log.columns.get("current_a")
-        ok = cur is not None and bool(np.all(np.isfinite(cur)))
-        return cls(t_s=log["t_s"], voltage_v=np.ascontiguousarray(log["voltage_v"]),
-                   current_a=cur if ok else np.zeros(len(log)), theta_rad=log["theta_rad"], dt_s=log.dt_s,
-                   runs=log.run_ranges, has_current=ok)
-
-    @property
-    def run_ranges(self) -> list[tuple[int, int]]:
-        return self.runs or [(0, len(self))]
-
-    def run_start(self, k: np.ndarray) -> np.ndarray:
-        """First sample of the run holding each sample k."""
-        lo = np.array([a for a, _ in self.run_ranges], dtype=np.int64)
-        return lo[np.searchsorted(lo, k, side="right") - 1]
-
-    def __len__(self) -> int:
-        return len(self.t_s)
-
-    @property
-    def theta_causal_fit_rad(self) -> np.ndarray:
-        """Quadratic fit through the past SPEED_WINDOW readings, evaluated at the last one: a
-        sub-quantum angle estimate for a quantized encoder (still past samples only)."""
-        if not hasattr(self, "_th"):
-            c = savgol_coeffs(SPEED_WINDOW, 2, deriv=0, pos=SPEED_WINDOW - 1, use="dot")
-
-            def one(x):
-                th = x.copy()
-                if len(x) >= SPEED_WINDOW:
-                    th[SPEED_WINDOW - 1:] = np.convolve(x, c[::-1], mode="valid")
-                return th
-
-            self._th = per_run(one, self.theta_rad, self.runs)
-        return self._th
-
-    @property
-    def last_direction(self) -> np.ndarray:
-        """Sign of the last clearly non-zero causal speed at each sample (0 before any motion in
-        its run): the flank of a gear play in contact after a stop."""
-        if not hasattr(self, "_dir"):
-            w = self.speed_causal_rad_s
-            thr = 0.01 * max(float(np.percentile(np.abs(w), 99)), 1e-12)
-
-            def one(x):
-                sgn = np.where(np.abs(x) > thr, np.sign(x), 0.0)
-                idx = np.where(sgn != 0, np.arange(len(x)), 0)
-                np.maximum.accumulate(idx, out=idx)
-                out = sgn[idx]
-                out[: np.argmax(sgn != 0) if np.any(sgn != 0) else len(x)] = 0.0
-                return out
-
-            self._dir = per_run(one, w, self.runs)
-        return self._dir
-
-    @property
-    def speed_causal_rad_s(self) -> np.ndarray:
-        if not hasattr(self, "_w"):
-            self._w = causal_speed(self.theta_rad, self.dt_s, runs=self.runs)
-        return self._w
-
-
-def segment_starts(ranges: list[tuple[int, int]], horizon: int, warmup: int = 25) -> np.ndarray:
-    """Starts k0 of the prediction segments inside each [a, b): the warm-up and the speed
-    window lie inside the block too (k0 - warmup - SPEED_WINDOW >= a), k0 + horizon < b."""
-    starts = []
-    for a, b in ranges:
-        k0 = a + warmup + SPEED_WINDOW
-        while k0 + horizon < b:
-            starts.append(k0)
-            k0 += horizon
-    return np.array(starts, dtype=np.int64)
-
-
-def scored_indices(starts: np.ndarray, horizon: int) -> np.ndarray:
-    return (starts[:, None] + np.arange(1, horizon + 1)[None, :]).ravel()
 
 
 class Predictor:
@@ -301,6 +162,7 @@ class Predictor:
         all_starts = segment_starts(data.run_ranges, self.horizon, self.warmup)
         idx = scored_indices(all_starts, self.horizon)
         motion = data.theta_rad[idx] - np.repeat(data.theta_rad[all_starts], self.horizon)
+        self.reading_step_rad = reading_step(data.theta_rad)  # a grid's step, 0 for a continuous reading
         # not below THETA_SCALE_STEPS reading steps: see THETA_SCALE_STEPS
         self.scale_theta_rad = max(float(np.sqrt(np.mean(motion**2))),
                                    THETA_SCALE_STEPS * resolution_rad(data.theta_rad), 1e-12)
@@ -358,6 +220,29 @@ class Predictor:
         x0[:, K.X_SIDE] = side
         return x0
 
+    def warmup_starts(self, cfg: np.ndarray, starts: np.ndarray) -> np.ndarray:
+        """Where each segment's warm-up begins: ``warmup`` samples before its start, or for a
+        model with a gear play after a rest at zero command, earlier.
+
+        A gear play's side after a stop: 25 samples of rest at zero command leave it open (every
+        offset reproduces the still angle), and the flank left in contact follows from the stop
+        itself (the head coasting on through the gap, a rebound). For a model with a play, such a
+        warm-up reaches back to the last clear motion (at most PLAY_MAX_S; tenth session: gear
+        1121/17, a step after a 1 s dwell predicted with a lag 20x its error). At rest at zero
+        command no other state is hidden, so the other models lose nothing by the shorter
+        warm-up; a longer one for all, through motion, would favour the play's fits on a coarse
+        encoder by their better initial speed (gear 1121/5: a 64-count grid taken for a play)."""
+        lo = self.data.run_start(starts)
+        kws = starts - self.warmup
+        if cfg[K.C_BACKLASH] > 0 and self.warmup > 1:
+            last = self.data.last_motion[starts - 1]
+            # a still reading of a grid is no rest while the command drives (a crawl between counts)
+            still = (self.data.zero_command_since[starts - 1] <= kws) | (self.reading_step_rad == 0.0)
+            rest = (last >= lo) & (last < kws) & still
+            back = np.maximum(last - self.warmup, starts - int(PLAY_MAX_S / self.data.dt_s))
+            kws = np.where(rest, np.maximum(back, lo), kws)
+        return kws
+
     def predict(self, effects, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Predicted (theta_rad, current_a) at scored_indices(starts) for the rig with ``effects``."""
         rig = self.rig(effects)
@@ -365,7 +250,9 @@ class Predictor:
         mats = self._substep_matrices(cfg)
         u = self.data.voltage_v
         shaped = _shape_all(u, cfg)
-        x0 = self.initial_states(cfg, starts - self.warmup)
+        lo = self.data.run_start(starts)
+        kws = self.warmup_starts(cfg, starts)
+        x0 = self.initial_states(cfg, kws)
         angle0 = self.angle_estimate_rad(cfg, starts) * cfg[K.C_N]
         # A quantizing encoder is predicted by the mean of its reading, angle - q/2: the floor of
         # an uncertain prediction scores worse than its mean (a reading one count off costs q).
@@ -376,9 +263,8 @@ class Predictor:
             sim_cfg = cfg.copy()
             sim_cfg[K.C_ENC_COUNTS] = 0.0
         out = np.zeros((len(starts), self.horizon + 1, 2))
-        lo = self.data.run_start(starts)
-        _predict_segments(sim_cfg, mats, u, shaped, starts, lo, self.horizon, self.warmup, x0, angle0,
-                          bool(cfg[K.C_ENC_AT_HEAD] > 0), self.data.theta_rad, PLAY_OFFSETS, out)
+        _predict_segments(sim_cfg, mats, u, shaped, starts, lo, self.horizon, kws, x0, angle0,
+                          bool(cfg[K.C_ENC_AT_HEAD] > 0), self.data.theta_rad, PLAY_OFFSETS, self.reading_step_rad, out)
         return out[:, 1:, 0].ravel() - 0.5 * q_head, out[:, 1:, 1].ravel()
 
     def residuals(self, effects, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -13,7 +13,8 @@ from sim.effects import CATALOG
 from . import gap as G
 from .cogging import crawl_speed_rad_s, slow_share
 from .detent import detent_evidence, law_beside_detent
-from .motor import MotorData, Predictor, combined_error, drive_from_model, scored_indices, segment_starts, smooth_speed
+from .motor import Predictor, combined_error, drive_from_model
+from .motor_data import MotorData, scored_indices, segment_starts, smooth_speed
 from .motor_fit import DRIVE_KEYS, EffectFitter, Fit, refit_drive
 from .offset import offset_evidence
 from .quant import quantization_evidence, sparse_reading_note

@@ -18,7 +18,8 @@ from scipy.optimize import least_squares
 from sim.effects import make_effect
 
 from .cogging import grid_seeds
-from .motor import Predictor, resolution_rad
+from .motor import Predictor
+from .motor_data import resolution_rad
 
 
 @dataclass

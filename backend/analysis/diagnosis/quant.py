@@ -30,6 +30,16 @@ def on_grid_share(d: np.ndarray, q: float) -> float:
     return float(np.mean(np.abs(ratio - np.round(ratio)) < 0.01))
 
 
+def reading_step(theta: np.ndarray) -> float:
+    """The reading's step when it sits on a grid (a quantizing encoder: quant.py's test at the
+    smallest change), else 0."""
+    d = reading_changes(theta)
+    if d.size < MIN_CHANGES:
+        return 0.0
+    q = float(np.min(d))
+    return q if on_grid_share(d, q) >= ON_GRID else 0.0
+
+
 def quantization_evidence(pos: np.ndarray, runs, gear_ratio: float | None = None,
                           unit: str = "rad") -> dict[str, float | str]:
     d = reading_changes(pos, runs)

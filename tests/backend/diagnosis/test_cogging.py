@@ -8,7 +8,8 @@ import pytest
 from backend.analysis.diagnosis import gear_plant as GP
 from backend.analysis.diagnosis.cogging import fit_ranges, periodogram, slow_share
 from backend.analysis.diagnosis.logio import log_from_arrays, parse_model
-from backend.analysis.diagnosis.motor import MotorData, drive_from_model
+from backend.analysis.diagnosis.motor import drive_from_model
+from backend.analysis.diagnosis.motor_data import MotorData
 
 
 def _log(cog: dict | None, seed: int = 5, duration_s: float = 3.0):

@@ -9,7 +9,8 @@ import pytest
 from backend.analysis.diagnosis import gear_plant as GP
 from backend.analysis.diagnosis.detent import CROSSED_T, detent_evidence, friction_law, law_beside_detent
 from backend.analysis.diagnosis.logio import log_from_arrays, parse_model
-from backend.analysis.diagnosis.motor import MotorData, drive_from_model
+from backend.analysis.diagnosis.motor import drive_from_model
+from backend.analysis.diagnosis.motor_data import MotorData
 
 COG = {"torque_nm": 2.0e-4, "per_rev": 7, "phase": 2.0, "third": 0.15}
 

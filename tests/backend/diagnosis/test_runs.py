@@ -10,7 +10,7 @@ from api_schema.diagnosis import TRANSMITTER_LOG_COLUMNS, LinearAxisModel
 from backend.analysis.diagnosis import diagnose
 from backend.analysis.diagnosis.axis import AxisData
 from backend.analysis.diagnosis.logio import check_log, concat_logs, log_from_arrays
-from backend.analysis.diagnosis.motor import MotorData, scored_indices, segment_starts
+from backend.analysis.diagnosis.motor_data import MotorData, scored_indices, segment_starts
 from backend.analysis.diagnosis.split import NESTED_PATTERN, run_blocks
 from sim.effects import make_effect
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from backend.analysis.diagnosis import diagnose
-from backend.analysis.diagnosis.motor import SPEED_WINDOW, scored_indices, segment_starts
+from backend.analysis.diagnosis.motor_data import SPEED_WINDOW, scored_indices, segment_starts
 from backend.analysis.diagnosis.split import alternating_blocks, indices
 from sim.effects import make_effect
 
