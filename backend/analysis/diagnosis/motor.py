@@ -77,7 +77,7 @@ def _predict_segments(cfg, mats, u, shaped, starts, lo, horizon, kws, x0s, angle
 
     With a gear play the position of the motor side inside it is not read by the sensor: each
     of ``play_offsets`` (motor minus head, in half-widths: -1 and 1 are in contact) is tried as
-    the state at the warm-up's start kws[s] (k0 - warmup, or earlier: ``Predictor.predict``), and
+    the state at the warm-up's start kws[s] (k0 - warmup, or earlier: ``Predictor.warmup_starts``), and
     the one whose warm-up reproduces the measured angle changes ``meas`` over the warm-up (past
     samples only; a mismatch within one reading ``step`` of a grid is none) is kept.
 
