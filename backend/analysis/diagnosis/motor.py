@@ -143,6 +143,13 @@ def _predict_segments(cfg, mats, u, shaped, starts, lo, horizon, kws, x0s, angle
 
 
 PLAY_OFFSETS = np.array([-1.0, -0.5, 0.0, 0.5, 1.0])
+# On a reading grid every model warms up over GRID_WARMUP samples (tenth session): the causal speed of a
+# coarse grid's readings is crude (a 64-count head encoder moves one count in many samples), and over
+# 25 samples (2.5 mechanical time constants of the benchmarks' drives) its error still shows in the
+# predicted current; over 100 the state is the model's response to the logged voltage. For every
+# model alike: a longer warm-up for one model only gave it a better initial speed than the others
+# (run AA: a play fitted beside five single grids). A continuous reading keeps its 25 samples.
+GRID_WARMUP = 100
 PLAY_MAX_S = 2.0  # the longest rest a play's warm-up reaches back over (the benchmarks' dwells: 0.8-1.6 s)
 # the config entries sim.plant.substep_matrices reads
 _MATRIX_KEYS = (K.C_R, K.C_L, K.C_KT, K.C_KE, K.C_J, K.C_B, K.C_DT, K.C_NSUB, K.C_JL_FRAC, K.C_BL_BFRAC)
@@ -221,8 +228,9 @@ class Predictor:
         return x0
 
     def warmup_starts(self, cfg: np.ndarray, starts: np.ndarray) -> np.ndarray:
-        """Where each segment's warm-up begins: ``warmup`` samples before its start, or for a
-        model with a gear play after a rest at zero command, earlier.
+        """Where each segment's warm-up begins: ``warmup`` samples before its start; on a reading
+        grid ``GRID_WARMUP`` samples before it (every model); for a model with a gear play after
+        a rest at zero command, earlier (back to the last motion).
 
         A gear play's side after a stop: 25 samples of rest at zero command leave it open (every
         offset reproduces the still angle), and the flank left in contact follows from the stop
@@ -234,6 +242,8 @@ class Predictor:
         encoder by their better initial speed (gear 1121/5: a 64-count grid taken for a play)."""
         lo = self.data.run_start(starts)
         kws = starts - self.warmup
+        if self.reading_step_rad > 0.0 and self.warmup > 1:
+            kws = np.maximum(starts - max(self.warmup, GRID_WARMUP), lo)
         if cfg[K.C_BACKLASH] > 0 and self.warmup > 1:
             last = self.data.last_motion[starts - 1]
             # a still reading of a grid is no rest while the command drives (a crawl between counts)
