@@ -230,7 +230,9 @@ class Predictor:
     def warmup_starts(self, cfg: np.ndarray, starts: np.ndarray) -> np.ndarray:
         """Where each segment's warm-up begins: ``warmup`` samples before its start; on a reading
         grid ``GRID_WARMUP`` samples before it (every model); for a model with a gear play after
-        a rest at zero command, earlier (back to the last motion).
+        a rest at zero command, earlier (back to the last motion). A longer warm-up may begin in
+        the block before the segment's own: it reads past measurements only (the logged voltage and
+        the state at its start), never the segment's samples, and never crosses a run's start.
 
         A gear play's side after a stop: 25 samples of rest at zero command leave it open (every
         offset reproduces the still angle), and the flank left in contact follows from the stop
