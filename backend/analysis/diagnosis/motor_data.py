@@ -121,13 +121,13 @@ class MotorData:
 
     @property
     def last_motion(self) -> np.ndarray:
-        """Index of the last sample with a clearly non-zero causal speed at or before each sample
-        (-1 before any motion in its run)."""
+        """Index of the last sample with a clearly non-zero causal speed (beyond 1 % of its 99th
+        percentile) at or before each sample (-1 before any motion in its run)."""
         if not hasattr(self, "_last"):
             w = self.speed_causal_rad_s
             thr = 0.01 * max(float(np.percentile(np.abs(w), 99)), 1e-12)
             out = np.full(len(w), -1, dtype=np.int64)
-            for a, b in self.runs or [(0, len(w))]:
+            for a, b in self.run_ranges:
                 moving = np.abs(w[a:b]) > thr
                 idx = np.where(moving, np.arange(a, b), -1)
                 out[a:b] = np.maximum.accumulate(idx)
@@ -147,21 +147,11 @@ class MotorData:
 
     @property
     def last_direction(self) -> np.ndarray:
-        """Sign of the last clearly non-zero causal speed at each sample (0 before any motion in
-        its run): the flank of a gear play in contact after a stop."""
+        """Sign of the causal speed at ``last_motion`` (0 before any motion in its run): the flank
+        of a gear play in contact after a stop."""
         if not hasattr(self, "_dir"):
-            w = self.speed_causal_rad_s
-            thr = 0.01 * max(float(np.percentile(np.abs(w), 99)), 1e-12)
-
-            def one(x):
-                sgn = np.where(np.abs(x) > thr, np.sign(x), 0.0)
-                idx = np.where(sgn != 0, np.arange(len(x)), 0)
-                np.maximum.accumulate(idx, out=idx)
-                out = sgn[idx]
-                out[: np.argmax(sgn != 0) if np.any(sgn != 0) else len(x)] = 0.0
-                return out
-
-            self._dir = per_run(one, w, self.runs)
+            last = self.last_motion
+            self._dir = np.where(last >= 0, np.sign(self.speed_causal_rad_s[np.maximum(last, 0)]), 0.0)
         return self._dir
 
     @property

@@ -31,8 +31,8 @@ def on_grid_share(d: np.ndarray, q: float) -> float:
 
 
 def reading_step(theta: np.ndarray) -> float:
-    """The reading's step when it sits on a grid (a quantizing encoder: quant.py's test at the
-    smallest change), else 0."""
+    """The reading's step when it sits on a grid (a quantizing encoder: the grid test of
+    ``quantization_evidence`` at the smallest change, over the whole log), else 0."""
     d = reading_changes(theta)
     if d.size < MIN_CHANGES:
         return 0.0
