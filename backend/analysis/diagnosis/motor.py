@@ -251,8 +251,13 @@ class Predictor:
             # a still reading of a grid is no rest while the command drives (a crawl between counts)
             still = (self.data.zero_command_since[starts - 1] <= kws) | (self.reading_step_rad == 0.0)
             rest = (last >= lo) & (last < kws) & still
-            back = np.maximum(last - self.warmup, starts - int(PLAY_MAX_S / self.data.dt_s))
-            kws = np.where(rest, np.maximum(back, lo), kws)
+            floor = np.maximum(starts - int(PLAY_MAX_S / self.data.dt_s), lo)
+            back = np.maximum(last - self.warmup, floor)
+            # in motion that slows down (a reversal, a stop, a detent's catch) the flank is open too:
+            # back to the last sample where the reading moved without slowing (MotorData.last_driven)
+            drv = self.data.last_driven[np.maximum(kws, lo)]
+            slowing = ~rest & (drv < kws) & (drv >= floor)
+            kws = np.where(rest, back, np.where(slowing, drv, kws))
         return kws
 
     def predict(self, effects, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
