@@ -59,17 +59,17 @@ FOCUS_SHARE = 0.8
 FOCUS_MIN = 6
 
 
-def segment_t(res_a, res_b, horizon: int, focus: float | None = FOCUS_SHARE) -> float:
-    """Paired t statistic over held-out segments of log(SSE with a / SSE with b): > 0 when b
-    predicts better. The log ratio keeps a few segments with large errors (a reversal, a step)
-    from swamping a consistent gain, which a t on the SSE differences would.
+def focused_log_ratios(res_a, res_b, horizon: int, focus: float | None = FOCUS_SHARE) -> np.ndarray:
+    """Per held-out segment, log(SSE with a / SSE with b) (> 0 where b predicts better). The log
+    ratio keeps a few segments with large errors (a reversal, a step) from swamping a consistent
+    gain, which a t on the SSE differences would.
 
-    ``focus``: the t is taken over the segments where b's prediction differs from a's, those
-    that hold this share of the squared prediction change sum((res_b - res_a)^2) (at least
-    ``FOCUS_MIN``). An effect that acts in a few segments only (cogging where the motor crawls,
-    play at reversals) changes nothing elsewhere, and there the log ratios are noise that
-    drowns its gain; where it does act, a spurious effect is not consistently better. The
-    selection reads the two models' predictions only, not which one is closer to the data."""
+    ``focus``: only the segments where b's prediction differs from a's, those that hold this share
+    of the squared prediction change sum((res_b - res_a)^2) (at least ``FOCUS_MIN``). An effect
+    that acts in a few segments only (cogging where the motor crawls, play at reversals) changes
+    nothing elsewhere, and there the log ratios are noise that drowns its gain; where it does act,
+    a spurious effect is not consistently better. The selection reads the two models' predictions
+    only, not which one is closer to the data."""
     sa = (res_a[0] ** 2 + res_a[1] ** 2).reshape(-1, horizon).sum(axis=1)
     sb = (res_b[0] ** 2 + res_b[1] ** 2).reshape(-1, horizon).sum(axis=1)
     eps = 1e-9 * max(float(np.mean(sa)), 1e-300)
@@ -80,8 +80,24 @@ def segment_t(res_a, res_b, horizon: int, focus: float | None = FOCUS_SHARE) -> 
         cum = np.cumsum(c[order])
         k = int(np.searchsorted(cum, focus * cum[-1])) + 1 if cum[-1] > 0 else len(d)
         d = d[order[:min(max(k, FOCUS_MIN), len(d))]]
+    return d
+
+
+def segment_t(res_a, res_b, horizon: int, focus: float | None = FOCUS_SHARE) -> float:
+    """Paired t statistic over the held-out segments' log error ratios (``focused_log_ratios``):
+    > 0 when b predicts better."""
+    d = focused_log_ratios(res_a, res_b, horizon, focus)
     sd = float(np.std(d, ddof=1))
     return float(np.mean(d) / sd * np.sqrt(len(d))) if sd > 0 else 0.0
+
+
+def every_segment_better(res_a, res_b, horizon: int) -> bool:
+    """Whether b predicts better in every one of the (at least ``FOCUS_MIN``) focused segments: a
+    sign test (one-sided p <= 2^-6 for six), which, unlike the t, a spread of large and small gains
+    does not weaken (eleventh session: bench 1210/4, an input delay that removes 88 % of the refitted
+    nominal model's error, log ratios 7.5, 4.0, 0.85, 0.61, 0.47, 0.18: t = 1.9)."""
+    d = focused_log_ratios(res_a, res_b, horizon)
+    return len(d) >= FOCUS_MIN and bool(np.all(d > 0))
 
 
 def _regime_pairs(before: dict[str, float], after: dict[str, float]) -> dict[str, tuple[float, float]]:
@@ -326,7 +342,8 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
     # segments cannot reach 3 when an effect changes 5 of them (t grows as sqrt of their count)
     pair_base_t = {tuple(p.names): segment_t((rbt, rbi), pair_res[tuple(p.names)], horizon) for p in pairs}
     found, explained, shrink = verdict(ranked, pairs, significance=t_first, baseline_error=eb, pair_t=SINGLE_T,
-                                       pair_base_t=pair_base_t, objections=objections)
+                                       pair_base_t=pair_base_t, objections=objections,
+                                       every_better=every_segment_better((rbt, rbi), after_res[first], horizon))
     warnings, advice = alike_warnings(deltas, ranked)
     warnings = warnings_pre + warnings + pair_objection_warnings(pairs, objections, ranked[0], SINGLE_T)
     crawl = sum(slow_share(data.theta_rad[a:b], model.gear_ratio, data.dt_s, COGGING_PERIODS) * (b - a)

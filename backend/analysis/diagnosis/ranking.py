@@ -20,6 +20,10 @@ PAIR_GAIN = 0.08
 PAIR_T = 3.0
 SINGLE_T = 2.0
 MIN_GAIN = 0.05
+# the best single effect whose t is below SINGLE_T is still significant when it removes at least this
+# share of the refitted nominal model's error and predicts better in every segment it changes (a sign
+# test: motor_diagnose.every_segment_better)
+SIGN_GAIN = 0.5
 EXPLAINED_SHRINK = 0.2
 ALIKE_CORR = 0.9
 
@@ -209,7 +213,8 @@ def pair_objection_warnings(pairs: list[PairResult], objections: dict[tuple[str,
 def verdict(ranked: list[EffectResult], pairs: list[PairResult], significance: float | None = None,
             baseline_error: float | None = None, pair_t: float = PAIR_T,
             pair_base_t: dict[tuple[str, ...], float] | None = None,
-            objections: dict[tuple[str, ...], str] | None = None) -> tuple[list[str], bool, float]:
+            objections: dict[tuple[str, ...], str] | None = None,
+            every_better: bool = False) -> tuple[list[str], bool, float]:
     """(found effect names, explained?, final held-out shrink).
 
     ``significance``: paired t of the best single effect against the (refitted) nominal model
@@ -221,7 +226,9 @@ def verdict(ranked: list[EffectResult], pairs: list[PairResult], significance: f
     act together (an input delay beside a wrong inertia: each alone mispredicts the phase).
     A pair is preferred to a significant best single when it removes a further ``PAIR_GAIN``
     with its second effect's t >= ``pair_t``. Pairs named in ``objections`` (their second effect
-    is not a physical departure: ``second_effect_objection``) are never found."""
+    is not a physical departure: ``second_effect_objection``) are never found. ``every_better``: the
+    best effect predicts better in every segment it changes (a sign test); with a t below
+    ``SINGLE_T`` it is significant when it also removes ``SIGN_GAIN`` of the baseline error."""
     if objections:
         pairs = [p for p in pairs if tuple(p.names) not in objections]
     best = ranked[0]
@@ -232,7 +239,8 @@ def verdict(ranked: list[EffectResult], pairs: list[PairResult], significance: f
 
     if significance is not None:
         base = best.error_before if baseline_error is None else baseline_error
-        if significance < SINGLE_T or best.error_after > (1.0 - MIN_GAIN) * base:
+        signed = every_better and best.error_after <= (1.0 - SIGN_GAIN) * base
+        if (significance < SINGLE_T and not signed) or best.error_after > (1.0 - MIN_GAIN) * base:
             joint = [p for p in pairs if pair_base_t is not None and pair_base_t.get(tuple(p.names), 0.0) >= SINGLE_T
                      and p.error_after <= (1.0 - MIN_GAIN) * base
                      and p.error_after < (1.0 - PAIR_GAIN) * best.error_after and p.significance >= pair_t]

@@ -1,8 +1,11 @@
-"""The significance test of an effect over held-out segments (motor_diagnose.segment_t)."""
+"""The significance test of an effect over held-out segments (motor_diagnose.segment_t, and the sign test
+motor_diagnose.every_segment_better with ranking.verdict)."""
 
 import numpy as np
 
-from backend.analysis.diagnosis.motor_diagnose import segment_t
+from api_schema.diagnosis import EffectResult
+from backend.analysis.diagnosis.motor_diagnose import every_segment_better, segment_t
+from backend.analysis.diagnosis.ranking import SIGN_GAIN, verdict
 
 H = 50
 
@@ -36,3 +39,40 @@ def test_a_change_that_helps_nowhere_is_not_significant():
     b[changed] += rng.normal(0.0, 1.0, (len(changed), H))  # a spurious effect: changes, does not help
     z = np.zeros(n_seg * H)
     assert segment_t((a.ravel(), z), (b.ravel(), z), H) < 2.0
+
+
+def _spread_gains(rng, gains):
+    """Residuals a and b over len(gains) + 12 segments: b removes the share gains[j] of segment j's
+    error and leaves the others unchanged."""
+    n_seg = len(gains) + 12
+    a = rng.normal(0.0, 1.0, (n_seg, H))
+    b = a.copy()
+    for j, g in enumerate(gains):
+        b[j] *= 1.0 - g
+    z = np.zeros(n_seg * H)
+    return (a.ravel(), z), (b.ravel(), z)
+
+
+def test_a_gain_in_every_changed_segment_passes_the_sign_test_where_its_spread_weakens_the_t():
+    # bench 1210/4: an input delay's log ratios 7.5, 4.0, 0.85, 0.61, 0.47, 0.18 (t = 1.9)
+    rng = np.random.default_rng(5)
+    gains = 1.0 - np.exp(-0.5 * np.array([7.5, 4.0, 0.85, 0.61, 0.47, 0.18]))
+    a, b = _spread_gains(rng, gains)
+    assert segment_t(a, b, H) < 2.0
+    assert every_segment_better(a, b, H)
+    # one of the changed segments worse: no longer every segment better
+    a, b = _spread_gains(rng, np.r_[gains[:-1], -0.3])
+    assert not every_segment_better(a, b, H)
+
+
+def _ranked(error_after, baseline=1.0):
+    return [EffectResult(name="input_delay", params={}, uncertainty={}, error_before=baseline, error_after=error_after,
+                         shrink=1.0 - error_after / baseline, per_signal={}, per_regime={})]
+
+
+def test_the_sign_test_names_an_effect_only_when_it_also_removes_half_the_error():
+    # t below SINGLE_T: without the sign test nothing; with it the effect when it removes >= SIGN_GAIN
+    assert verdict(_ranked(0.12), [], significance=1.9, baseline_error=1.0)[0] == []
+    assert verdict(_ranked(0.12), [], significance=1.9, baseline_error=1.0, every_better=True)[0] == ["input_delay"]
+    assert verdict(_ranked(1.0 - SIGN_GAIN + 0.05), [], significance=1.9, baseline_error=1.0,
+                   every_better=True)[0] == []
