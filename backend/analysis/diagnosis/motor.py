@@ -150,7 +150,7 @@ PLAY_OFFSETS = np.array([-1.0, -0.5, 0.0, 0.5, 1.0])
 # model alike: a longer warm-up for one model only gave it a better initial speed than the others
 # (run AA: a play fitted beside five single grids). A continuous reading keeps its 25 samples.
 GRID_WARMUP = 100
-PLAY_MAX_S = 2.0  # the furthest a warm-up reaches back (over a rest: the benchmarks' dwells are 0.8-1.6 s)
+PLAY_MAX_S = 2.0  # the longest rest a play's warm-up reaches back over (the benchmarks' dwells: 0.8-1.6 s)
 # the config entries sim.plant.substep_matrices reads
 _MATRIX_KEYS = (K.C_R, K.C_L, K.C_KT, K.C_KE, K.C_J, K.C_B, K.C_DT, K.C_NSUB, K.C_JL_FRAC, K.C_BL_BFRAC)
 
@@ -230,56 +230,30 @@ class Predictor:
     def warmup_starts(self, cfg: np.ndarray, starts: np.ndarray) -> np.ndarray:
         """Where each segment's warm-up begins: ``warmup`` samples before its start; on a reading
         grid ``GRID_WARMUP`` samples before it (every model); for a model with a gear play after
-        a rest at zero command, earlier (back to the last motion); and for every model, on a
-        continuous reading that slows at the warm-up's start, back to the last sample where it did
-        not slow (``MotorData.last_driven``). Never more than ``PLAY_MAX_S`` back. A longer warm-up may
-        begin in the block before the segment's own: it reads past measurements only (the logged
-        voltage and the state at its start), never the segment's samples, and never crosses a run's
-        start.
+        a rest at zero command, earlier (back to the last motion). A longer warm-up may begin in
+        the block before the segment's own: it reads past measurements only (the logged voltage and
+        the state at its start), never the segment's samples, and never crosses a run's start.
 
         A gear play's side after a stop: 25 samples of rest at zero command leave it open (every
         offset reproduces the still angle), and the flank left in contact follows from the stop
         itself (the head coasting on through the gap, a rebound). For a model with a play, such a
-        warm-up reaches back to the last clear motion (tenth session: gear 1121/17, a step after a
-        1 s dwell predicted with a lag 20x its error). At rest at zero command no other state is
-        hidden, so the other models lose nothing by the shorter warm-up; a longer one for all,
-        through motion, would favour the play's fits on a coarse encoder by their better initial
-        speed (gear 1121/5: a 64-count grid taken for a play).
-
-        While the reading slows (a reversal, a stop) the head's inertia may carry it off the driving
-        flank, and a warm-up that begins there leaves the flank open as a rest does; where the
-        reading moves without slowing the motor presses on the flank of the motion (eleventh
-        session: gear 1330/15, a play alone reported as "nothing", a segment after a slow reversal
-        with a log ratio of -1.4 that is +1.3 from the last sample that did not slow). That longer
-        warm-up is every model's: given to the play models only it favoured them (a spurious play
-        beside a delay, gear 1310/0; a spurious delay beside a play, gear 1310/6)."""
+        warm-up reaches back to the last clear motion (at most PLAY_MAX_S; tenth session: gear
+        1121/17, a step after a 1 s dwell predicted with a lag 20x its error). At rest at zero
+        command no other state is hidden, so the other models lose nothing by the shorter
+        warm-up; a longer one for all, through motion, would favour the play's fits on a coarse
+        encoder by their better initial speed (gear 1121/5: a 64-count grid taken for a play)."""
         lo = self.data.run_start(starts)
         kws = starts - self.warmup
         if self.reading_step_rad > 0.0 and self.warmup > 1:
             kws = np.maximum(starts - max(self.warmup, GRID_WARMUP), lo)
-        if self.warmup <= 1:
-            return kws
-        floor = np.maximum(starts - int(PLAY_MAX_S / self.data.dt_s), lo)
-        play = cfg[K.C_BACKLASH] > 0
-        rest = np.zeros(len(starts), dtype=bool)
-        if play:
+        if cfg[K.C_BACKLASH] > 0 and self.warmup > 1:
             last = self.data.last_motion[starts - 1]
             # a still reading of a grid is no rest while the command drives (a crawl between counts)
             still = (self.data.zero_command_since[starts - 1] <= kws) | (self.reading_step_rad == 0.0)
             rest = (last >= lo) & (last < kws) & still
-            kws = np.where(rest, np.maximum(last - self.warmup, floor), kws)
-        # in motion that slows down (a reversal, a stop, a detent's catch) a play's flank is open too:
-        # back to the last sample where the reading moved without slowing (MotorData.last_driven), for
-        # every model alike (given to the play models only it let a play take a delay's log: gear 1310/0)
-        # (where the warm-up holds motion: at rest no state but a play's is hidden, and a play's rest
-        # is handled above; on a continuous reading only: a grid's causal speed jumps from count to
-        # count, and every model warms up over GRID_WARMUP samples there)
-        if self.reading_step_rad > 0.0:
-            return kws
-        drv = self.data.last_driven[np.maximum(kws, lo)]
-        moves = self.data.last_motion[starts - 1] >= kws
-        slowing = ~rest & moves & (drv < kws) & (drv >= floor)
-        return np.where(slowing, drv, kws)
+            back = np.maximum(last - self.warmup, starts - int(PLAY_MAX_S / self.data.dt_s))
+            kws = np.where(rest, np.maximum(back, lo), kws)
+        return kws
 
     def predict(self, effects, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Predicted (theta_rad, current_a) at scored_indices(starts) for the rig with ``effects``."""

@@ -12,8 +12,6 @@ from scipy.signal import savgol_coeffs
 from .quant import on_grid_share, reading_changes
 
 SPEED_WINDOW = 15  # longest causal-derivative window (first start of a segment)
-DRIVEN_LAG = 5  # samples over which MotorData.last_driven compares the speed
-DRIVEN_KEEP = 1.0  # share of that speed kept: a motion at steady speed, its noise included, is driven
 
 
 def resolution_rad(theta: np.ndarray) -> float:
@@ -135,27 +133,6 @@ class MotorData:
                 out[a:b] = np.maximum.accumulate(idx)
             self._last = out
         return self._last
-
-    @property
-    def last_driven(self) -> np.ndarray:
-        """Index of the last sample at or before each sample where the reading moves clearly
-        (``last_motion``'s threshold) and does not slow down (its causal speed's magnitude at least
-        ``DRIVEN_KEEP`` of that ``DRIVEN_LAG`` samples before): there a gear play's motor side presses on
-        the flank of the motion, pushing the head against its damping. Where the head slows, its
-        inertia may carry it off that flank (the motor brakes, reverses, or a detent holds it).
-        -1 before any such sample in its run."""
-        if not hasattr(self, "_driven"):
-            w = self.speed_causal_rad_s
-            thr = 0.01 * max(float(np.percentile(np.abs(w), 99)), 1e-12)
-            out = np.full(len(w), -1, dtype=np.int64)
-            for a, b in self.run_ranges:
-                ww = w[a:b]
-                before = np.concatenate([np.full(min(DRIVEN_LAG, len(ww)), np.inf), np.abs(ww[:-DRIVEN_LAG])])[:len(ww)]
-                driven = (np.abs(ww) > thr) & (np.abs(ww) >= DRIVEN_KEEP * before)
-                idx = np.where(driven, np.arange(a, b), -1)
-                out[a:b] = np.maximum.accumulate(idx)
-            self._driven = out
-        return self._driven
 
     @property
     def zero_command_since(self) -> np.ndarray:

@@ -2,8 +2,7 @@
 offset inside the play reproduces the still angle, so the warm-up of a model with a play reaches
 back to the last motion, and the flank left in contact is the one the stop itself left. Logs from
 the independent gear_plant (a compliant gear with a dead band, its own integrator). On a reading
-grid every model warms up longer (motor.GRID_WARMUP); where the reading slows at a warm-up's start,
-every model's warm-up reaches back to the last sample that did not slow (MotorData.last_driven)."""
+grid every model warms up longer (motor.GRID_WARMUP)."""
 
 import numpy as np
 
@@ -11,7 +10,7 @@ from backend.analysis.diagnosis import gear_plant as GP
 from backend.analysis.diagnosis import motor as M
 from backend.analysis.diagnosis.logio import log_from_arrays, parse_model
 from backend.analysis.diagnosis.motor import Predictor, drive_from_model
-from backend.analysis.diagnosis.motor_data import DRIVEN_LAG, MotorData
+from backend.analysis.diagnosis.motor_data import MotorData
 from sim.effects import make_effect
 
 BAND_HEAD_RAD = 0.012
@@ -50,19 +49,15 @@ def test_a_step_after_a_dwell_starts_from_the_flank_the_stop_left():
     assert np.sum(err_play**2) < 0.5 * np.sum(err_nominal**2), (err_play, err_nominal)
 
 
-def test_only_a_model_with_a_play_warms_up_longer_after_a_rest():
+def test_only_a_model_with_a_play_warms_up_longer_and_only_after_a_rest():
     data, drive, steps, play = _case()
     pred = Predictor(data, drive, horizon=50, warmup=25)
     rest, moving = steps - 2, steps + 100
     starts = np.r_[rest, moving]
     with_play = pred.warmup_starts(pred.rig((play,)).config_vector(data.dt_s), starts)
     without = pred.warmup_starts(pred.rig(()).config_vector(data.dt_s), starts)
-    assert np.array_equal(without[:len(rest)], rest - 25)  # no hidden state at rest without a play
-    # in motion the measured angle tells the flank: 25 samples, or a few more where the speed's noise
-    # dips (MotorData.last_driven: the last sample that did not slow)
-    ext = moving - 25 - with_play[len(rest):]
-    assert np.all((ext >= 0) & (ext <= DRIVEN_LAG)), ext
-    assert np.array_equal(without[len(rest):], with_play[len(rest):])  # in motion every model alike
+    assert np.array_equal(without, starts - 25)  # no hidden state at rest without a play
+    assert np.array_equal(with_play[len(rest):], moving - 25)  # in motion the measured angle tells the flank
     # after a 1 s dwell: back to the last motion of the stop, that is into the step before it
     assert np.all(with_play[:len(rest)] < rest - int(0.8 / data.dt_s))
     assert np.all(with_play[:len(rest)] > rest - int(1.6 / data.dt_s))
@@ -92,32 +87,3 @@ def test_on_a_reading_grid_every_model_warms_up_longer_and_predicts_the_current_
     assert np.array_equal(pred.warmup_starts(pred.rig(()).config_vector(data.dt_s), starts), starts - 25)
     short_i = np.sqrt(np.mean(pred.residuals((), starts)[1] ** 2))
     assert long_i < 0.5 * short_i, (long_i, short_i)  # 0.0075 against 0.060 of the current's RMS
-
-
-def test_after_a_reversal_without_a_rest_the_warm_up_starts_where_the_motion_was_driven(monkeypatch):
-    """A slow sine through zero speed, no rest: while the motion slows the head's inertia may carry
-    it off the driving flank, and 25 samples of warm-up across the reversal leave the flank open.
-    The play model's warm-up reaches back to the last sample where the reading moved without
-    slowing (MotorData.last_driven: the speed's peak here), and the head angle after the reversal
-    is predicted to 1 % of the play; with the 25-sample warm-up up to 57 % (the tie of the offsets)."""
-    rng = np.random.default_rng(3)
-    t = np.arange(int(6.0 / GP.DT_S)) * GP.DT_S
-    drive = GP.true_drive(rng, spread=0.0)
-    log = GP.simulate(2.5 * np.sin(2 * np.pi * 0.5 * t), drive, {"backlash": {"band_head_rad": BAND_HEAD_RAD}}, rng,
-                      current_noise_a=0.002)
-    data = MotorData.from_log(log_from_arrays(log, source="gear"))
-    play = make_effect("backlash", width_head_rad=BAND_HEAD_RAD, head_inertia_fraction=drive["head_share"],
-                       head_damping_fraction=drive["head_share"], sensor="head")
-    pred = Predictor(data, drive_from_model(parse_model(GP.model_doc())), horizon=50, warmup=25)
-    # segments that begin 0-15 samples after the command's zero crossings: the motor has turned, and
-    # the head coasts on while the motor crosses the band
-    starts = (np.arange(1000, len(t) - 200, 500)[:, None] + np.array([0, 5, 10, 15])[None, :]).ravel()
-    kws = pred.warmup_starts(pred.rig((play,)).config_vector(data.dt_s), starts)
-    assert np.all(starts - kws > 200) and np.all(starts - kws < 280)  # back to the speed's peak, ~0.5 s
-    assert np.array_equal(pred.warmup_starts(pred.rig(()).config_vector(data.dt_s), starts), kws)  # every model alike
-    err_driven = _rms_per_segment(pred, (play,), starts)
-    monkeypatch.setattr(MotorData, "last_driven", property(lambda self: np.arange(len(self.t_s))))
-    err_short = _rms_per_segment(pred, (play,), starts)
-    assert np.all(err_driven < 0.03 * BAND_HEAD_RAD), err_driven  # 0.010 of the play at most
-    assert np.max(err_short) > 0.3 * BAND_HEAD_RAD, err_short  # 0.57 of the play: the flank left open
-    assert np.sum(err_short**2) > 10 * np.sum(err_driven**2), (err_short, err_driven)
