@@ -85,7 +85,8 @@ def test_a_cogging_the_predictor_missed_or_took_for_stribeck_is_found_from_the_t
     """End to end on two benchmark cases of the independent bench plant (cogging alone, a second
     harmonic the predictor's pure sine does not have). 460/13: the short-horizon predictions leave
     it "nothing" (t ~ 1); 621/3: the predictor leads with Stribeck friction, which adds nothing
-    beside the detent torque and is dropped."""
+    beside the detent torque and is dropped (or first replaced by a Coulomb level beside the detent,
+    ``law_beside_detent``, and that dropped: on this machine, eleventh session, 4a0b2e5 took that path)."""
     from backend.analysis.diagnosis import benchmark as B
     from backend.analysis.diagnosis.engine import diagnose
 
@@ -95,8 +96,8 @@ def test_a_cogging_the_predictor_missed_or_took_for_stribeck_is_found_from_the_t
         assert rep.found == ["cogging_torque"], (seed, index, rep.found)
         assert rep.cogging["found"] == "yes" and rep.cogging["beta"] > 0.5
         assert any("found from the torque balance" in w for w in rep.warnings)
-        if (seed, index) == (621, 3):
-            assert any(w.startswith("stribeck_friction dropped") for w in rep.warnings)
+        if (seed, index) == (621, 3):  # the friction lead goes: dropped, or replaced by Coulomb and that dropped
+            assert any(w.startswith(("stribeck_friction dropped", "coulomb_friction dropped")) for w in rep.warnings)
 
 
 def _rows(friction, seed: int, n: int = 6000, p: int = 6):
