@@ -22,6 +22,7 @@ from .ranking import (
     COGGING_PERIODS,
     FRICTION_LAWS,
     PAIR_GAIN,
+    SIGN_GAIN,
     SINGLE_T,
     alike_warnings,
     excitation_advice,
@@ -341,11 +342,18 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
     # segments it changes): play, cogging, a delay act in few segments, and a t over ~20 choice
     # segments cannot reach 3 when an effect changes 5 of them (t grows as sqrt of their count)
     pair_base_t = {tuple(p.names): segment_t((rbt, rbi), pair_res[tuple(p.names)], horizon) for p in pairs}
+    every_better = every_segment_better((rbt, rbi), after_res[first], horizon)
     found, explained, shrink = verdict(ranked, pairs, significance=t_first, baseline_error=eb, pair_t=SINGLE_T,
-                                       pair_base_t=pair_base_t, objections=objections,
-                                       every_better=every_segment_better((rbt, rbi), after_res[first], horizon))
+                                       pair_base_t=pair_base_t, objections=objections, every_better=every_better)
     warnings, advice = alike_warnings(deltas, ranked)
     warnings = warnings_pre + warnings + pair_objection_warnings(pairs, objections, ranked[0], SINGLE_T)
+    if every_better and t_first < SINGLE_T and ranked[0].error_after <= (1.0 - SIGN_GAIN) * eb and first in found:
+        # named by the sign test (ranking.verdict), not by its t
+        n_seg = len(focused_log_ratios((rbt, rbi), after_res[first], horizon))
+        warnings.append(f"{first} found by the sign test: it predicts better in every one of the {n_seg} held-out "
+                        f"segments it changes and removes {100 * (1 - ranked[0].error_after / eb):.0f} % of the "
+                        f"refitted nominal model's error (needs {100 * SIGN_GAIN:.0f} %), while its t = {t_first:.1f} "
+                        f"is below {SINGLE_T:g} (its gains are spread)")
     crawl = sum(slow_share(data.theta_rad[a:b], model.gear_ratio, data.dt_s, COGGING_PERIODS) * (b - a)
                 for a, b in data.run_ranges) / len(data)
     advice += excitation_advice(float(np.mean(masks["low_speed"])), crawl,

@@ -76,3 +76,17 @@ def test_the_sign_test_names_an_effect_only_when_it_also_removes_half_the_error(
     assert verdict(_ranked(0.12), [], significance=1.9, baseline_error=1.0, every_better=True)[0] == ["input_delay"]
     assert verdict(_ranked(1.0 - SIGN_GAIN + 0.05), [], significance=1.9, baseline_error=1.0,
                    every_better=True)[0] == []
+
+
+def test_an_input_delay_with_spread_gains_is_found_by_the_sign_test_and_the_report_says_so():
+    """End to end, bench 1210/4 (the independent bench plant, a 7 ms input delay alone): t = 1.9, every one of
+    its six focused segments better, 88 % of the refitted nominal model's error removed. Until the eleventh
+    session the answer was "nothing in the catalog explains it"."""
+    from backend.analysis.diagnosis import benchmark as B
+    from backend.analysis.diagnosis.engine import diagnose
+
+    log, *_ = B.make_case(4, 1210, B.case_plan(18, 1210)[4], 6.0, "bench")
+    rep = diagnose(log, B.GENERATORS["bench"].model_doc(), nested=True)
+    assert rep.found == ["input_delay"], rep.found
+    assert rep.significance < 2.0
+    assert any(w.startswith("input_delay found by the sign test") for w in rep.warnings), rep.warnings
