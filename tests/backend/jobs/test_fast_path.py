@@ -23,10 +23,18 @@ def world():
     return w
 
 
-def spec(placement_error_mm=0.0):
+def spec(placement_error_mm=0.0, n=3, spacing_mm=2000.0):
     return JobCreate(kind="flatness_grid", unattended=True, drift_check=False, transmitter_x_mm=TX[0],
                      transmitter_y_mm=TX[1], operator=SimOperator(placement_error_mm=placement_error_mm, seed=3),
-                     grid=RectangularGrid(rows=3, columns=3, spacing_x_mm=2000, spacing_y_mm=2000))
+                     grid=RectangularGrid(rows=n, columns=n, spacing_x_mm=spacing_mm, spacing_y_mm=spacing_mm))
+
+
+def exact_spec():
+    """Detectors placed exactly on a 4 x 4 grid: the probe pays once the located points' scatter has
+    brought the placement sigma from the 50 mm tolerance's 25 mm down to ~6 mm, which takes about 8
+    located points (on a 3 x 3 grid the ninth point's P(on) * scan time was 0.31 s against a 0.35 s
+    probe on some machines: a test on that edge failed with the last digits of the simulation)."""
+    return spec(n=4, spacing_mm=1500.0)
 
 
 def relative_errors(run, w):
@@ -41,17 +49,18 @@ def stop_docs(run):
 
 
 def test_after_registration_points_are_probed_not_searched():
-    run = run_job(world(), spec())
+    run = run_job(world(), exact_spec())
     fast = run.result["fast_path"]
-    assert [p.state for p in run.points] == ["measured"] * 9
+    assert [p.state for p in run.points] == ["measured"] * 16
     assert fast["searches"] <= 2  # the first point (wide window), perhaps the second
     # placed exactly: once the located points show it (their scatter), the probe pays and lands on the PSD
     assert fast["hit"] >= 2 and fast["miss"] == 0
-    assert fast["hit"] + fast["swept"] + fast["searches"] == 9  # each point once: probed, one pass, or searched
+    assert fast["hit"] + fast["swept"] + fast["searches"] == 16  # each point once: probed, one pass, or searched
     docs = stop_docs(run)
     assert docs[0]["searches"] == 1 and docs[0]["fast_path"] == ""
-    assert all(docs[i]["searches"] == 0 for i in range(2, 9))
-    assert docs[8]["fast_path"] == "hit"
+    assert all(docs[i]["searches"] == 0 for i in range(2, 16))
+    assert docs[1]["fast_path"] == "swept"  # one point located: the 50 mm tolerance's P(on) does not pay
+    assert docs[15]["fast_path"] == "hit"
     assert run.result["phases_s"]["search"] > 0 and run.result["phases_s"]["settle"] > 0
 
 
@@ -61,7 +70,7 @@ def test_the_baseline_searches_every_point():
 
 
 def test_a_detector_moved_off_its_line_is_searched_for_and_measured():
-    last = job_points(spec())[-1]
+    last = job_points(exact_spec())[-1]
     los = math.atan2(last.y_mm - TX[1], last.x_mm - TX[0])
     state = {"done": False}
 
@@ -72,11 +81,11 @@ def test_a_detector_moved_off_its_line_is_searched_for_and_measured():
             w.bump_detector(dx_mm=-40.0 * math.sin(los), dy_mm=40.0 * math.cos(los))
         return None
 
-    undisturbed = stop_docs(run_job(world(), spec()))[last.index]
+    undisturbed = stop_docs(run_job(world(), exact_spec()))[last.index]
     assert undisturbed["fast_path"] == "hit"
-    run = run_job(world(), spec(), on_message=move_detector)
+    run = run_job(world(), exact_spec(), on_message=move_detector)
     assert state["done"]
-    assert [p.state for p in run.points] == ["measured"] * 9
+    assert [p.state for p in run.points] == ["measured"] * 16
     moved = stop_docs(run)[last.index]
     # the probe found no spot; the pass over the window (or the full search after it) found the detector
     assert moved["fast_path"] in ("swept", "miss")
