@@ -20,6 +20,7 @@ from .offset import offset_evidence
 from .quant import quantization_evidence, sparse_reading_note
 from .ranking import (
     COGGING_PERIODS,
+    DRIVE_LIKE,
     FRICTION_LAWS,
     PAIR_GAIN,
     SIGN_GAIN,
@@ -313,29 +314,48 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
             alt = fitter.fit_single(name, base=fits[first].effects)
             if alt.effects:
                 seconds.append(alt)
+    # A drive-like first effect (a viscous or inertia error, with the drive refitted beside it) can
+    # stand in for a friction or a saturation that slows the motor: forward selection from it never
+    # tries the pair of the runner-up (issue 12, twelfth session: Coulomb + a saturation taken for a
+    # viscous error, alone or beside the saturation, in 4 of 432 cases of runs CA-CB). The best single
+    # effect that is not drive-like then leads pairs of its own, each held to predict better than the
+    # first effect as well as than its own lead (t >= SINGLE_T against both).
+    runner = next((e.name for e in ranked[1:] if e.name not in DRIVE_LIKE and fits[e.name].effects), None) \
+        if first in DRIVE_LIKE and n_pairs > 1 and fits[first].effects else None
+    runner_seconds = []
+    if runner is not None:
+        fitter.drive0 = fits[runner].drive or base_drive
+        for name in sorted(CATALOG, key=lambda n: fits[n].fit_error):
+            if name not in (runner, first) and frozenset({name, runner}) != CONTAINS:
+                progress(f"diagnose: fitting {name} on top of {runner} (the runner-up beside a drive-like first)")
+                runner_seconds.append(fitter.fit_single(name, base=fits[runner].effects))
+        runner_seconds = sorted((f for f in runner_seconds if f.effects and
+                                 not immaterial(f.names[0], f.params[f.names[0]], v_max)),
+                                key=lambda f: f.fit_error)[:n_pairs - 1]
     fitter.drive0 = base_drive
     pairs, pair_res, pair_fx, pair_drive, objections = [], {}, {}, {}, {}
-    for sec in seconds:
+    for sec, lead in [(s2, ld) for s2 in seconds for ld in leads] + [(s2, runner) for s2 in runner_seconds]:
         b = sec.names[0]
-        for lead in leads:
-            progress(f"diagnose: joint fit of {lead} + {b}")
-            fit = fitter.fit_pair(fits[lead], sec)
-            _use(score_pred, fit)
-            pair_drive[(lead, b)] = fit.drive
-            e1, _, _, r1t, r1i = _errs(score_pred, fit.effects, score_starts)
-            pair_res[(lead, b)] = (r1t, r1i)
-            pair_fx[(lead, b)] = fit.effects
-            pb = fit.params.get(b, {})
-            why = second_effect_objection(lead, b, pb, fit.at_bound.get(b, ()), model.drive_tolerance,
-                                          z=size_z(b, pb, fit.uncertainty.get(b, {}))) or immaterial(b, pb, v_max)
-            if why:
-                objections[(lead, b)] = why
-            pairs.append(PairResult(names=(lead, b), params={n: {k2: v for k2, v in p.items() if k2 != "name"}
-                                                             for n, p in fit.params.items()},
-                                    error_before=e0, error_after=e1, shrink=1 - e1 / e0,
-                                    significance=segment_t(after_res[lead], (r1t, r1i), horizon),
-                                    **_test_fields(score_pred, fit.effects, test_starts, e0_test)))
-            score_pred.drive = base_drive
+        progress(f"diagnose: joint fit of {lead} + {b}")
+        fit = fitter.fit_pair(fits[lead], sec)
+        _use(score_pred, fit)
+        pair_drive[(lead, b)] = fit.drive
+        e1, _, _, r1t, r1i = _errs(score_pred, fit.effects, score_starts)
+        pair_res[(lead, b)] = (r1t, r1i)
+        pair_fx[(lead, b)] = fit.effects
+        pb = fit.params.get(b, {})
+        why = second_effect_objection(lead, b, pb, fit.at_bound.get(b, ()), model.drive_tolerance,
+                                      z=size_z(b, pb, fit.uncertainty.get(b, {}))) or immaterial(b, pb, v_max)
+        if why:
+            objections[(lead, b)] = why
+        pairs.append(PairResult(names=(lead, b), params={n: {k2: v for k2, v in p.items() if k2 != "name"}
+                                                         for n, p in fit.params.items()},
+                                error_before=e0, error_after=e1, shrink=1 - e1 / e0,
+                                significance=segment_t(after_res[lead], (r1t, r1i), horizon) if lead != runner
+                                else min(segment_t(after_res[lead], (r1t, r1i), horizon),
+                                         segment_t(after_res[first], (r1t, r1i), horizon)),
+                                **_test_fields(score_pred, fit.effects, test_starts, e0_test)))
+        score_pred.drive = base_drive
     pairs.sort(key=lambda p: p.error_after)
     t_first = segment_t((rbt, rbi), after_res[first], horizon)
     # the second effect of a pair is held to the single effect's test (t >= SINGLE_T over the

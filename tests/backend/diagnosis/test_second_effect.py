@@ -125,3 +125,21 @@ def test_a_small_play_beside_a_friction_is_tried_and_found_as_the_second_effect(
     log, *_ = B.make_case(4, 982, B.case_plan(18, 982)[4], 6.0, "gear")
     rep = diagnose(log, B.GENERATORS["gear"].model_doc(), nested=True)
     assert set(rep.found) == {"coulomb_friction", "backlash"}, rep.found
+
+
+def test_a_friction_and_a_saturation_taken_for_a_viscous_error_are_found_by_the_runner_up_lead():
+    """gear 1930/8 (issue 12, twelfth session): a Coulomb level beside a 2.4 V saturation; alone, a
+    viscous increase (with the drive refitted) predicts best, and forward selection from it never
+    tried Coulomb + saturation (the answer was the viscous error). The best single effect that is not
+    drive-like leads pairs of its own, held to beat the first effect too."""
+    from backend.analysis.diagnosis import benchmark as B
+    from backend.analysis.diagnosis.engine import diagnose
+
+    names = B.case_plan(18, 1930)[8]
+    assert names == ("coulomb_friction", "input_saturation")
+    log, *_ = B.make_case(8, 1930, names, 6.0, "gear")
+    rep = diagnose(log, B.GENERATORS["gear"].model_doc(), nested=True)
+    assert rep.effects[0].name == "viscous_mismatch"  # the drive-like first effect
+    assert set(rep.found) == set(names), rep.found
+    led = [p for p in rep.pairs if p.names[0] == "coulomb_friction" and p.names[1] == "input_saturation"]
+    assert led and led[0].error_after < rep.effects[0].error_after
