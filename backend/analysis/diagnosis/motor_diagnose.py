@@ -290,20 +290,24 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
     ranked = rank(singles)
     # Pairs by forward selection: the second effect is fitted on top of the best one (its
     # grids searched again), the three best seconds (fit-set error) are then refitted jointly.
-    seconds = []
-    fitter.drive0 = fits[first].drive or base_drive
     # second candidates: every effect of the catalog, best singles first (until the ninth session
     # only the six best singles on the fit segments: a play beside a friction or a viscous error
     # changes little alone and was never tried on top, gear 982/4 and bench 892/9 of run V); not an
-    # effect the first contains (a Stribeck curve has a Coulomb level: the pair is the first again)
-    cands = [n for n in sorted(CATALOG, key=lambda n: fits[n].fit_error)
-             if n != first and frozenset({n, first}) != CONTAINS]
-    for name in cands if n_pairs > 1 else ():
-        if fits[first].effects:
-            progress(f"diagnose: fitting {name} on top of {first}")
-            seconds.append(fitter.fit_single(name, base=fits[first].effects))
-    seconds = sorted((f for f in seconds if f.effects and not immaterial(f.names[0], f.params[f.names[0]], v_max)),
-                     key=lambda f: f.fit_error)[:n_pairs - 1]
+    # effect the lead contains (a Stribeck curve has a Coulomb level: the pair is the lead again)
+    def forward_seconds(lead: str, skip: tuple[str, ...] = ()) -> list[Fit]:
+        """The n_pairs - 1 best effects fitted on top of ``lead`` (with its drive), none immaterial."""
+        fitter.drive0 = fits[lead].drive or base_drive
+        if n_pairs <= 1 or not fits[lead].effects:
+            return []
+        out = []
+        for name in sorted(CATALOG, key=lambda n: fits[n].fit_error):
+            if name != lead and name not in skip and frozenset({name, lead}) != CONTAINS:
+                progress(f"diagnose: fitting {name} on top of {lead}")
+                out.append(fitter.fit_single(name, base=fits[lead].effects))
+        return sorted((f for f in out if f.effects and not immaterial(f.names[0], f.params[f.names[0]], v_max)),
+                      key=lambda f: f.fit_error)[:n_pairs - 1]
+
+    seconds = forward_seconds(first)
     # a friction law chosen second is chosen again with the other law, as a friction lead is: a
     # Stribeck curve whose velocity ends at the top of the log's speed range never decays inside
     # the log, and is a Coulomb level (gear 540/4: Coulomb beside a wrong inertia, fitted as a
@@ -322,16 +326,7 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
     # first effect as well as than its own lead (t >= SINGLE_T against both).
     runner = next((e.name for e in ranked[1:] if e.name not in DRIVE_LIKE and fits[e.name].effects), None) \
         if first in DRIVE_LIKE and n_pairs > 1 and fits[first].effects else None
-    runner_seconds = []
-    if runner is not None:
-        fitter.drive0 = fits[runner].drive or base_drive
-        for name in sorted(CATALOG, key=lambda n: fits[n].fit_error):
-            if name not in (runner, first) and frozenset({name, runner}) != CONTAINS:
-                progress(f"diagnose: fitting {name} on top of {runner} (the runner-up beside a drive-like first)")
-                runner_seconds.append(fitter.fit_single(name, base=fits[runner].effects))
-        runner_seconds = sorted((f for f in runner_seconds if f.effects and
-                                 not immaterial(f.names[0], f.params[f.names[0]], v_max)),
-                                key=lambda f: f.fit_error)[:n_pairs - 1]
+    runner_seconds = forward_seconds(runner, skip=(first,)) if runner is not None else []
     fitter.drive0 = base_drive
     pairs, pair_res, pair_fx, pair_drive, objections = [], {}, {}, {}, {}
     for sec, lead in [(s2, ld) for s2 in seconds for ld in leads] + [(s2, runner) for s2 in runner_seconds]:
@@ -351,9 +346,8 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
         pairs.append(PairResult(names=(lead, b), params={n: {k2: v for k2, v in p.items() if k2 != "name"}
                                                          for n, p in fit.params.items()},
                                 error_before=e0, error_after=e1, shrink=1 - e1 / e0,
-                                significance=segment_t(after_res[lead], (r1t, r1i), horizon) if lead != runner
-                                else min(segment_t(after_res[lead], (r1t, r1i), horizon),
-                                         segment_t(after_res[first], (r1t, r1i), horizon)),
+                                significance=min(segment_t(after_res[ld], (r1t, r1i), horizon)
+                                                 for ld in ((lead, first) if lead == runner else (lead,))),
                                 **_test_fields(score_pred, fit.effects, test_starts, e0_test)))
         score_pred.drive = base_drive
     pairs.sort(key=lambda p: p.error_after)

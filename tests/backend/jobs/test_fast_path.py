@@ -2,6 +2,7 @@
 is registered a point is probed at its predicted bearing; the window search runs only when the
 spot is not on the PSD. Lockstep world (backend/bench/jobsim.py), no timing thresholds."""
 
+import functools
 import math
 
 import numpy as np
@@ -37,6 +38,12 @@ def exact_spec():
     return spec(n=4, spacing_mm=1500.0)
 
 
+@functools.cache
+def exact_run():
+    """The undisturbed exact-grid job (deterministic, read only): run once for the tests that read it."""
+    return run_job(world(), exact_spec())
+
+
 def relative_errors(run, w):
     meas = np.array([p.height_mm for p in run.points])
     truth = np.array([float(w.surface_height_mm(run.placements[p.index].x_mm, run.placements[p.index].y_mm))
@@ -49,7 +56,7 @@ def stop_docs(run):
 
 
 def test_after_registration_points_are_probed_not_searched():
-    run = run_job(world(), exact_spec())
+    run = exact_run()
     fast = run.result["fast_path"]
     assert [p.state for p in run.points] == ["measured"] * 16
     assert fast["searches"] <= 2  # the first point (wide window), perhaps the second
@@ -81,7 +88,7 @@ def test_a_detector_moved_off_its_line_is_searched_for_and_measured():
             w.bump_detector(dx_mm=-40.0 * math.sin(los), dy_mm=40.0 * math.cos(los))
         return None
 
-    undisturbed = stop_docs(run_job(world(), exact_spec()))[last.index]
+    undisturbed = stop_docs(exact_run())[last.index]
     assert undisturbed["fast_path"] == "hit"
     run = run_job(world(), exact_spec(), on_message=move_detector)
     assert state["done"]
