@@ -131,13 +131,14 @@ def moving_samples(w: np.ndarray) -> np.ndarray:
     return np.abs(w) > 0.01 * max(float(np.percentile(np.abs(w), 99)), 1e-12)
 
 
-def series_fit(th, w, acc, y, p: int, dt_s: float, harmonics: int, moving: np.ndarray):
+def series_fit(th, w, acc, y, p: int, dt_s: float, harmonics: int, moving: np.ndarray,
+               cutoff_share: float = CUTOFF_SHARE):
     """(share of the weighted residual removed, Fourier coefficients [sin, cos] x harmonics 1..h) of
     y on the nuisance columns [dw/dt, w, sgn w, 1] (a wrong inertia, viscous or Coulomb friction, a
     current offset) and the harmonics of p theta_m; weights ``moving`` / (1 + (p w / w_c)^2), the
-    ripple at p w inside the derivative filter's pass band. None when the weight is below
-    MIN_WEIGHT or nothing is left to explain."""
-    wt = slow_weights(w, p, dt_s, moving)
+    ripple at p w inside the derivative filter's pass band (``slow_weights``). None when the weight
+    is below MIN_WEIGHT or nothing is left to explain."""
+    wt = slow_weights(w, p, dt_s, moving, cutoff_share)
     if wt.sum() < MIN_WEIGHT:
         return None
     sw = np.sqrt(wt)
@@ -153,9 +154,11 @@ def series_fit(th, w, acc, y, p: int, dt_s: float, harmonics: int, moving: np.nd
     return 1.0 - float(r1 @ r1) / ss0, c[4:]
 
 
-def slow_weights(w: np.ndarray, p: int, dt_s: float, moving: np.ndarray) -> np.ndarray:
-    """``moving`` / (1 + (p w / w_c)^2): the cogging ripple at p w inside the derivative filter's pass band."""
-    return moving / (1.0 + (p * w / (2 * np.pi * CUTOFF_SHARE / dt_s)) ** 2)
+def slow_weights(w: np.ndarray, p: int, dt_s: float, moving: np.ndarray,
+                 cutoff_share: float = CUTOFF_SHARE) -> np.ndarray:
+    """``moving`` / (1 + (p w / w_c)^2), w_c = 2 pi ``cutoff_share`` / dt: the cogging ripple at p w
+    inside the derivative filter's pass band."""
+    return moving / (1.0 + (p * w / (2 * np.pi * cutoff_share / dt_s)) ** 2)
 
 
 def nuisance(w: np.ndarray, acc: np.ndarray) -> np.ndarray:

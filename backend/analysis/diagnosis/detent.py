@@ -27,7 +27,8 @@ kernel's motor equation). The test:
 
 Weights as in ``cogging.periodogram``: moving samples only (at standstill the torque can be
 anything inside the static band) and 1 / (1 + (p w / w_c)^2) (the ripple at p w must lie in the
-derivative filter's pass band, where inertia does not filter it out of the measured acceleration).
+derivative filter's pass band, where inertia does not filter it out of the measured acceleration),
+with the corner ``WEIGHT_CUTOFF_SHARE`` (thirteenth session).
 
 Cogging is found when step 1's share is at least ``MIN_SHARE``, beta lies in ``BETA_RANGE`` and
 its t is at least ``MIN_T`` — or, crossed (``_crossed``: step 1 at the same p on the choice blocks,
@@ -69,6 +70,14 @@ MIN_SHARE = 0.15
 BETA_RANGE = (0.5, 2.0)
 MIN_T = 4.0
 CLUSTER_S = 0.05
+# the weights' corner 2 pi 0.05 / dt (25 Hz at 500 Hz), not the start point's 0.03 (cogging.CUTOFF_SHARE;
+# 13th session): the cubic 9-sample Savitzky-Golay second derivative keeps 0.95 of an acceleration
+# ripple at 0.03 / dt and still 0.87 at 0.05 / dt (0.56 at 0.1 / dt), so motion up to ~1.7 times faster
+# carries the detent into the torque balance nearly whole, and in a 6 s log the crawl that the held-out
+# blocks need is scarce (twelfth session: 5 of 19 cogging misses had too few slow samples there).
+# On the 756 captured tuning logs of seeds bench 1800-1872, gear 1900-1972 (docs/runs/s13, cutoff.py):
+# cogging found 70 -> 75 of 107, false alarms 0 -> 0 of 649; at 0.08: 70 of 107.
+WEIGHT_CUTOFF_SHARE = 0.05
 
 
 def _choose(rows, dt_s: float, step_motor_rad: float):
@@ -79,7 +88,7 @@ def _choose(rows, dt_s: float, step_motor_rad: float):
     for p in range(1, MAX_PERIODS + 1):
         if p * step_motor_rad > 0.5 * np.pi:  # the reading cannot place the motor within a quarter period
             break
-        fit = series_fit(th, w, acc, y, p, dt_s, HARMONICS, moving)
+        fit = series_fit(th, w, acc, y, p, dt_s, HARMONICS, moving, WEIGHT_CUTOFF_SHARE)
         if fit is not None and (best is None or fit[0] > best[0]):
             best = (fit[0], p, fit[1])
     return best
@@ -109,7 +118,7 @@ def _held_out(rows, p: int, coef: np.ndarray, dt_s: float) -> dict[str, float] |
     """Step 2 on the choice blocks: beta of the fixed detent torque, its cluster-robust t, and the
     share of the weighted residual it removes there."""
     th, w, acc, _i, y, cid = rows
-    wt = slow_weights(w, p, dt_s, moving_samples(w))
+    wt = slow_weights(w, p, dt_s, moving_samples(w), WEIGHT_CUTOFF_SHARE)
     if wt.sum() < MIN_WEIGHT:
         return None
     sw = np.sqrt(wt)
@@ -129,7 +138,7 @@ def _fit_and_test(train_rows, test_rows, p: int, dt_s: float):
     torque tested on ``test_rows`` (``_held_out``): (share on the train rows, coefficients, held-out
     figures), or None when a side is too short."""
     th, w, acc, _i, y, _c = train_rows
-    fit = series_fit(th, w, acc, y, p, dt_s, HARMONICS, moving_samples(w))
+    fit = series_fit(th, w, acc, y, p, dt_s, HARMONICS, moving_samples(w), WEIGHT_CUTOFF_SHARE)
     held = _held_out(test_rows, p, fit[1], dt_s) if fit is not None else None
     return None if held is None else (fit[0], fit[1], held)
 
