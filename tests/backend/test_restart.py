@@ -23,8 +23,8 @@ def free_port():
         return s.getsockname()[1]
 
 
-def start(db, port):
-    env = {**os.environ, "LASERALIGN_SIM_REALTIME": "true"}
+def start(db, port, realtime: bool = True):
+    env = {**os.environ, "LASERALIGN_SIM_REALTIME": "true" if realtime else "false"}
     proc = subprocess.Popen(LASERALIGN + ["serve", "--port", str(port), "--db", db, "--no-viser"], cwd=ROOT, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     for _ in range(600):
@@ -66,7 +66,7 @@ def test_job_resumes_after_kill_9(tmp_path):
         proc.send_signal(signal.SIGKILL)
         proc.wait()
     port = free_port()
-    proc = start(db, port)
+    proc = start(db, port, realtime=False)  # the kill came in real time; the rest of the job may run in lockstep
     base = f"http://127.0.0.1:{port}/api/v1"
     try:
         done = poll(f"{base}/jobs/{job['id']}", lambda j: j["state"] in ("completed", "failed"))

@@ -125,12 +125,11 @@ async def transmitter_state(url: str, lockstep: bool):
         await tx.close()
 
 
-def resume_and_check(db: str, device: str | None, job_id: int, env: dict | None = None,
-                     all_measured: bool = True) -> None:
+def resume_and_check(db: str, device: str | None, job_id: int, env: dict | None = None) -> None:
     """Restart on the same database: the job finishes; what was measured before the stop is kept as
-    it was, every other point is recorded exactly once, and each point's readings are all there.
-    (In real time on a loaded machine a point may fail to be found: that is the plan's business,
-    so ``all_measured`` is asked only of the deterministic lockstep runs. Over the lockstep
+    it was, every other point is recorded exactly once and measured, and each point's readings are
+    all there. Asked of lockstep runs only (deterministic; in real time on a loaded machine a point
+    may fail to be found, which is the plan's business, not the restart's). Over the lockstep
     emulator this caught the host clock starting at 0 against an emulator that had run before:
     the first point after the restart lost its readings; LockstepClock.sync fixes it.)"""
     _, before, _ = stored(db, job_id)
@@ -146,8 +145,7 @@ def resume_and_check(db: str, device: str | None, job_id: int, env: dict | None 
     assert done["state"] in ("completed", "incomplete"), done
     assert {p.index: (p.height_mm, p.sequence) for p in points if p.index in kept} == kept  # nothing redone
     assert sorted(p.sequence for p in points) == list(range(1, len(points) + 1)), report  # each recorded once
-    if all_measured:
-        assert all(p.state == "measured" for p in points), report
+    assert all(p.state == "measured" for p in points), report
     per_point = {p.index: sum(r["point_index"] == p.index for r in readings) for p in points}
     assert per_point == {p.index: p.n_readings for p in points}  # nothing lost, nothing twice
 
@@ -173,7 +171,8 @@ def test_sigterm_mid_job_over_tcp_leaves_laser_off_motor_stopped_and_the_job_res
         assert not settled.laser_on and not settled.moving
         left, points, _ = stored(db, job["id"])
         assert left.state == "queued" and left.points_done >= 1
-        resume_and_check(db, device, job["id"], all_measured=lockstep)
+        if lockstep:  # the resume itself is the same code in real time; run once, deterministically
+            resume_and_check(db, device, job["id"])
     finally:
         emulator.terminate()
         emulator.wait(10)

@@ -11,6 +11,8 @@ import httpx
 import pytest
 from playwright.sync_api import Page, expect
 
+from tests.backend.poses import KNOWN_POSE
+
 TIMEOUT_MS = 60_000
 GRID = {"kind": "rectangular", "rows": 3, "columns": 3, "spacing_x_mm": 2000, "spacing_y_mm": 2000}
 SIZES = [("landscape", "1280x800"), ("portrait", "800x1280")]
@@ -34,8 +36,9 @@ def run_job(server, spec) -> int:
 
 
 def spec(**kw):
+    """A job whose results the screens show; the rough-setup search is not their subject (KNOWN_POSE)."""
     return {"kind": "flatness_grid", "unattended": True, "tolerance_mm": 2.0, "transmitter_x_mm": -1500,
-            "transmitter_y_mm": -1500, "operator": {"placement_error_mm": 2.0, "seed": 1}, **kw}
+            "transmitter_y_mm": -1500, "operator": {"placement_error_mm": 2.0, "seed": 1}, **KNOWN_POSE, **kw}
 
 
 @pytest.fixture(scope="module")
