@@ -281,10 +281,15 @@ def detent_evidence(fit_data, fit_ranges, score_data, score_ranges, drive) -> di
     if fit_rows is None or score_rows is None:
         return {"found": "no", "reason": "blocks too short for the torque balance"}
     step = reading_step(fit_data.theta_rad) * drive.gear_ratio
+    if step > 0.5 * np.pi:  # not even one detent period per motor turn can be placed within a quarter
+        return {"found": "no", "not_identifiable": "yes", "reading_step_motor_rad": float(step),
+                "max_periods_resolved": 0.0,
+                "reason": f"{_reading_text(step, drive.gear_ratio)}: more than a quarter of a detent period at any "
+                          "period count, so a detent torque cannot be placed from this reading"}
     chosen = _choose(fit_rows, fit_data.dt_s, step)
     if chosen is None:
-        return {"found": "no", "reason": "too few slow moving samples, or an angle reading too coarse to place the "
-                                         "motor within a quarter of a detent period"}
+        return {"found": "no", "reason": "too few slow moving samples in the fit blocks (a detent shows where the "
+                                         "motor crawls: slow ramps through zero speed)"}
     share, p, coef = chosen
     held = _held_out(score_rows, p, coef, score_data.dt_s)
     if held is None:
@@ -318,4 +323,18 @@ def detent_evidence(fit_data, fit_ranges, score_data, score_ranges, drive) -> di
                             f"{SCAN_T:g})")
     if found:
         out.update(friction_law(fit_rows, score_rows, p))
+    p_max = int(min(MAX_PERIODS, np.floor(0.5 * np.pi / max(step, 1e-12))))
+    if not found and p_max < MAX_PERIODS:  # a detent of more periods per turn is not placed from this reading
+        out.update(reading_step_motor_rad=float(step), max_periods_resolved=float(p_max),
+                   reason=f"no detent torque at up to {p_max} periods per motor turn; more periods cannot be placed "
+                          f"from this reading ({_reading_text(step, drive.gear_ratio)})")
     return out
+
+
+def _reading_text(step: float, gear_ratio: float) -> str:
+    """The angle reading's step at the motor and what a detent of p periods per motor turn needs
+    (a step of at most a quarter period, pi / (2 p))."""
+    return (f"the angle reading's step is {step:.3g} rad at the motor ({step / gear_ratio:.4g} rad at the head "
+            f"through the {gear_ratio:g}:1 gear); p detents per motor turn need a step of at most pi / (2 p): an "
+            f"encoder on the motor, or at the head at least 4 p x {gear_ratio:g} counts per turn "
+            f"({4 * gear_ratio:.0f} for p = 1)")

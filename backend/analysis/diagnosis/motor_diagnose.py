@@ -393,6 +393,8 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
     # phase, do not show it significantly (detent.py)
     detent = detent_evidence(fit_pred.data, fit_ranges, sd, score_ranges, base_drive) if not speed_only else \
         {"found": "no", "reason": "no position readings (speed_column): the angle is the speed's integral"}
+    if "max_periods_resolved" in detent and "cogging_torque" not in found:  # the reading limits the detent test
+        not_identified.append(f"cogging_torque: {detent['reason']}")
     if detent.get("found") == "yes" and "cogging_torque" not in found:
         found, why = law_beside_detent(found, detent, {n for n in CATALOG if fits[n].effects})
         warnings += [why] if why else []

@@ -76,9 +76,15 @@ def test_without_current_or_with_a_coarse_encoder_nothing_is_read():
     data.has_current = False
     ev = detent_evidence(data, fit, data, held, drive)
     assert ev["found"] == "no" and "current_a" in ev["reason"]
-    coarse, drive = _data({"cogging_torque": COG, "encoder_quantization": {"counts": 64}}, duration_s=2.0)
-    ev = detent_evidence(coarse, fit, coarse, held, drive)
-    assert ev["found"] == "no" and "coarse" in ev["reason"]
+    # 64 counts at the head of the 297:1 gear: 29 rad a step at the motor, no period count can be placed;
+    # 2048: 0.91 rad, one period per motor turn (a quarter of it is 1.57 rad), the true 7 cannot
+    for counts, p_max in ((64, 0), (2048, 1)):
+        coarse, drive = _data({"cogging_torque": COG, "encoder_quantization": {"counts": counts}}, duration_s=2.0)
+        ev = detent_evidence(coarse, fit, coarse, held, drive)
+        assert ev["found"] == "no" and ev["max_periods_resolved"] == p_max, ev
+        assert ev.get("not_identifiable") == ("yes" if p_max == 0 else None)
+        assert ev["reading_step_motor_rad"] == pytest.approx(2 * np.pi * drive.gear_ratio / counts, rel=0.01)
+        assert "cannot be placed" in ev["reason"] and f"{4 * drive.gear_ratio:.0f} for p = 1" in ev["reason"]
 
 
 def test_a_cogging_the_predictor_missed_or_took_for_stribeck_is_found_from_the_torque_balance():

@@ -113,6 +113,9 @@ def test_a_log_whose_reading_rarely_changes_says_what_it_cannot_identify(model_d
     assert "encoder_quantization" in rep.found
     notes = [n for n in rep.not_identified if "changes only" in n]
     assert len(notes) == 1 and "24 counts per head turn" in notes[0]
+    # nor can it place a detent torque: the report says so beside the grid (the model's gear ratio)
+    cog = [n for n in rep.not_identified if n.startswith("cogging_torque:")]
+    assert len(cog) == 1 and "cannot be placed" in cog[0] and rep.cogging["max_periods_resolved"] == 0
     fine = sim_log(make_effect("encoder_quantization", counts_per_rev=256, location="head"), n=3000)
     q = quantization_evidence(fine["theta_rad"], [(0, 3000)], 1.0)
     assert q["found"] == "yes" and sparse_reading_note(q) == ""
