@@ -173,6 +173,10 @@ class PairResult(BaseModel):
     shrink: float
     significance: float = Field(default=0.0, description="paired t over held-out segments against the "
                                                           "best single effect")
+    significance_reverse: float | None = Field(
+        default=None, description="crossed test of a near-miss pair: the t of the pair and its lead both fitted "
+                                  "on the choice blocks and scored on the fit blocks (then significance is the two "
+                                  "directions' t summed / sqrt 2)")
     error_after_test: float | None = None
     shrink_test: float | None = None
 

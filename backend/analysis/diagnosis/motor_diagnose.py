@@ -30,6 +30,7 @@ from .ranking import (
     immaterial,
     other_friction_law,
     pair_objection_warnings,
+    pair_penalty,
     rank,
     second_effect_objection,
     size_z,
@@ -163,6 +164,70 @@ def _friction_beside_detent(found, fits, fitter, score_pred, score_starts, base_
                     f"{100 * gain:.0f} % of the choice-block error with t = {t:.1f} (needs {100 * PAIR_GAIN:.0f} % "
                     f"and t >= {SINGLE_T:g}); a detent that holds the motor looks like breakaway friction")
     return [f for f in found if f != lead]
+
+
+# the crossed test of a near-miss pair (thirteenth session): tried when the pair verdict would take
+# fails only its second effect's t, which lies at least this high (two choice blocks of 1 s hold few
+# reversals: run CD's plays beside another effect had t 1.15-1.94 with the play fitted near its width)
+CROSS_FROM_T = 1.0
+
+
+def _cross_near_miss(pairs: list[PairResult], objections, leads, best_error: float, fitter: EffectFitter,
+                     score_pred: Predictor, score_starts, base_drive, progress) -> tuple[tuple[str, str], str] | None:
+    """The pair ``verdict`` would prefer, when its second effect's t lies in [CROSS_FROM_T, SINGLE_T) and
+    it removes a further PAIR_GAIN: its lead and the pair are fitted afresh on the choice blocks (every
+    grid searched again, nothing carried over from the fit blocks) and scored on the fit blocks. When that
+    reverse t reaches SINGLE_T too, the pair's significance becomes the two directions' t summed / sqrt 2
+    (the pair in ``pairs`` is replaced; ``significance_reverse`` says so). Under no second effect the two
+    directions' fits are independent, and both clear the bar with a chance of ~0.14 x 0.023. Returns
+    (the pair's names, a warning) when it changed a pair, else None."""
+    cands = [p for p in pairs if tuple(p.names) not in objections]
+    if not cands:
+        return None
+    bp = min(cands, key=pair_penalty)
+    lead, b = bp.names
+    if not (CROSS_FROM_T <= bp.significance < SINGLE_T and lead in leads
+            and bp.error_after < (1.0 - PAIR_GAIN) * best_error):
+        return None
+    progress(f"diagnose: crossed test of {lead} + {b} (fitted on the choice blocks)")
+    fit_pred = fitter.pred
+    keep = fit_pred.drive
+    try:
+        t_rev = _reverse_t(lead, b, fitter, score_pred, score_starts, base_drive)
+    finally:
+        fit_pred.drive = keep
+        score_pred.drive = base_drive
+    if t_rev is None or t_rev < SINGLE_T:
+        return None
+    t_cross = (bp.significance + t_rev) / np.sqrt(2.0)
+    pairs[pairs.index(bp)] = bp.model_copy(update={"significance": t_cross, "significance_reverse": t_rev})
+    return (lead, b), (f"{b} beside {lead} found by the crossed test: on the choice blocks its t = "
+                       f"{bp.significance:.2f} is below {SINGLE_T:g}; fitted afresh on the choice blocks and scored "
+                       f"on the fit blocks it has t = {t_rev:.2f}, together {t_cross:.2f} (each direction's model "
+                       "fitted on blocks the other scores)")
+
+
+def _reverse_t(lead: str, b: str, fitter: EffectFitter, score_pred: Predictor, score_starts, base_drive):
+    """t of ``b`` beside ``lead`` in the other direction: both models fitted on the choice blocks (grids
+    searched afresh, the drive refitted beside the lead as in the forward fits), scored on ``fitter``'s
+    fit segments. None when either fit finds nothing. Leaves the predictors' drives changed."""
+    back = EffectFitter(score_pred, score_starts, tolerance=fitter.tolerance, drive_keys=fitter.drive_keys)
+    back.drive0 = base_drive
+    one = back.fit_single(lead)
+    if not one.effects:
+        return None
+    if back.drive_keys and N_FREE_DRIVE.get(lead, 1):
+        one = min((one, back.refine((one,))), key=lambda f: f.fit_error)
+    back.drive0 = one.drive or base_drive
+    sec = back.fit_single(b, base=one.effects)
+    if not sec.effects:
+        return None
+    both = back.fit_pair(one, sec)
+    fitter.pred.drive = one.drive or base_drive
+    r_one = fitter.pred.residuals(one.effects, fitter.starts)
+    fitter.pred.drive = both.drive or base_drive
+    r_both = fitter.pred.residuals(both.effects, fitter.starts)
+    return segment_t(r_one, r_both, fitter.pred.horizon)
 
 
 def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int = 50, warmup: int = 25,
@@ -357,10 +422,14 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
     # segments cannot reach 3 when an effect changes 5 of them (t grows as sqrt of their count)
     pair_base_t = {tuple(p.names): segment_t((rbt, rbi), pair_res[tuple(p.names)], horizon) for p in pairs}
     every_better = every_segment_better((rbt, rbi), after_res[first], horizon)
+    crossed_note = _cross_near_miss(pairs, objections, leads, ranked[0].error_after, fitter, score_pred,
+                                    score_starts, base_drive, progress)
     found, explained, shrink = verdict(ranked, pairs, significance=t_first, baseline_error=eb, pair_t=SINGLE_T,
                                        pair_base_t=pair_base_t, objections=objections, every_better=every_better)
     warnings, advice = alike_warnings(deltas, ranked)
     warnings = warnings_pre + warnings + pair_objection_warnings(pairs, objections, ranked[0], SINGLE_T)
+    if crossed_note and found[:2] == list(crossed_note[0]):
+        warnings.append(crossed_note[1])
     if every_better and t_first < SINGLE_T and ranked[0].error_after <= (1.0 - SIGN_GAIN) * eb and first in found:
         # named by the sign test (ranking.verdict), not by its t
         n_seg = len(focused_log_ratios((rbt, rbi), after_res[first], horizon))

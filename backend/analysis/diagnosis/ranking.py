@@ -210,6 +210,11 @@ def pair_objection_warnings(pairs: list[PairResult], objections: dict[tuple[str,
     return out
 
 
+def pair_penalty(p: PairResult) -> float:
+    """A pair's held-out error with the parsimony penalty per free parameter: the pair ``verdict`` prefers."""
+    return p.error_after * (1.0 + PARSIMONY * sum(N_FREE.get(n, 1) for n in p.names))
+
+
 def verdict(ranked: list[EffectResult], pairs: list[PairResult], significance: float | None = None,
             baseline_error: float | None = None, pair_t: float = PAIR_T,
             pair_base_t: dict[tuple[str, ...], float] | None = None,
@@ -234,9 +239,7 @@ def verdict(ranked: list[EffectResult], pairs: list[PairResult], significance: f
     best = ranked[0]
     found, shrink = [best.name], best.shrink
 
-    def pen(p):
-        return p.error_after * (1.0 + PARSIMONY * sum(N_FREE.get(n, 1) for n in p.names))
-
+    pen = pair_penalty
     if significance is not None:
         base = best.error_before if baseline_error is None else baseline_error
         signed = every_better and best.error_after <= (1.0 - SIGN_GAIN) * base

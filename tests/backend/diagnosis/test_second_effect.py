@@ -143,3 +143,24 @@ def test_a_friction_and_a_saturation_taken_for_a_viscous_error_are_found_by_the_
     assert set(rep.found) == set(names), rep.found
     led = [p for p in rep.pairs if p.names[0] == "coulomb_friction" and p.names[1] == "input_saturation"]
     assert led and led[0].error_after < rep.effects[0].error_after
+
+
+def test_a_play_whose_choice_blocks_hold_few_reversals_is_found_by_the_crossed_test():
+    """bench 2001/1 (issue 12, thirteenth session, run CD): a dead zone beside a 0.0057 rad play. The play
+    pair is the best, fitted near its width, but over the two choice blocks its t is 1.9 (< 2); fitted
+    afresh on the choice blocks and scored on the fit blocks it passes too, and the pair is found."""
+    from backend.analysis.diagnosis import benchmark as B
+    from backend.analysis.diagnosis.engine import diagnose
+    from backend.analysis.diagnosis.motor_diagnose import CROSS_FROM_T
+    from backend.analysis.diagnosis.ranking import SINGLE_T
+
+    names = B.case_plan(18, 2001)[1]
+    assert names == ("input_deadzone", "backlash")
+    log, *_ = B.make_case(1, 2001, names, 6.0, "bench")
+    rep = diagnose(log, B.GENERATORS["bench"].model_doc(), nested=True)
+    assert rep.found[:2] == ["input_deadzone", "backlash"], rep.found
+    pair = next(p for p in rep.pairs if p.names == ("input_deadzone", "backlash"))
+    assert pair.significance_reverse is not None and pair.significance_reverse >= SINGLE_T
+    forward = pair.significance * np.sqrt(2.0) - pair.significance_reverse  # the choice blocks' own t
+    assert CROSS_FROM_T <= forward < SINGLE_T
+    assert any("backlash beside input_deadzone found by the crossed test" in w for w in rep.warnings)
