@@ -36,6 +36,11 @@ from backend.plans.measuring import AveragingRule, WarmupRule, averaged_readings
 NOT_FOUND = "not found in window"
 BEAM_BLOCKED = "beam blocked"
 QUALITY_GATE = "quality gate"
+AT_TRANSMITTER = "at the transmitter"
+# a detector planned nearer than this to the transmitter's position cannot stand in its beam (the bodies
+# overlap; at 0 the bearing is undefined: a grid point on the transmitter's entered position used to
+# end the whole job with a ZeroDivisionError in Pose.predict, thirteenth session)
+MIN_RANGE_MM = 50.0
 BEAM_POLL_S = 0.25
 
 
@@ -100,7 +105,7 @@ class PointOutcome:
     attempts: int
     log: TraceLog
     t0_s: float
-    failure_reason: str = ""  # NOT_FOUND, BEAM_BLOCKED, QUALITY_GATE
+    failure_reason: str = ""  # NOT_FOUND, BEAM_BLOCKED, QUALITY_GATE, AT_TRANSMITTER
     detail: str = ""
     searches: int = 0
     beam_waits_s: float = 0.0
@@ -190,6 +195,13 @@ def point_procedure(point: PointPublic, tracker: PoseTracker, spec: JobCreate, c
     log = TraceLog()
     t0 = yield m.Now()
     out = PointOutcome({"distance_m": None}, [], "failed", 0, log, t0)
+    off_mm = math.hypot(point.x_mm - tracker.pose.x_mm, point.y_mm - tracker.pose.y_mm)
+    if off_mm < MIN_RANGE_MM:  # nothing to search: the point fails with its reason, the job goes on
+        out.failure_reason = AT_TRANSMITTER
+        out.detail = (f"planned {off_mm:.0f} mm from the transmitter's position ({tracker.pose.x_mm:.0f}, "
+                      f"{tracker.pose.y_mm:.0f}) mm, under {MIN_RANGE_MM:g} mm: a detector there is not in the beam; "
+                      "move the point or the transmitter")
+        return out
     window = tracker.window(point.x_mm, point.y_mm)
     widened = False
     prior = _prior(window)

@@ -265,3 +265,21 @@ def test_the_final_state_and_its_words_follow_the_points(repo, failing, state):
         for reason in failing.values():
             assert reason in summary
         assert summary.startswith("2 of 4 points measured" if state == "incomplete" else "no point measured")
+
+
+def test_a_point_planned_on_the_transmitter_fails_with_its_reason_and_the_job_goes_on():
+    """A free grid whose first point is the transmitter's entered position (a form left at its
+    defaults; the transmitter really stands 300 mm off, so a detector can be put there): from the
+    entered pose the bearing is undefined, and this used to end the whole job with a
+    ZeroDivisionError in Pose.predict. The point fails, named; the others are measured."""
+    from api_schema.jobs import FreeGrid, GridPoint
+    from backend.plans.point import AT_TRANSMITTER
+
+    pts = [GridPoint(x_mm=ENTERED[0], y_mm=ENTERED[1], label="on tx"), GridPoint(x_mm=0.0, y_mm=0.0),
+           GridPoint(x_mm=2000.0, y_mm=0.0)]
+    spec = JobCreate(kind="flatness_grid", unattended=True, drift_check=False, transmitter_x_mm=ENTERED[0],
+                     transmitter_y_mm=ENTERED[1], grid=FreeGrid(points=pts))
+    run = run_job(rough_world(300.0, 0.0), spec)
+    first, *rest = run.points
+    assert first.state == "failed" and first.failure_reason == AT_TRANSMITTER, first
+    assert all(p.state == "measured" for p in rest), [(p.state, p.failure_reason) for p in rest]
