@@ -80,14 +80,18 @@ CLUSTER_S = 0.05
 WEIGHT_CUTOFF_SHARE = 0.05
 
 
+def resolved_periods(step_motor_rad: float) -> int:
+    """The largest period count (at most MAX_PERIODS) whose detent the angle reading places within a
+    quarter period: p step <= pi / 2."""
+    return int(min(MAX_PERIODS, np.floor(0.5 * np.pi / max(step_motor_rad, 1e-12))))
+
+
 def _choose(rows, dt_s: float, step_motor_rad: float):
     """Step 1 on the fit blocks: (share, p, Fourier coefficients) of the best period count."""
     th, w, acc, _i, y, _c = rows
     moving = moving_samples(w)
     best = None
-    for p in range(1, MAX_PERIODS + 1):
-        if p * step_motor_rad > 0.5 * np.pi:  # the reading cannot place the motor within a quarter period
-            break
+    for p in range(1, resolved_periods(step_motor_rad) + 1):
         fit = series_fit(th, w, acc, y, p, dt_s, HARMONICS, moving, WEIGHT_CUTOFF_SHARE)
         if fit is not None and (best is None or fit[0] > best[0]):
             best = (fit[0], p, fit[1])
@@ -185,9 +189,7 @@ def _scan(fit_rows, score_rows, dt_s: float, step_motor_rad: float) -> dict[str,
     passing p divides it or is a multiple of it, else None."""
     lo, hi = BETA_RANGE
     passing = []
-    for p in range(1, MAX_PERIODS + 1):
-        if p * step_motor_rad > 0.5 * np.pi:
-            break
+    for p in range(1, resolved_periods(step_motor_rad) + 1):
         fwd, rev = _fit_and_test(fit_rows, score_rows, p, dt_s), _fit_and_test(score_rows, fit_rows, p, dt_s)
         if fwd is None or rev is None:
             continue
@@ -281,7 +283,7 @@ def detent_evidence(fit_data, fit_ranges, score_data, score_ranges, drive) -> di
     if fit_rows is None or score_rows is None:
         return {"found": "no", "reason": "blocks too short for the torque balance"}
     step = reading_step(fit_data.theta_rad) * drive.gear_ratio
-    if step > 0.5 * np.pi:  # not even one detent period per motor turn can be placed within a quarter
+    if resolved_periods(step) == 0:  # not even one detent period per motor turn can be placed within a quarter
         return {"found": "no", "not_identifiable": "yes", "reading_step_motor_rad": float(step),
                 "max_periods_resolved": 0.0,
                 "reason": f"{_reading_text(step, drive.gear_ratio)}: more than a quarter of a detent period at any "
@@ -323,7 +325,7 @@ def detent_evidence(fit_data, fit_ranges, score_data, score_ranges, drive) -> di
                             f"{SCAN_T:g})")
     if found:
         out.update(friction_law(fit_rows, score_rows, p))
-    p_max = int(min(MAX_PERIODS, np.floor(0.5 * np.pi / max(step, 1e-12))))
+    p_max = resolved_periods(step)
     if not found and p_max < MAX_PERIODS:  # a detent of more periods per turn is not placed from this reading
         out.update(reading_step_motor_rad=float(step), max_periods_resolved=float(p_max),
                    reason=f"no detent torque at up to {p_max} periods per motor turn; more periods cannot be placed "

@@ -176,7 +176,8 @@ def _cross_near_miss(pairs: list[PairResult], objections, leads, best_error: flo
                      score_pred: Predictor, score_starts, base_drive, progress) -> tuple[tuple[str, str], str] | None:
     """The pair ``verdict`` would prefer, when its second effect's t lies in [CROSS_FROM_T, SINGLE_T) and
     it removes a further PAIR_GAIN: its lead and the pair are fitted afresh on the choice blocks (every
-    grid searched again, nothing carried over from the fit blocks) and scored on the fit blocks. When that
+    grid searched again; from the fit blocks only the drive refitted before any effect) and scored on
+    the fit blocks. When that
     reverse t reaches SINGLE_T too, the pair's significance becomes the two directions' t summed / sqrt 2
     (the pair in ``pairs`` is replaced; ``significance_reverse`` says so). Under no second effect the two
     directions' fits are independent, and both clear the bar with a chance of ~0.14 x 0.023. Returns
