@@ -30,7 +30,7 @@ from .ranking import (
     immaterial,
     other_friction_law,
     pair_objection_warnings,
-    pair_penalty,
+    preferred_pair,
     rank,
     second_effect_objection,
     size_z,
@@ -182,10 +182,9 @@ def _cross_near_miss(pairs: list[PairResult], objections, leads, best_error: flo
     (the pair in ``pairs`` is replaced; ``significance_reverse`` says so). Under no second effect the two
     directions' fits are independent, and both clear the bar with a chance of ~0.14 x 0.023. Returns
     (the pair's names, a warning) when it changed a pair, else None."""
-    cands = [p for p in pairs if tuple(p.names) not in objections]
-    if not cands:
+    bp = preferred_pair(pairs, objections)
+    if bp is None:
         return None
-    bp = min(cands, key=pair_penalty)
     lead, b = bp.names
     if not (CROSS_FROM_T <= bp.significance < SINGLE_T and lead in leads
             and bp.error_after < (1.0 - PAIR_GAIN) * best_error):

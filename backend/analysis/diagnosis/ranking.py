@@ -211,8 +211,15 @@ def pair_objection_warnings(pairs: list[PairResult], objections: dict[tuple[str,
 
 
 def pair_penalty(p: PairResult) -> float:
-    """A pair's held-out error with the parsimony penalty per free parameter: the pair ``verdict`` prefers."""
+    """A pair's held-out error with the parsimony penalty per free parameter."""
     return p.error_after * (1.0 + PARSIMONY * sum(N_FREE.get(n, 1) for n in p.names))
+
+
+def preferred_pair(pairs: list[PairResult], objections: dict[tuple[str, ...], str] | None = None) -> PairResult | None:
+    """The pair ``verdict`` weighs against the best single effect: the lowest ``pair_penalty`` among
+    those not in ``objections``; None when there is none."""
+    cands = [p for p in pairs if not objections or tuple(p.names) not in objections]
+    return min(cands, key=pair_penalty) if cands else None
 
 
 def verdict(ranked: list[EffectResult], pairs: list[PairResult], significance: float | None = None,
@@ -239,7 +246,6 @@ def verdict(ranked: list[EffectResult], pairs: list[PairResult], significance: f
     best = ranked[0]
     found, shrink = [best.name], best.shrink
 
-    pen = pair_penalty
     if significance is not None:
         base = best.error_before if baseline_error is None else baseline_error
         signed = every_better and best.error_after <= (1.0 - SIGN_GAIN) * base
@@ -249,12 +255,11 @@ def verdict(ranked: list[EffectResult], pairs: list[PairResult], significance: f
                      and p.error_after < (1.0 - PAIR_GAIN) * best.error_after and p.significance >= pair_t]
             if not joint:
                 return [], False, best.shrink
-            bp = min(joint, key=pen)
+            bp = min(joint, key=pair_penalty)
             return list(bp.names), bp.shrink >= EXPLAINED_SHRINK, bp.shrink
-    if pairs:
-        bp = min(pairs, key=pen)
-        if bp.error_after < (1.0 - PAIR_GAIN) * best.error_after and bp.significance >= pair_t:
-            found, shrink = list(bp.names), bp.shrink
+    bp = preferred_pair(pairs)
+    if bp is not None and bp.error_after < (1.0 - PAIR_GAIN) * best.error_after and bp.significance >= pair_t:
+        found, shrink = list(bp.names), bp.shrink
     explained = shrink >= EXPLAINED_SHRINK
     return found, explained, shrink
 
