@@ -42,9 +42,10 @@ db-deps:
 trace-deps:
 	command -v strace >/dev/null || (apt-get update && apt-get install -y strace)
 
-## test: lint, then the whole test suite
+## test: lint, then the whole test suite on TEST_WORKERS processes (pytest-xdist; a file stays on one worker)
+TEST_WORKERS ?= 2
 test: lint browser-deps compose-deps db-deps trace-deps
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadfile
 
 ## openapi: export the service's OpenAPI document into api_schema/
 openapi: setup

@@ -68,7 +68,11 @@ def artifacts() -> Path:
     return ARTIFACTS
 
 
-@pytest.fixture(scope="session")
+# a service and a Playwright driver per test module, not per session: under pytest-xdist a worker runs
+# several modules, and a job one module left running or queued on a shared service held the next
+# module's jobs ("Queued", fourteenth session); Playwright's sync API keeps its event loop running in
+# the main thread until it stops, and every later asyncio.run() in that worker failed
+@pytest.fixture(scope="module")
 def server(tmp_path_factory):
     from backend.app import create_app
     from backend.settings import Settings
@@ -81,7 +85,7 @@ def server(tmp_path_factory):
         yield srv
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def playwright_driver():
     from playwright.sync_api import expect
 
