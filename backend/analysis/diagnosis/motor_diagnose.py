@@ -166,6 +166,29 @@ def _friction_beside_detent(found, fits, fitter, score_pred, score_starts, base_
     return [f for f in found if f != lead]
 
 
+def _falling_friction_pair(first: str, leads: list[str], seconds: list[Fit], fits, fitter: EffectFitter, base_drive,
+                           n_pairs: int, progress) -> list[tuple[Fit, str]]:
+    """A Coulomb level beside a viscous *decrease* as the pair that competes with a Stribeck lead.
+
+    Both describe a friction torque that falls with speed: thesis eq 4.16's decay
+    (F_s - F_c) exp(-(w / w_s)^2) with a Stribeck velocity w_s near the log's top speed falls about
+    linearly over the whole speed range, as a viscous coefficient below the model file's does
+    beside a Coulomb level. Forward selection from the Stribeck lead never tries a viscous error
+    on top of the Coulomb law (the curve has taken its slope already), so the pair of the other
+    reading is fitted here, and competes on the choice blocks as every pair does (issue 12,
+    fourteenth session: run CE's bench 2031/17, 2052/3 and gear 2142/3, Coulomb + a viscous
+    factor 0.48-0.50 reported as a Stribeck curve; found with factors near 0.7). Returns
+    (second-effect fit, lead) to add to the pair search; empty when it has the pair already."""
+    if first != "stribeck_friction" or "coulomb_friction" not in leads or n_pairs <= 1 \
+            or not fits["coulomb_friction"].effects or any(f.names[0] == "viscous_mismatch" for f in seconds):
+        return []
+    progress("diagnose: fitting viscous_mismatch on top of coulomb_friction")
+    fitter.drive0 = fits["coulomb_friction"].drive or base_drive
+    alt = fitter.fit_single("viscous_mismatch", base=fits["coulomb_friction"].effects)
+    fitter.drive0 = base_drive
+    return [(alt, "coulomb_friction")] if alt.effects else []
+
+
 # the crossed test of a near-miss pair (thirteenth session): tried when the pair verdict would take
 # fails only its second effect's t, which lies at least this high (two choice blocks of 1 s hold few
 # reversals: run CD's plays beside another effect had t 1.15-1.94 with the play fitted near its width)
@@ -383,6 +406,7 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
             alt = fitter.fit_single(name, base=fits[first].effects)
             if alt.effects:
                 seconds.append(alt)
+    extra = _falling_friction_pair(first, leads, seconds, fits, fitter, base_drive, n_pairs, progress)
     # A drive-like first effect (a viscous or inertia error, with the drive refitted beside it) can
     # stand in for a friction or a saturation that slows the motor: forward selection from it never
     # tries the pair of the runner-up (issue 12, twelfth session: Coulomb + a saturation taken for a
@@ -394,7 +418,7 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
     runner_seconds = forward_seconds(runner, skip=(first,)) if runner is not None else []
     fitter.drive0 = base_drive
     pairs, pair_res, pair_fx, pair_drive, objections = [], {}, {}, {}, {}
-    for sec, lead in [(s2, ld) for s2 in seconds for ld in leads] + [(s2, runner) for s2 in runner_seconds]:
+    for sec, lead in [(s2, ld) for s2 in seconds for ld in leads] + [(s2, runner) for s2 in runner_seconds] + extra:
         b = sec.names[0]
         progress(f"diagnose: joint fit of {lead} + {b}")
         fit = fitter.fit_pair(fits[lead], sec)

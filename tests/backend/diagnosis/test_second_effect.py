@@ -164,3 +164,22 @@ def test_a_play_whose_choice_blocks_hold_few_reversals_is_found_by_the_crossed_t
     forward = pair.significance * np.sqrt(2.0) - pair.significance_reverse  # the choice blocks' own t
     assert CROSS_FROM_T <= forward < SINGLE_T
     assert any("backlash beside input_deadzone found by the crossed test" in w for w in rep.warnings)
+
+
+def test_a_coulomb_level_beside_a_viscous_decrease_is_not_taken_for_a_stribeck_curve():
+    """gear 2142/3 (issue 12, fourteenth session, run CE): a Coulomb level beside a viscous factor 0.49.
+    A Stribeck curve with its velocity near the top speed falls about linearly with speed, as the
+    viscous decrease does, and led; forward selection from it never tried the viscous error on top of
+    the Coulomb law. That pair now competes and is found."""
+    from backend.analysis.diagnosis import benchmark as B
+    from backend.analysis.diagnosis.engine import diagnose
+
+    names = B.case_plan(18, 2142)[3]
+    assert set(names) == {"viscous_mismatch", "coulomb_friction"}
+    log, *_ = B.make_case(3, 2142, names, 6.0, "gear")
+    rep = diagnose(log, B.GENERATORS["gear"].model_doc(), nested=True)
+    assert rep.effects[0].name == "stribeck_friction"  # the single effect that led before
+    assert set(rep.found) == set(names), rep.found
+    pair = next(p for p in rep.pairs if p.names == ("coulomb_friction", "viscous_mismatch"))
+    assert pair.params["viscous_mismatch"]["scale"] < 0.85  # a decrease, the pair of the other reading
+    assert pair.error_after < rep.effects[0].error_after
