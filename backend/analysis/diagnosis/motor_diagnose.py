@@ -22,9 +22,11 @@ from .ranking import (
     COGGING_PERIODS,
     DRIVE_LIKE,
     FRICTION_LAWS,
+    OWN_TERM,
     PAIR_GAIN,
     SIGN_GAIN,
     SINGLE_T,
+    absorbed_pairs,
     alike_warnings,
     excitation_advice,
     immaterial,
@@ -454,6 +456,11 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
     warnings = warnings_pre + warnings + pair_objection_warnings(pairs, objections, ranked[0], SINGLE_T)
     if crossed_note and found[:2] == list(crossed_note[0]):
         warnings.append(crossed_note[1])
+    for p in (p for p in pairs if tuple(p.names) in absorbed_pairs(objections)):
+        if found[:1] == [p.names[0]] and p.names[1] not in found and shrink == p.shrink:  # the verdict took it
+            warnings.append(f"{p.names[0]} found with {OWN_TERM}: the {p.names[1]} beside it (scale "
+                            f"{p.params[p.names[1]].get('scale', float('nan')):.3f}) is part of that law, and the "
+                            f"law with it predicts best (held-out error {p.error_after:.4g})")
     if every_better and t_first < SINGLE_T and ranked[0].error_after <= (1.0 - SIGN_GAIN) * eb and first in found:
         # named by the sign test (ranking.verdict), not by its t
         n_seg = len(focused_log_ratios((rbt, rbi), after_res[first], horizon))

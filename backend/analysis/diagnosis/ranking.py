@@ -191,10 +191,25 @@ def second_effect_objection(lead: str, second: str, params: dict, at_bound: tupl
     if second in DRIVE_LIKE and isinstance(scale, float) and abs(scale - 1.0) <= drive_tolerance:
         return (f"scale {scale:.3f} is inside the drive tolerance +-{drive_tolerance:g}: the drive's own "
                 "error, not an effect")
-    if lead == "stribeck_friction" and second == "viscous_mismatch" and isinstance(scale, float) and scale > 1.0:
-        return (f"a viscous increase (scale {scale:.3f}) on top of a Stribeck curve is the curve's own viscous "
-                "term m_v (thesis eq 4.16)")
+    if own_term(lead, second, params):
+        return f"a viscous increase (scale {scale:.3f}) on top of a Stribeck curve is {OWN_TERM}"
     return ""
+
+
+OWN_TERM = "the curve's own viscous term m_v (thesis eq 4.16)"
+
+
+def own_term(lead: str, second: str, params: dict) -> bool:
+    """Whether ``second`` beside ``lead`` is a term of the lead's own law: a viscous increase beside a
+    Stribeck curve is eq 4.16's m_v |w| sgn(w), which the fit holds at 0."""
+    scale = params.get("scale")
+    return lead == "stribeck_friction" and second == "viscous_mismatch" and isinstance(scale, float) and scale > 1.0
+
+
+def absorbed_pairs(objections: dict[tuple[str, ...], str]) -> frozenset[tuple[str, ...]]:
+    """The objected pairs whose second effect is the lead's own term (``own_term``): such a pair is the
+    lead's law in full, and competes as the lead (``verdict``)."""
+    return frozenset(k for k, why in objections.items() if why.endswith(OWN_TERM))
 
 
 def pair_objection_warnings(pairs: list[PairResult], objections: dict[tuple[str, ...], str],
@@ -238,12 +253,22 @@ def verdict(ranked: list[EffectResult], pairs: list[PairResult], significance: f
     act together (an input delay beside a wrong inertia: each alone mispredicts the phase).
     A pair is preferred to a significant best single when it removes a further ``PAIR_GAIN``
     with its second effect's t >= ``pair_t``. Pairs named in ``objections`` (their second effect
-    is not a physical departure: ``second_effect_objection``) are never found. ``every_better``: the
+    is not a physical departure: ``second_effect_objection``) are never found. A pair whose second
+    effect is its lead's own term (``absorbed_pairs``: a Stribeck curve with its viscous m_v) is the
+    lead's law in full: when, with t >= ``pair_t``, it predicts better than the pair chosen by a
+    further ``PAIR_GAIN``, the answer is that lead alone (fourteenth session: gear 2302/2, a
+    Stribeck curve with extra viscous friction, answered with Coulomb + viscous, whose error was
+    27 % higher than the curve's with its m_v; bench 2012/13, Stribeck + play, keeps the play pair,
+    which predicts as well as the curve with its m_v). ``every_better``: the
     best effect predicts better in every segment it changes (a sign test); with a t below
     ``SINGLE_T`` it is significant when it also removes ``SIGN_GAIN`` of the baseline error."""
+    absorbed = absorbed_pairs(objections or {})
+    full = min((p for p in pairs if tuple(p.names) in absorbed and p.significance >= pair_t),
+               key=lambda p: p.error_after, default=None)
     if objections:
         pairs = [p for p in pairs if tuple(p.names) not in objections]
     best = ranked[0]
+
     found, shrink = [best.name], best.shrink
 
     if significance is not None:
@@ -260,6 +285,9 @@ def verdict(ranked: list[EffectResult], pairs: list[PairResult], significance: f
     bp = preferred_pair(pairs)
     if bp is not None and bp.error_after < (1.0 - PAIR_GAIN) * best.error_after and bp.significance >= pair_t:
         found, shrink = list(bp.names), bp.shrink
+        if full is not None and full.error_after < (1.0 - PAIR_GAIN) * bp.error_after:
+            # the lead's law in full predicts better by a further PAIR_GAIN than the pair: it is the answer
+            found, shrink = [full.names[0]], full.shrink
     explained = shrink >= EXPLAINED_SHRINK
     return found, explained, shrink
 

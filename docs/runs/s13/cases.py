@@ -11,7 +11,7 @@ for spec in sys.argv[1:]:
     gen, seed, i = spec.split(":")
     seed, i = int(seed), int(i)
     names = B.case_plan(18, seed)[i]
-    log, eff, *_ = B.make_case(i, seed, names, 6.0, gen)
+    log, eff, *_ = B.make_case(i, seed, names, float(os.environ.get("DUR", 6.0)), gen)
     rep = diagnose(log, B.GENERATORS[gen].model_doc(), nested=True)
     print(json.dumps({"gen": gen, "seed": seed, "i": i, "names": list(names), "found": rep.found,
                       "cogging": rep.cogging.get("found")}), flush=True)

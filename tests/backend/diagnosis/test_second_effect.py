@@ -183,3 +183,31 @@ def test_a_coulomb_level_beside_a_viscous_decrease_is_not_taken_for_a_stribeck_c
     pair = next(p for p in rep.pairs if p.names == ("coulomb_friction", "viscous_mismatch"))
     assert pair.params["viscous_mismatch"]["scale"] < 0.85  # a decrease, the pair of the other reading
     assert pair.error_after < rep.effects[0].error_after
+
+
+def test_a_stribeck_curve_with_its_own_viscous_term_competes_as_the_curve():
+    """gear 2302/2 (issue 12, fourteenth session, at 10 s): a Stribeck curve with extra viscous friction. The pair
+    Stribeck + a viscous increase (held-out error 0.00719) was objected as the curve's own term m_v (eq 4.16),
+    and Coulomb + the viscous increase (0.00914) was found. The objected pair is the curve in full: when it
+    predicts better than the pair chosen by a further PAIR_GAIN, the curve alone is the answer."""
+    own = ("stribeck_friction", "viscous_mismatch")
+    why = second_effect_objection(*own, {"scale": 1.3}, (), 0.15)
+    objections = {own: why}
+    ranked = [_eff("stribeck_friction", 0.0125), _eff("coulomb_friction", 0.0130)]
+    pairs = [_pair(*own, 0.00719, 12.5, {"scale": 1.3}),
+             _pair("coulomb_friction", "viscous_mismatch", 0.00914, 3.05, {"scale": 1.3})]
+    found, _, shrink = verdict(ranked, pairs, pair_t=2.0, objections=objections)
+    assert found == ["stribeck_friction"] and shrink == 1 - 0.00719
+    # as before the fourteenth session, when the pair is excluded outright the Coulomb pair is taken
+    assert verdict(ranked, pairs, pair_t=2.0, objections={own: "some other objection"})[0] == \
+        ["coulomb_friction", "viscous_mismatch"]
+    # the pair chosen stays where the curve in full predicts about as well (bench 2012/13: Stribeck + a play,
+    # 0.01812, beside the curve with its m_v, 0.01811), or where the curve's own term is not significant
+    close = [_pair(*own, 0.00900, 12.5, {"scale": 1.3}), pairs[1]]
+    assert verdict(ranked, close, pair_t=2.0, objections=objections)[0] == ["coulomb_friction", "viscous_mismatch"]
+    play = [_pair(*own, 0.01811, 2.88, {"scale": 1.19}),
+            _pair("stribeck_friction", "backlash", 0.01812, 3.23, {"head_inertia_fraction": 0.3})]
+    ranked2 = [_eff("stribeck_friction", 0.0241)]
+    assert verdict(ranked2, play, pair_t=2.0, objections=objections)[0] == ["stribeck_friction", "backlash"]
+    weak = [_pair(*own, 0.00719, 1.5, {"scale": 1.3}), pairs[1]]
+    assert verdict(ranked, weak, pair_t=2.0, objections=objections)[0] == ["coulomb_friction", "viscous_mismatch"]
