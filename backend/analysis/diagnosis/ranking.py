@@ -208,7 +208,7 @@ def own_term(lead: str, second: str, params: dict) -> bool:
 
 def absorbed_pairs(objections: dict[tuple[str, ...], str]) -> frozenset[tuple[str, ...]]:
     """The objected pairs whose second effect is the lead's own term (``own_term``): such a pair is the
-    lead's law in full, and competes as the lead (``verdict``)."""
+    lead's law in full, and answers for the lead when it predicts better than the pair ``verdict`` chose."""
     return frozenset(k for k, why in objections.items() if why.endswith(OWN_TERM))
 
 
@@ -268,7 +268,6 @@ def verdict(ranked: list[EffectResult], pairs: list[PairResult], significance: f
     if objections:
         pairs = [p for p in pairs if tuple(p.names) not in objections]
     best = ranked[0]
-
     found, shrink = [best.name], best.shrink
 
     if significance is not None:
