@@ -191,6 +191,57 @@ def _falling_friction_pair(first: str, leads: list[str], seconds: list[Fit], fit
     return [(alt, "coulomb_friction")] if alt.effects else []
 
 
+# the shape of a real breakaway (fourteenth session): a Stribeck velocity at most this share of the log's top
+# motor speed and a static level at least this many times the Coulomb level. The twelfth session's runs CA-CC:
+# Stribeck fits standing in for a Coulomb level had 0.27-1.0 of the top speed and 1.0-1.3 times the level, true
+# breakaways found 0.004-0.077; the catalog's curves are 2.0-5.0 times their level
+HUMP_VELOCITY_SHARE = 0.1
+HUMP_STATIC_RATIO = 1.5
+
+
+def hump_shape(params: dict, w_top_rad_s: float) -> bool:
+    """Whether a fitted Stribeck curve (thesis eq 4.16) has a breakaway's shape: static >= HUMP_STATIC_RATIO x
+    Coulomb, Stribeck velocity <= HUMP_VELOCITY_SHARE x the top motor speed."""
+    c, st, v = (params.get(k) for k in ("coulomb_nm", "static_nm", "stribeck_velocity_rad_s"))
+    if not all(isinstance(x, float) for x in (c, st, v)) or c <= 0:
+        return False
+    return st >= HUMP_STATIC_RATIO * c and v <= HUMP_VELOCITY_SHARE * w_top_rad_s
+
+
+def _breakaway_by_shape(found: list[str], shrink: float, ranked: list[EffectResult], pairs: list[PairResult],
+                        objections, w_top_rad_s: float) -> tuple[list[str], float, str]:
+    """A Coulomb level in the verdict's answer gives way to the Stribeck curve in its place when that model
+    predicts better on the choice blocks (beside the same second effect, itself not objected, with t >=
+    SINGLE_T) and its curve has a breakaway's shape (``hump_shape``). The verdict's parsimony penalty
+    (2 % of the error per free parameter) charges the curve two parameters more than the level: in run
+    CF a true curve beside a coarse encoder (bench 2200/3) was fitted at its true levels and velocity
+    (Coulomb 5.02e-5 vs 5.00e-5 N m, static 1.40e-4 vs 1.40e-4, 40 vs 29 rad/s) and predicted 2.7 %
+    better than the Coulomb pair, which the penalty chose. A level that a curve merely stands in for
+    has no such shape. Returns (found, shrink, warning or "")."""
+    if "coulomb_friction" not in found[:2]:
+        return found, shrink, ""
+    head = found[:2]
+    alt = tuple("stribeck_friction" if n == "coulomb_friction" else n for n in head)
+    if len(head) == 1:
+        now = next((e for e in ranked if e.name == "coulomb_friction"), None)
+        cand = next((e for e in ranked if e.name == "stribeck_friction"), None)
+        params = cand.params if cand is not None else {}
+        ok = cand is not None
+    else:
+        now = next((p for p in pairs if tuple(p.names) == tuple(head)), None)
+        cand = next((p for p in pairs if tuple(p.names) == alt and alt not in (objections or {})), None)
+        params = cand.params.get("stribeck_friction", {}) if cand is not None else {}
+        ok = cand is not None and cand.significance >= SINGLE_T
+    if not (ok and now is not None and cand.error_after < now.error_after and hump_shape(params, w_top_rad_s)):
+        return found, shrink, ""
+    note = (f"coulomb_friction replaced by stribeck_friction: the curve predicts better (held-out error "
+            f"{cand.error_after:.4g} against {now.error_after:.4g}) and has a breakaway's shape (static "
+            f"{params['static_nm']:.3g} N m = {params['static_nm'] / params['coulomb_nm']:.2f} x the Coulomb level, "
+            f"Stribeck velocity {params['stribeck_velocity_rad_s']:.3g} rad/s = "
+            f"{params['stribeck_velocity_rad_s'] / w_top_rad_s:.3f} of the top motor speed)")
+    return [*alt, *found[2:]], cand.shrink, note
+
+
 # the crossed test of a near-miss pair (thirteenth session): tried when the pair verdict would take
 # fails only its second effect's t, which lies at least this high (two choice blocks of 1 s hold few
 # reversals: run CD's plays beside another effect had t 1.15-1.94 with the play fitted near its width)
@@ -452,8 +503,11 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
                                     score_starts, base_drive, progress)
     found, explained, shrink = verdict(ranked, pairs, significance=t_first, baseline_error=eb, pair_t=SINGLE_T,
                                        pair_base_t=pair_base_t, objections=objections, every_better=every_better)
+    w_top = float(np.max(np.abs(fit_pred.data.speed_causal_rad_s))) * model.gear_ratio
+    found, shrink, hump_note = _breakaway_by_shape(found, shrink, ranked, pairs, objections, w_top)
     warnings, advice = alike_warnings(deltas, ranked)
     warnings = warnings_pre + warnings + pair_objection_warnings(pairs, objections, ranked[0], SINGLE_T)
+    warnings += [hump_note] if hump_note else []
     if crossed_note and found[:2] == list(crossed_note[0]):
         warnings.append(crossed_note[1])
     for p in (p for p in pairs if tuple(p.names) in absorbed_pairs(objections)):

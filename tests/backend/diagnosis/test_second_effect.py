@@ -211,3 +211,37 @@ def test_a_stribeck_curve_with_its_own_viscous_term_competes_as_the_curve():
     assert verdict(ranked2, play, pair_t=2.0, objections=objections)[0] == ["stribeck_friction", "backlash"]
     weak = [_pair(*own, 0.00719, 1.5, {"scale": 1.3}), pairs[1]]
     assert verdict(ranked, weak, pair_t=2.0, objections=objections)[0] == ["coulomb_friction", "viscous_mismatch"]
+
+
+def test_a_coulomb_level_gives_way_to_a_stribeck_curve_with_a_breakaway_shape():
+    """bench 2200/3 (issue 12, fourteenth session, run CF): Stribeck + a 500-count head encoder. The pair with the
+    curve was fitted at the true levels (static 2.8 x Coulomb, velocity 40 rad/s) and predicted 2.7 % better than
+    Coulomb + the grid, which the parsimony penalty chose. A curve with a breakaway's shape takes the level's place;
+    one that only stands in for a level (velocity near the top speed, static near the level) does not."""
+    from backend.analysis.diagnosis.motor_diagnose import _breakaway_by_shape, hump_shape
+
+    w_top = 800.0
+    hump = {"coulomb_nm": 5.02e-5, "static_nm": 1.40e-4, "stribeck_velocity_rad_s": 39.6}
+    flat = {"coulomb_nm": 5.02e-5, "static_nm": 6.0e-5, "stribeck_velocity_rad_s": 400.0}
+    assert hump_shape(hump, w_top) and not hump_shape(flat, w_top)
+    assert not hump_shape({**hump, "stribeck_velocity_rad_s": 200.0}, w_top)  # a quarter of the top speed
+    ranked = [_eff("coulomb_friction", 0.0347), _eff("stribeck_friction", 0.0345)]
+    grid = {"counts_per_rev": 500.0, "location": "head"}
+    pairs = [_pair("stribeck_friction", "encoder_quantization", 0.03012, 2.12, grid),
+             _pair("coulomb_friction", "encoder_quantization", 0.03094, 3.93, grid)]
+    pairs[0].params["stribeck_friction"] = hump
+    found, shrink, note = _breakaway_by_shape(["coulomb_friction", "encoder_quantization"], pairs[1].shrink,
+                                              ranked, pairs, {}, w_top)
+    assert found == ["stribeck_friction", "encoder_quantization"] and shrink == pairs[0].shrink
+    assert "breakaway's shape" in note
+    pairs[0].params["stribeck_friction"] = flat
+    assert _breakaway_by_shape(["coulomb_friction", "encoder_quantization"], 0.5, ranked, pairs, {}, w_top)[0] == \
+        ["coulomb_friction", "encoder_quantization"]
+    # not where the curve's pair is objected, nor where it predicts worse
+    pairs[0].params["stribeck_friction"] = hump
+    objected = {("stribeck_friction", "encoder_quantization"): "some objection"}
+    assert _breakaway_by_shape(["coulomb_friction", "encoder_quantization"], 0.5, ranked, pairs, objected,
+                               w_top)[0][0] == "coulomb_friction"
+    worse = [pairs[0].model_copy(update={"error_after": 0.0320}), pairs[1]]
+    assert _breakaway_by_shape(["coulomb_friction", "encoder_quantization"], 0.5, ranked, worse, {}, w_top)[0][0] == \
+        "coulomb_friction"
