@@ -15,7 +15,7 @@ from .cogging import crawl_speed_rad_s, slow_share
 from .detent import detent_evidence, law_beside_detent
 from .motor import Predictor, combined_error, drive_from_model
 from .motor_data import MotorData, scored_indices, segment_starts, smooth_speed
-from .motor_fit import DRIVE_KEYS, EffectFitter, Fit, refit_drive
+from .motor_fit import DRIVE_KEYS, EffectFitter, Fit, refit_drive, top_motor_speed_rad_s
 from .offset import offset_evidence
 from .quant import quantization_evidence, sparse_reading_note
 from .ranking import (
@@ -503,8 +503,8 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
                                     score_starts, base_drive, progress)
     found, explained, shrink = verdict(ranked, pairs, significance=t_first, baseline_error=eb, pair_t=SINGLE_T,
                                        pair_base_t=pair_base_t, objections=objections, every_better=every_better)
-    w_top = float(np.max(np.abs(fit_pred.data.speed_causal_rad_s))) * model.gear_ratio
-    found, shrink, hump_note = _breakaway_by_shape(found, shrink, ranked, pairs, objections, w_top)
+    found, shrink, hump_note = _breakaway_by_shape(found, shrink, ranked, pairs, objections,
+                                                   top_motor_speed_rad_s(fit_pred))
     warnings, advice = alike_warnings(deltas, ranked)
     warnings = warnings_pre + warnings + pair_objection_warnings(pairs, objections, ranked[0], SINGLE_T)
     warnings += [hump_note] if hump_note else []

@@ -46,13 +46,18 @@ class ParamSpec:
     starts: tuple[float, ...]  # in units of scale
 
 
+def top_motor_speed_rad_s(pred: Predictor) -> float:
+    """The log's largest motor speed: the causal speed estimate at the head times the gear ratio."""
+    return float(np.max(np.abs(pred.data.speed_causal_rad_s))) * pred.drive.gear_ratio
+
+
 def _scales(pred: Predictor) -> dict[str, float]:
     d, p = pred.data, pred.drive
     v_max = float(np.max(np.abs(d.voltage_v)))
     return {
         "v_max": v_max,
         "torque": p.torque_constant_nm_per_a * v_max / p.resistance_ohm,  # stall torque at v_max
-        "w_motor": float(np.max(np.abs(d.speed_causal_rad_s))) * p.gear_ratio + 1e-9,
+        "w_motor": top_motor_speed_rad_s(pred) + 1e-9,
         "i_max": float(np.max(np.abs(d.current_a))),
     }
 
