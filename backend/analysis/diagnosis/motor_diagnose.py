@@ -168,6 +168,30 @@ def _friction_beside_detent(found, fits, fitter, score_pred, score_starts, base_
     return [f for f in found if f != lead]
 
 
+def _replaced_law_beside_lead(found: list[str], replaced: bool, pairs: list[PairResult], objections: dict,
+                              warnings: list[str]) -> list[str]:
+    """A Coulomb level that the detent's friction-law veto (``law_beside_detent``) put in the place of a
+    Stribeck curve the predictions chose as the *second* effect, beside a lead that is not a friction
+    law, is kept only when that pair holds on its own: (lead, coulomb_friction) fitted jointly, not
+    objected, with t >= SINGLE_T over the choice segments it changes. Otherwise neither law is
+    supported — the torque balance shows no breakaway beside the detent, the predictions no level —
+    and the friction is dropped with a warning: the curve was a stand-in for the detent's catch
+    (fifteenth session, run CG: bench 2402/14 and 2411/8, a delay + cogging answered delay +
+    Coulomb + cogging; the Stribeck stand-ins had kinetic levels of 1e-6 N m and less, the Coulomb
+    pairs t = -5.8 and -2.6). A friction lead is judged by ``_friction_beside_detent``."""
+    if not replaced or len(found) < 2 or found[0] in FRICTION_LAWS or "coulomb_friction" not in found[1:]:
+        return found
+    key = (found[0], "coulomb_friction")
+    pair = next((p for p in pairs if tuple(p.names) == key), None)
+    if pair is not None and key not in objections and pair.significance >= SINGLE_T:
+        return found
+    t = "not fitted" if pair is None else f"t = {pair.significance:.1f}" + (" (objected)" if key in objections else "")
+    warnings.append(f"coulomb_friction dropped: put in place of a Stribeck curve beside the detent torque, the pair "
+                    f"{found[0]} + coulomb_friction does not hold on its own ({t}, needs >= {SINGLE_T:g}); the curve "
+                    "was a stand-in for the detent's catch")
+    return [f for f in found if f != "coulomb_friction"]
+
+
 def _falling_friction_pair(first: str, leads: list[str], seconds: list[Fit], fits, fitter: EffectFitter, base_drive,
                            n_pairs: int, progress) -> list[tuple[Fit, str]]:
     """A Coulomb level beside a viscous *decrease* as the pair that competes with a Stribeck lead.
@@ -552,6 +576,7 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
     if detent.get("found") == "yes" and "cogging_torque" not in found:
         found, why = law_beside_detent(found, detent, {n for n in CATALOG if fits[n].effects})
         warnings += [why] if why else []
+        found = _replaced_law_beside_lead(found, bool(why), pairs, objections, warnings)
         found = _friction_beside_detent(found, fits, fitter, score_pred, score_starts, base_drive, after_res,
                                         pair_res, pair_fx, pair_drive, warnings)
         found = [*found, "cogging_torque"]

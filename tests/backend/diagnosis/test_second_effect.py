@@ -245,3 +245,27 @@ def test_a_coulomb_level_gives_way_to_a_stribeck_curve_with_a_breakaway_shape():
     worse = [pairs[0].model_copy(update={"error_after": 0.0320}), pairs[1]]
     assert _breakaway_by_shape(["coulomb_friction", "encoder_quantization"], 0.5, ranked, worse, {}, w_top)[0][0] == \
         "coulomb_friction"
+
+
+def test_a_coulomb_level_put_in_place_of_a_stand_in_curve_beside_a_lead_must_hold_as_a_pair():
+    """bench 2402/14 (issue 12, fifteenth session, run CG): a delay + cogging. The predictions chose delay +
+    Stribeck (a curve with a kinetic level of 8e-7 N m: only a catch near zero speed); the detent was read off
+    the torque balance, which showed no breakaway beside it, and the veto put a Coulomb level in the curve's place.
+    The pair delay + Coulomb has t = -5.8: neither law is supported, the friction is dropped."""
+    from backend.analysis.diagnosis.motor_diagnose import _replaced_law_beside_lead
+
+    found = ["input_delay", "coulomb_friction"]
+    pairs = [_pair("input_delay", "stribeck_friction", 0.02741, 3.88, {}),
+             _pair("input_delay", "coulomb_friction", 0.09123, -5.8, {})]
+    warnings: list[str] = []
+    assert _replaced_law_beside_lead(found, True, pairs, {}, warnings) == ["input_delay"]
+    assert "coulomb_friction dropped" in warnings[0] and "t = -5.8" in warnings[0]
+    # kept where the Coulomb pair holds on its own, where the veto did not act, or where the friction leads
+    strong = [pairs[0], _pair("input_delay", "coulomb_friction", 0.03, 4.1, {})]
+    assert _replaced_law_beside_lead(found, True, strong, {}, []) == found
+    assert _replaced_law_beside_lead(found, False, pairs, {}, []) == found
+    lead = ["coulomb_friction", "input_delay"]
+    assert _replaced_law_beside_lead(lead, True, pairs, {}, []) == lead
+    # an objected Coulomb pair does not hold, whatever its t
+    objected = {("input_delay", "coulomb_friction"): "some objection"}
+    assert _replaced_law_beside_lead(found, True, strong, objected, []) == ["input_delay"]
