@@ -131,18 +131,48 @@ def moving_samples(w: np.ndarray) -> np.ndarray:
     return np.abs(w) > 0.01 * max(float(np.percentile(np.abs(w), 99)), 1e-12)
 
 
+# Huber's tuning constant (95 % efficiency under Gaussian errors): residuals beyond HUBER_K robust
+# standard deviations weigh HUBER_K sigma / |r| (issue 12, fifteenth session; the textbook value, not tuned)
+HUBER_K = 1.345
+HUBER_ITERATIONS = 3
+
+
+def huber_weights(x: np.ndarray, y: np.ndarray, wt: np.ndarray, iterations: int = HUBER_ITERATIONS) -> np.ndarray:
+    """Huber weights of the least squares y ~ x under the weights ``wt`` (a robust M-estimate by
+    iteratively reweighted least squares, ``iterations`` updates from all ones): h = min(1, HUBER_K s / |r|),
+    s = 1.4826 x the median |r| over the samples with wt > 0. In the torque balance a few samples carry
+    most of the residual where a detent catches and releases the motor (the acceleration jumps and the
+    derivative filter smears it), and in a block set with little crawl they drown the detent's
+    repetition in the plain least squares (fifteenth session: gear 2522/6, cogging alone, the detent's
+    share of the choice blocks' slow residual 0.04, of the fit blocks' 0.58)."""
+    used = wt > 0
+    h = np.ones_like(y)
+    for _ in range(iterations):
+        sw = np.sqrt(wt * h)
+        r = y - x @ np.linalg.lstsq(x * sw[:, None], y * sw, rcond=None)[0]
+        s = 1.4826 * float(np.median(np.abs(r[used]))) if used.any() else 0.0
+        if s <= 0:
+            return h
+        a = np.abs(r) / (HUBER_K * s)
+        h = np.where(a <= 1.0, 1.0, 1.0 / np.maximum(a, 1e-12))
+    return h
+
+
 def series_fit(th, w, acc, y, p: int, dt_s: float, harmonics: int, moving: np.ndarray,
-               cutoff_share: float = CUTOFF_SHARE):
+               cutoff_share: float = CUTOFF_SHARE, robust: bool = False):
     """(share of the weighted residual removed, Fourier coefficients [sin, cos] x harmonics 1..h) of
     y on the nuisance columns [dw/dt, w, sgn w, 1] (a wrong inertia, viscous or Coulomb friction, a
     current offset) and the harmonics of p theta_m; weights ``moving`` / (1 + (p w / w_c)^2), the
-    ripple at p w inside the derivative filter's pass band (``slow_weights``). None when the weight
-    is below MIN_WEIGHT or nothing is left to explain."""
+    ripple at p w inside the derivative filter's pass band (``slow_weights``), times the Huber
+    weights of the full fit when ``robust`` (``huber_weights``; the share then compares both fits
+    under them). None when the weight is below MIN_WEIGHT or nothing is left to explain."""
     wt = slow_weights(w, p, dt_s, moving, cutoff_share)
     if wt.sum() < MIN_WEIGHT:
         return None
-    sw = np.sqrt(wt)
     nuis = nuisance(w, acc)
+    if robust:
+        wt = wt * huber_weights(np.column_stack([nuis, fourier(th, p, harmonics)]), y, wt)
+    sw = np.sqrt(wt)
     a0, yy = nuis * sw[:, None], y * sw
     r0 = yy - a0 @ np.linalg.lstsq(a0, yy, rcond=None)[0]
     a1 = np.column_stack([nuis, fourier(th, p, harmonics)]) * sw[:, None]

@@ -55,6 +55,7 @@ import numpy as np
 
 from .cogging import (
     MAX_PERIODS,
+    huber_weights,
     MIN_WEIGHT,
     fourier,
     moving_samples,
@@ -92,7 +93,7 @@ def _choose(rows, dt_s: float, step_motor_rad: float):
     moving = moving_samples(w)
     best = None
     for p in range(1, resolved_periods(step_motor_rad) + 1):
-        fit = series_fit(th, w, acc, y, p, dt_s, HARMONICS, moving, WEIGHT_CUTOFF_SHARE)
+        fit = series_fit(th, w, acc, y, p, dt_s, HARMONICS, moving, WEIGHT_CUTOFF_SHARE, robust=True)
         if fit is not None and (best is None or fit[0] > best[0]):
             best = (fit[0], p, fit[1])
     return best
@@ -125,9 +126,10 @@ def _held_out(rows, p: int, coef: np.ndarray, dt_s: float) -> dict[str, float] |
     wt = slow_weights(w, p, dt_s, moving_samples(w), WEIGHT_CUTOFF_SHARE)
     if wt.sum() < MIN_WEIGHT:
         return None
+    x = np.column_stack([nuisance(w, acc), fourier(th, p, HARMONICS) @ coef])
+    wt = wt * huber_weights(x, y, wt)  # robust: see cogging.huber_weights
     sw = np.sqrt(wt)
-    x = np.column_stack([nuisance(w, acc), fourier(th, p, HARMONICS) @ coef]) * sw[:, None]
-    beta, se, share = _last_beta(x, y * sw, cid, wt > 0)
+    beta, se, share = _last_beta(x * sw[:, None], y * sw, cid, wt > 0)
     return {"beta": beta, "t": beta / se, "share_choice": share, "clusters": float(len(np.unique(cid[wt > 0])))}
 
 
@@ -142,7 +144,7 @@ def _fit_and_test(train_rows, test_rows, p: int, dt_s: float):
     torque tested on ``test_rows`` (``_held_out``): (share on the train rows, coefficients, held-out
     figures), or None when a side is too short."""
     th, w, acc, _i, y, _c = train_rows
-    fit = series_fit(th, w, acc, y, p, dt_s, HARMONICS, moving_samples(w), WEIGHT_CUTOFF_SHARE)
+    fit = series_fit(th, w, acc, y, p, dt_s, HARMONICS, moving_samples(w), WEIGHT_CUTOFF_SHARE, robust=True)
     held = _held_out(test_rows, p, fit[1], dt_s) if fit is not None else None
     return None if held is None else (fit[0], fit[1], held)
 
