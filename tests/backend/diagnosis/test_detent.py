@@ -189,3 +189,31 @@ def test_a_detent_at_a_period_count_the_fit_blocks_did_not_choose_is_found_by_th
     assert rep.found == ["cogging_torque"], rep.found
     assert rep.cogging["found_by"] == "scan" and rep.cogging["periods_per_rev"] == 9, rep.cogging
     assert rep.cogging["t_scan"] >= SCAN_T and "scan over period counts" in rep.cogging["evidence"]
+
+
+def test_a_few_wild_torque_samples_do_not_drown_the_held_out_detent():
+    """Huber weights in the detent test (fifteenth session): where a detent catches and releases the motor, a
+    few samples carry most of the torque-balance residual. Current spikes of 1 A in 2 % of the held-out half
+    leave the held-out t near its clean value (6.3 -> 5.9 on this log); the plain least squares lost two thirds
+    of it (6.3 -> 2.0)."""
+    import dataclasses
+
+    from backend.analysis.diagnosis.cogging import huber_weights
+
+    data, drive = _data({"cogging_torque": COG})
+    fit, held = _halves(data)
+    clean = detent_evidence(data, fit, data, held, drive)
+    n, rng = len(data), np.random.default_rng(3)
+    spikes = rng.choice(np.arange(n // 2, n), n // 100, replace=False)
+    current = data.current_a.copy()
+    current[spikes] += 1.0 * rng.choice([-1.0, 1.0], len(spikes))
+    spiked = dataclasses.replace(data, current_a=current)
+    ev = detent_evidence(spiked, fit, spiked, held, drive)
+    assert ev["found"] == "yes" and ev["periods_per_rev"] == COG["per_rev"], ev
+    assert ev["t"] > 0.8 * clean["t"], (ev["t"], clean["t"])
+    # the weights themselves: outliers of a straight line weigh little, the rest fully
+    x = np.column_stack([np.ones(200), np.linspace(0.0, 1.0, 200)])
+    y = x @ [1.0, 2.0] + 0.01 * np.random.default_rng(1).standard_normal(200)
+    y[[10, 50, 150]] += 1.0
+    h = huber_weights(x, y, np.ones(200))
+    assert h[[10, 50, 150]].max() < 0.05 and np.median(h) == 1.0
