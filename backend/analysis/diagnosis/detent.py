@@ -28,7 +28,9 @@ kernel's motor equation). The test:
 Weights as in ``cogging.periodogram``: moving samples only (at standstill the torque can be
 anything inside the static band) and 1 / (1 + (p w / w_c)^2) (the ripple at p w must lie in the
 derivative filter's pass band, where inertia does not filter it out of the measured acceleration),
-with the corner ``WEIGHT_CUTOFF_SHARE`` (thirteenth session).
+with the corner ``WEIGHT_CUTOFF_SHARE`` (thirteenth session); both steps' least squares are robust
+M-estimates under Huber's weights on top of these (``cogging.huber_weights``, fifteenth session: where a detent
+catches and releases the motor a few samples carry most of the residual).
 
 Cogging is found when step 1's share is at least ``MIN_SHARE``, beta lies in ``BETA_RANGE`` and
 its t is at least ``MIN_T`` — or, crossed (``_crossed``: step 1 at the same p on the choice blocks,
@@ -55,9 +57,9 @@ import numpy as np
 
 from .cogging import (
     MAX_PERIODS,
-    huber_weights,
     MIN_WEIGHT,
     fourier,
+    huber_weights,
     moving_samples,
     nuisance,
     series_fit,
