@@ -1,0 +1,19 @@
+"""The Stribeck curve without a breakaway's shape per named case (issue 12, fifteenth session): usage
+CODE=dir DUR=10 python levelcases.py GEN:SEED:I ... -> JSON lines: truth, answer, whether
+``_level_without_breakaway`` replaced the curve (its warning) and the answer it replaced."""
+import json, os, sys
+sys.path.insert(0, os.environ.get("CODE", "/work/main"))
+from backend.analysis.diagnosis import benchmark as B
+from backend.analysis.diagnosis.engine import diagnose
+
+dur = float(os.environ.get("DUR", 10.0))
+for spec in sys.argv[1:]:
+    gen, seed, i = spec.split(":"); seed, i = int(seed), int(i)
+    names = B.case_plan(18, seed)[i]
+    log, eff, *_ = B.make_case(i, seed, names, dur, gen)
+    rep = diagnose(log, B.GENERATORS[gen].model_doc(), nested=True)
+    fired = [w for w in rep.warnings if "the fitted curve has no breakaway's shape" in w]
+    before = [("stribeck_friction" if f == "coulomb_friction" and k < 2 else f) for k, f in enumerate(rep.found)] \
+        if fired else rep.found
+    print(json.dumps({"gen": gen, "seed": seed, "i": i, "truth": list(names), "found": rep.found, "fired": bool(fired),
+                      "before": before, "note": fired[0][:300] if fired else ""}), flush=True)
