@@ -170,12 +170,13 @@ def series_fit(th, w, acc, y, p: int, dt_s: float, harmonics: int, moving: np.nd
     if wt.sum() < MIN_WEIGHT:
         return None
     nuis = nuisance(w, acc)
+    full = np.column_stack([nuis, fourier(th, p, harmonics)])
     if robust:
-        wt = wt * huber_weights(np.column_stack([nuis, fourier(th, p, harmonics)]), y, wt)
+        wt = wt * huber_weights(full, y, wt)
     sw = np.sqrt(wt)
     a0, yy = nuis * sw[:, None], y * sw
     r0 = yy - a0 @ np.linalg.lstsq(a0, yy, rcond=None)[0]
-    a1 = np.column_stack([nuis, fourier(th, p, harmonics)]) * sw[:, None]
+    a1 = full * sw[:, None]
     c = np.linalg.lstsq(a1, yy, rcond=None)[0]
     r1 = yy - a1 @ c
     ss0 = float(r0 @ r0)
