@@ -168,6 +168,11 @@ def _friction_beside_detent(found, fits, fitter, score_pred, score_starts, base_
     return [f for f in found if f != lead]
 
 
+def _pair_named(pairs: list[PairResult], names: tuple[str, ...]) -> PairResult | None:
+    """The fitted pair of these names, in this order (lead, second), or None."""
+    return next((p for p in pairs if tuple(p.names) == tuple(names)), None)
+
+
 def _replaced_law_beside_lead(found: list[str], replaced: bool, pairs: list[PairResult], objections: dict,
                               warnings: list[str]) -> list[str]:
     """A Coulomb level that the detent's friction-law veto (``law_beside_detent``) put in the place of a
@@ -182,7 +187,7 @@ def _replaced_law_beside_lead(found: list[str], replaced: bool, pairs: list[Pair
     if not replaced or len(found) < 2 or found[0] in FRICTION_LAWS or "coulomb_friction" not in found[1:]:
         return found
     key = (found[0], "coulomb_friction")
-    pair = next((p for p in pairs if tuple(p.names) == key), None)
+    pair = _pair_named(pairs, key)
     if pair is not None and key not in objections and pair.significance >= SINGLE_T:
         return found
     t = "not fitted" if pair is None else f"t = {pair.significance:.1f}" + (" (objected)" if key in objections else "")
@@ -252,8 +257,8 @@ def _breakaway_by_shape(found: list[str], shrink: float, ranked: list[EffectResu
         params = cand.params if cand is not None else {}
         ok = cand is not None
     else:
-        now = next((p for p in pairs if tuple(p.names) == tuple(head)), None)
-        cand = next((p for p in pairs if tuple(p.names) == alt and alt not in (objections or {})), None)
+        now = _pair_named(pairs, tuple(head))
+        cand = _pair_named(pairs, alt) if alt not in (objections or {}) else None
         params = cand.params.get("stribeck_friction", {}) if cand is not None else {}
         ok = cand is not None and cand.significance >= SINGLE_T
     if not (ok and now is not None and cand.error_after < now.error_after and hump_shape(params, w_top_rad_s)):
