@@ -1,17 +1,12 @@
 """The Stribeck curve without a breakaway's shape per named case (issue 12, fifteenth session): usage
 CODE=dir DUR=10 python levelcases.py GEN:SEED:I ... -> JSON lines: truth, answer, whether
 ``_level_without_breakaway`` replaced the curve (its warning) and the answer it replaced."""
-import json, os, sys
-sys.path.insert(0, os.environ.get("CODE", "/work/main"))
-from backend.analysis.diagnosis import benchmark as B
-from backend.analysis.diagnosis.engine import diagnose
+import json
+import sys
 
-dur = float(os.environ.get("DUR", 10.0))
-for spec in sys.argv[1:]:
-    gen, seed, i = spec.split(":"); seed, i = int(seed), int(i)
-    names = B.case_plan(18, seed)[i]
-    log, eff, *_ = B.make_case(i, seed, names, dur, gen)
-    rep = diagnose(log, B.GENERATORS[gen].model_doc(), nested=True)
+from casegen import diagnosed
+
+for gen, seed, i, names, eff, rep in diagnosed(sys.argv[1:]):
     fired = [w for w in rep.warnings if "the fitted curve has no breakaway's shape" in w]
     before = [("stribeck_friction" if f == "coulomb_friction" and k < 2 else f) for k, f in enumerate(rep.found)] \
         if fired else rep.found

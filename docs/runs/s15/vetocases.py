@@ -2,17 +2,12 @@
 
 usage: CODE=dir DUR=10 python vetocases.py GEN:SEED:I ...  -> JSON lines: the answer, whether the veto fired
 (its warning), the breakaway column's t, the single errors of the two laws and the pairs with cogging."""
-import json, os, sys
-sys.path.insert(0, os.environ.get("CODE", "/work/main"))
-from backend.analysis.diagnosis import benchmark as B
-from backend.analysis.diagnosis.engine import diagnose
+import json
+import sys
 
-dur = float(os.environ.get("DUR", 10.0))
-for spec in sys.argv[1:]:
-    gen, seed, i = spec.split(":"); seed, i = int(seed), int(i)
-    names = B.case_plan(18, seed)[i]
-    log, eff, *_ = B.make_case(i, seed, names, dur, gen)
-    rep = diagnose(log, B.GENERATORS[gen].model_doc(), nested=True)
+from casegen import diagnosed
+
+for gen, seed, i, names, eff, rep in diagnosed(sys.argv[1:]):
     single = {e.name: e.error_after for e in rep.effects}
     pairs = {"+".join(p.names): [p.error_after, p.significance] for p in rep.pairs
              if set(p.names) & {"coulomb_friction", "stribeck_friction"}}
