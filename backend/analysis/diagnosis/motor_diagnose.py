@@ -271,6 +271,54 @@ def _breakaway_by_shape(found: list[str], shrink: float, ranked: list[EffectResu
     return [*alt, *found[2:]], cand.shrink, note
 
 
+# how much worse than the curve the level may predict and still take its place (fifteenth session, on the
+# friction + play cases of runs CD-CH: Coulomb pair / Stribeck pair held-out error 1.08-1.22 where the truth was a
+# Coulomb level, 1.58-8.3 where it was a Stribeck curve)
+LEVEL_ERROR_RATIO = 1.3
+# a Stribeck velocity above this share of the top motor speed is no breakaway: the curve falls across the
+# speed range (sixteenth session; the stand-in curves beside a play of bench 2220/14, 2400/14, 2421/11 and gear
+# 2711/17 at 0.53-0.77 of the top speed, the three true curves the fifteenth session's form replaced at 0.11-0.145)
+LEVEL_VELOCITY_SHARE = 0.3
+
+
+def _level_without_breakaway(found: list[str], shrink: float, pairs: list[PairResult], objections,
+                             w_top_rad_s: float) -> tuple[list[str], float, str]:
+    """The other way of ``_breakaway_by_shape``, for a pair: a Stribeck curve in the verdict's pair whose
+    fitted shape is no breakaway (a positive Coulomb level and a Stribeck velocity above
+    LEVEL_VELOCITY_SHARE x the top motor speed: a friction that falls across the whole speed range, a
+    Coulomb level with a slope) gives way to the Coulomb level beside the same second effect, when that
+    pair holds on its own (fitted, not objected, t >= SINGLE_T) and predicts at most LEVEL_ERROR_RATIO x
+    the curve's held-out error. The curve's two parameters more always predict a little better; beside a
+    play they took up a slope a true Coulomb level does not have (fifteenth session: Coulomb + play answered
+    Stribeck + play in bench 2220/14 of run CF, 2400/14 and 2421/11 of run CG, 2601/17 of run CH, the curves
+    at static 1.05-2.8 x the level and 550-1180 rad/s, 7-18 % better than the level; the true curves beside a
+    play of runs CD-CG at 10-107 rad/s, static 1.9-4.3 x, 37-88 % better). The fifteenth session's form
+    (static < HUMP_STATIC_RATIO x the level *or* velocity > HUMP_VELOCITY_SHARE x top: the negation of
+    ``hump_shape``) also fired on three true curves beside a saturation, at 0.11-0.145 of the top speed
+    and 2.5-2.9 x the level (bench 2022/14, 2031/12, gear 2100/15): the velocity alone, with its own bar,
+    is the sixteenth session's. Returns (found, shrink, warning or "")."""
+    head = tuple(found[:2])
+    if len(head) < 2 or "stribeck_friction" not in head:
+        return found, shrink, ""
+    now = _pair_named(pairs, head)
+    params = now.params.get("stribeck_friction", {}) if now is not None else {}
+    c, v = params.get("coulomb_nm"), params.get("stribeck_velocity_rad_s")
+    if not (isinstance(c, float) and isinstance(v, float)) or c <= 0 or v <= LEVEL_VELOCITY_SHARE * w_top_rad_s:
+        return found, shrink, ""
+    alt = tuple("coulomb_friction" if n == "stribeck_friction" else n for n in head)
+    cand = _pair_named(pairs, alt)
+    if cand is None or alt in (objections or {}) or cand.significance < SINGLE_T \
+            or cand.error_after > LEVEL_ERROR_RATIO * now.error_after:
+        return found, shrink, ""
+    other = alt[1] if alt[0] == "coulomb_friction" else alt[0]
+    note = (f"stribeck_friction replaced by coulomb_friction: the fitted curve has no breakaway's shape (Stribeck "
+            f"velocity {v:.3g} rad/s = {v / w_top_rad_s:.2f} of the top motor speed, above {LEVEL_VELOCITY_SHARE:g}; "
+            f"static {params.get('static_nm', float('nan')):.3g} N m = {params.get('static_nm', float('nan')) / c:.2f}"
+            f" x the Coulomb level), and the Coulomb level beside {other} holds on its own (t = "
+            f"{cand.significance:.1f}; held-out error {cand.error_after:.4g} against the curve's {now.error_after:.4g})")
+    return [*alt, *found[2:]], cand.shrink, note
+
+
 # the crossed test of a near-miss pair (thirteenth session): tried when the pair verdict would take
 # fails only its second effect's t, which lies at least this high (two choice blocks of 1 s hold few
 # reversals: run CD's plays beside another effect had t 1.15-1.94 with the play fitted near its width)
@@ -534,6 +582,9 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
                                        pair_base_t=pair_base_t, objections=objections, every_better=every_better)
     found, shrink, hump_note = _breakaway_by_shape(found, shrink, ranked, pairs, objections,
                                                    top_motor_speed_rad_s(fit_pred))
+    if not hump_note:
+        found, shrink, hump_note = _level_without_breakaway(found, shrink, pairs, objections,
+                                                            top_motor_speed_rad_s(fit_pred))
     warnings, advice = alike_warnings(deltas, ranked)
     warnings = warnings_pre + warnings + pair_objection_warnings(pairs, objections, ranked[0], SINGLE_T)
     warnings += [hump_note] if hump_note else []

@@ -180,7 +180,8 @@ def second_effect_objection(lead: str, second: str, params: dict, at_bound: tupl
       that is the drive's own error, which the model file allows and the refit may take;
     * a viscous increase on top of a Stribeck curve: thesis eq 4.16 has its own viscous term
       m_v |w| sgn(w) (held at 0 in the fit), so the pair is the Stribeck law itself, not a
-      second effect (a viscous *decrease* is no m_v >= 0 and stays an effect)."""
+      second effect (a viscous *decrease* is no m_v >= 0 and stays an effect; an increase beyond
+      ``OWN_TERM_MAX_SCALE`` is the drive's viscous error, sixteenth session)."""
     if at_bound:
         vals = ", ".join(f"{k} = {params.get(k, float('nan')):.3g}" for k in at_bound)
         return f"fitted at a bound of its range within 2 sigma ({vals}): not identified"
@@ -199,11 +200,21 @@ def second_effect_objection(lead: str, second: str, params: dict, at_bound: tupl
 OWN_TERM = "the curve's own viscous term m_v (thesis eq 4.16)"
 
 
+# the largest viscous increase beside a Stribeck curve taken as the curve's own m_v (sixteenth session): a
+# convention, since eq 4.16's m_v |w| sgn(w) and a larger b are the same torque. On the 140 tuning cases of runs
+# CF-CH with a Stribeck curve in the truth or the answer (docs/runs/s16/mvcases.py) the (Stribeck, viscous)
+# pair's fitted scale was 1.15-1.37 where the truth was a curve alone (its own viscous part up to a third of
+# the datasheet's b in both generators) and 1.69-2.64 where a viscous error of the drive stood beside it;
+# a viscous error of half the drive's damping or more is the drive's, whatever the curve
+OWN_TERM_MAX_SCALE = 1.5
+
+
 def own_term(lead: str, second: str, params: dict) -> bool:
     """Whether ``second`` beside ``lead`` is a term of the lead's own law: a viscous increase beside a
-    Stribeck curve is eq 4.16's m_v |w| sgn(w), which the fit holds at 0."""
+    Stribeck curve, up to ``OWN_TERM_MAX_SCALE``, is eq 4.16's m_v |w| sgn(w), which the fit holds at 0."""
     scale = params.get("scale")
-    return lead == "stribeck_friction" and second == "viscous_mismatch" and isinstance(scale, float) and scale > 1.0
+    return lead == "stribeck_friction" and second == "viscous_mismatch" and isinstance(scale, float) \
+        and 1.0 < scale <= OWN_TERM_MAX_SCALE
 
 
 def absorbed_pairs(objections: dict[tuple[str, ...], str]) -> frozenset[tuple[str, ...]]:

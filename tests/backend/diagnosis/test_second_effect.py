@@ -58,6 +58,10 @@ def test_a_viscous_increase_on_top_of_stribeck_is_the_curve_own_term():
     # a decrease is no viscous term m_v >= 0; beside Coulomb friction it is a second effect
     assert second_effect_objection("stribeck_friction", "viscous_mismatch", {"scale": 0.57}, (), 0.15) == ""
     assert second_effect_objection("coulomb_friction", "viscous_mismatch", {"scale": 1.24}, (), 0.15) == ""
+    # an increase beyond half the drive's damping is the drive's viscous error (bench 2621/11: Stribeck + a viscous
+    # factor 1.82, the pair fitted at 1.69 and objected until the sixteenth session)
+    assert second_effect_objection("stribeck_friction", "viscous_mismatch", {"scale": 1.37}, (), 0.15) != ""
+    assert second_effect_objection("stribeck_friction", "viscous_mismatch", {"scale": 1.69}, (), 0.15) == ""
 
 
 def test_an_objected_pair_is_not_found_however_much_it_shrinks():
@@ -269,3 +273,42 @@ def test_a_coulomb_level_put_in_place_of_a_stand_in_curve_beside_a_lead_must_hol
     # an objected Coulomb pair does not hold, whatever its t
     objected = {("input_delay", "coulomb_friction"): "some objection"}
     assert _replaced_law_beside_lead(found, True, strong, objected, []) == ["input_delay"]
+
+
+def test_a_stribeck_curve_without_a_breakaway_beside_a_play_gives_way_to_the_coulomb_level():
+    """bench 2220/14 (issue 12, run CF; looked at in the fifteenth session): Coulomb friction + a play answered
+    Stribeck + play. The curve was a level with a slope (static 1.05 x the level, Stribeck velocity 550 rad/s, near
+    the top speed) and predicted 11 % better than the Coulomb pair, which holds on its own (t = 16.0). A true curve
+    with a slow breakaway stays; so does a curve whose level predicts far worse (bench 2012/13: Stribeck + play,
+    107 rad/s, the Coulomb pair 3.4 x the curve's error)."""
+    from backend.analysis.diagnosis.motor_diagnose import _level_without_breakaway
+
+    w_top = 800.0
+    play = {"width_head_rad": 0.011, "head_inertia_fraction": 0.33}
+    pairs = [_pair("stribeck_friction", "backlash", 0.01273, 12.95, play),
+             _pair("coulomb_friction", "backlash", 0.01431, 16.01, play)]
+    pairs[0].params["stribeck_friction"] = {"coulomb_nm": 4.34e-4, "static_nm": 4.55e-4,
+                                            "stribeck_velocity_rad_s": 550.4}
+    found, shrink, note = _level_without_breakaway(["stribeck_friction", "backlash"], pairs[0].shrink, pairs, {}, w_top)
+    assert found == ["coulomb_friction", "backlash"] and shrink == pairs[1].shrink
+    assert "no breakaway's shape" in note and "t = 16.0" in note
+    # a breakaway's shape stays, as does a curve whose level predicts far worse, or a level that is objected
+    hump = {"coulomb_nm": 1.4e-4, "static_nm": 5.0e-4, "stribeck_velocity_rad_s": 40.0}
+    # bench 2022/14 (a true curve beside a saturation: 0.145 of the top speed, static 2.48 x the level, the level
+    # 8 % worse) stays: the fifteenth session's form of the rule replaced it
+    near = {"coulomb_nm": 1.36e-4, "static_nm": 3.37e-4, "stribeck_velocity_rad_s": 0.145 * w_top}
+    assert _level_without_breakaway(["stribeck_friction", "backlash"], 0.5, [
+        pairs[0].model_copy(update={"params": {"stribeck_friction": near, "backlash": play}}), pairs[1]], {},
+        w_top)[0][0] == "stribeck_friction"
+    kept = [pairs[0].model_copy(update={"params": {"stribeck_friction": hump, "backlash": play}}), pairs[1]]
+    assert _level_without_breakaway(["stribeck_friction", "backlash"], 0.5, kept, {}, w_top)[0][0] == \
+        "stribeck_friction"
+    worse = [pairs[0], pairs[1].model_copy(update={"error_after": 3.4 * 0.01273})]
+    assert _level_without_breakaway(["stribeck_friction", "backlash"], 0.5, worse, {}, w_top)[0][0] == \
+        "stribeck_friction"
+    objected = {("coulomb_friction", "backlash"): "some objection"}
+    assert _level_without_breakaway(["stribeck_friction", "backlash"], 0.5, pairs, objected, w_top)[0][0] == \
+        "stribeck_friction"
+    weak = [pairs[0], pairs[1].model_copy(update={"significance": 1.5})]
+    assert _level_without_breakaway(["stribeck_friction", "backlash"], 0.5, weak, {}, w_top)[0][0] == \
+        "stribeck_friction"
