@@ -238,6 +238,9 @@ class BenchmarkCase(BaseModel):
     excitation: str
     current_noise_a: float
     error: str = Field(default="", description="why the diagnosis refused this case's log (counted as a miss)")
+    unresolvable: str = Field(default="", description="why the log's angle reading cannot place the withheld detent "
+                                                      "torque, by the generator's truth ('' when it can); the case "
+                                                      "still counts in the strict scores")
 
 
 class Rate(BaseModel):
@@ -257,6 +260,10 @@ class BenchmarkSeed(BaseModel):
     pair_both_found: Rate
     single_no_spurious: Rate
     median_test_shrink: float
+    pair_both_found_resolvable: Rate | None = Field(
+        default=None, description="pairs both found among the pairs whose withheld effects the log's reading can "
+                                  "resolve (without the cases with a non-empty 'unresolvable'); beside the strict "
+                                  "pair_both_found, not in its place")
 
 
 class BenchmarkReport(BaseModel):

@@ -55,7 +55,9 @@ def _benchmark(args) -> int:
             f"{lab} {r.k}/{r.n} = {r.rate:.3f} [{r.lo:.2f}, {r.hi:.2f}]" for lab, r in
             (("single top-1", s.single_top1), ("pairs both found", s.pair_both_found),
              ("singles without a spurious effect", s.single_no_spurious)))
-            + f"; median test shrink {s.median_test_shrink:.3f}")
+            + f"; median test shrink {s.median_test_shrink:.3f}"
+            + (f" (pairs whose reading resolves them: {r.k}/{r.n} = {r.rate:.3f})"
+               if (r := s.pair_both_found_resolvable) is not None and r.n < s.pair_both_found.n else ""))
     for true, row in rep.confusion.items():
         print(f"  {true:24s} -> {row}")
     return 0

@@ -80,6 +80,25 @@ def make_case(index: int, seed: int, names: tuple[str, ...], duration_s: float =
     return log, effects, drive, kinds, noise_a
 
 
+def unresolvable(effects: dict[str, dict], gear_ratio: float) -> str:
+    """Why a withheld detent torque cannot be placed from the log's angle reading, by the generator's truth
+    ("" when it can): a quantizing encoder whose step at the motor is more than a quarter detent period,
+    p x step > pi / 2 (the bar of ``detent.resolved_periods``; at the head the step is 2 pi N / counts at
+    the motor: 360 counts through 297:1 is 5.2 rad, 0.8 of a motor turn). The judge's knowledge, not the
+    tool's: reported beside the strict scores, which count such a case as a miss (issue 12, sixteenth
+    session: in runs CF-CH cogging was found in none of the 15 pairs of cogging and a coarse encoder)."""
+    cog, enc = effects.get("cogging_torque"), effects.get("encoder_quantization")
+    if not cog or not enc:
+        return ""
+    p = float(cog.get("periods_per_rev", cog.get("per_rev", 0)))
+    counts = float(enc.get("counts_per_rev", enc.get("counts", 0)))
+    step = 2 * math.pi / counts * (gear_ratio if enc.get("location", "head") == "head" else 1.0)
+    if p * step <= 0.5 * math.pi:
+        return ""
+    return (f"a detent of {p:g} periods per motor turn behind a {counts:g}-count encoder: its step at the motor "
+            f"({step:.3g} rad) is more than a quarter period ({0.5 * math.pi / p:.3g} rad)")
+
+
 def run_case(args) -> BenchmarkCase:
     from .engine import diagnose
 
@@ -91,12 +110,13 @@ def run_case(args) -> BenchmarkCase:
     params["drive_off_nominal"] = {k: drive[k] / G.DATASHEET[k] for k in
                                    ("resistance_ohm", "torque_constant_nm_per_a", "inertia_kg_m2",
                                     "viscous_damping_nm_s_per_rad")}
+    why_not = unresolvable(effects, G.DATASHEET["gear_ratio"])
     try:
         rep = diagnose(log, G.model_doc(), nested=True)
     except ValueError as exc:  # a refused log is a miss of the diagnosis, not the end of the benchmark
         return BenchmarkCase(index=index, seed=seed, true_effects=truth, true_params=params, found=[],
                              top1="nothing", correct=False, spurious=[], shrink=0.0, excitation=kinds,
-                             current_noise_a=noise_a, error=str(exc))
+                             current_noise_a=noise_a, error=str(exc), unresolvable=why_not)
     top1 = rep.found[0] if rep.found else "nothing"
     correct = (top1 == truth[0]) if len(truth) == 1 else set(truth) <= set(rep.found)
     spurious = sorted(set(rep.found) - set(truth))
@@ -105,7 +125,7 @@ def run_case(args) -> BenchmarkCase:
                          shrink=float(rep.shrink_test if rep.shrink_test is not None else 0.0),
                          best_single=rep.effects[0].name, significance=rep.significance,
                          best_single_gain=rep.reference.get("best_single_gain_over_refit", 0.0),
-                         excitation=kinds, current_noise_a=noise_a)
+                         excitation=kinds, current_noise_a=noise_a, unresolvable=why_not)
 
 
 def _score(results: list[BenchmarkCase], seed: int | None) -> BenchmarkSeed:
@@ -116,7 +136,9 @@ def _score(results: list[BenchmarkCase], seed: int | None) -> BenchmarkSeed:
         single_top1=wilson(sum(r.correct for r in singles), len(singles)),
         pair_both_found=wilson(sum(r.correct for r in pairs), len(pairs)),
         single_no_spurious=wilson(sum(not r.spurious for r in singles), len(singles)),
-        median_test_shrink=float(np.median([r.shrink for r in results])) if results else 0.0)
+        median_test_shrink=float(np.median([r.shrink for r in results])) if results else 0.0,
+        pair_both_found_resolvable=wilson(sum(r.correct for r in pairs if not r.unresolvable),
+                                          sum(not r.unresolvable for r in pairs)))
 
 
 def run_benchmark(cases: int = 40, seeds: tuple[int, ...] = (100, 101, 102), workers: int | None = None,

@@ -64,3 +64,27 @@ def test_a_refused_case_is_a_miss_with_its_reason_not_the_end_of_the_benchmark(m
     r = benchmark.run_case((3, 7, ("coulomb_friction",), 1.0, "bench"))
     assert not r.correct and r.found == [] and r.top1 == "nothing" and "46 samples" in r.error
     assert r.true_params["coulomb_friction"] and r.true_params["drive_off_nominal"]
+
+
+def test_a_detent_behind_a_coarse_encoder_is_marked_unresolvable_and_scored_beside_the_strict_score():
+    from api_schema.diagnosis import BenchmarkCase
+    from backend.analysis.diagnosis.benchmark import _score, unresolvable
+
+    # bench 2601/0 (run CH): p = 10 behind 360 head counts through 297:1, 5.18 rad a count at the motor
+    why = unresolvable({"cogging_torque": {"periods_per_rev": 10.0}, "encoder_quantization":
+                        {"counts_per_rev": 360.0, "location": "head"}}, 297.0)
+    assert "5.18 rad" in why and "quarter period" in why
+    # on the motor shaft the same encoder places it (2 pi / 360 x 10 = 0.17 rad < pi / 2); gear_plant's key names
+    assert unresolvable({"cogging_torque": {"periods_per_rev": 10.0}, "encoder_quantization":
+                         {"counts_per_rev": 360.0, "location": "motor"}}, 297.0) == ""
+    assert unresolvable({"cogging_torque": {"per_rev": 3.0}, "encoder_quantization": {"counts": 2048.0}}, 297.0)
+    assert unresolvable({"cogging_torque": {"per_rev": 3.0}}, 297.0) == ""
+
+    def case(i, truth, correct, why=""):
+        return BenchmarkCase(index=i, seed=1, true_effects=truth, true_params={}, found=[], top1="nothing",
+                             correct=correct, shrink=0.0, excitation="", current_noise_a=0.0, unresolvable=why)
+
+    s = _score([case(0, ["a", "b"], True), case(1, ["a", "c"], False, "coarse"), case(2, ["b", "c"], False),
+                case(3, ["a"], True)], 1)
+    assert (s.pair_both_found.k, s.pair_both_found.n) == (1, 3)  # the strict score keeps every pair
+    assert (s.pair_both_found_resolvable.k, s.pair_both_found_resolvable.n) == (1, 2)
