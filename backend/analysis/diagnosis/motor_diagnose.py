@@ -311,11 +311,12 @@ def _level_without_breakaway(found: list[str], shrink: float, pairs: list[PairRe
             or cand.error_after > LEVEL_ERROR_RATIO * now.error_after:
         return found, shrink, ""
     other = alt[1] if alt[0] == "coulomb_friction" else alt[0]
+    static = params.get("static_nm", float("nan"))
     note = (f"stribeck_friction replaced by coulomb_friction: the fitted curve has no breakaway's shape (Stribeck "
             f"velocity {v:.3g} rad/s = {v / w_top_rad_s:.2f} of the top motor speed, above {LEVEL_VELOCITY_SHARE:g}; "
-            f"static {params.get('static_nm', float('nan')):.3g} N m = {params.get('static_nm', float('nan')) / c:.2f}"
-            f" x the Coulomb level), and the Coulomb level beside {other} holds on its own (t = "
-            f"{cand.significance:.1f}; held-out error {cand.error_after:.4g} against the curve's {now.error_after:.4g})")
+            f"static {static:.3g} N m = {static / c:.2f} x the Coulomb level), and the Coulomb level beside {other} "
+            f"holds on its own (t = {cand.significance:.1f}; held-out error {cand.error_after:.4g} against the "
+            f"curve's {now.error_after:.4g})")
     return [*alt, *found[2:]], cand.shrink, note
 
 
