@@ -264,11 +264,16 @@ def _breakaway_by_shape(found: list[str], shrink: float, ranked: list[EffectResu
     if not (ok and now is not None and cand.error_after < now.error_after and hump_shape(params, w_top_rad_s)):
         return found, shrink, ""
     note = (f"coulomb_friction replaced by stribeck_friction: the curve predicts better (held-out error "
-            f"{cand.error_after:.4g} against {now.error_after:.4g}) and has a breakaway's shape (static "
-            f"{params['static_nm']:.3g} N m = {params['static_nm'] / params['coulomb_nm']:.2f} x the Coulomb level, "
-            f"Stribeck velocity {params['stribeck_velocity_rad_s']:.3g} rad/s = "
-            f"{params['stribeck_velocity_rad_s'] / w_top_rad_s:.3f} of the top motor speed)")
+            f"{cand.error_after:.4g} against {now.error_after:.4g}) and has a breakaway's shape "
+            f"({_curve_figures(params, w_top_rad_s)})")
     return [*alt, *found[2:]], cand.shrink, note
+
+
+def _curve_figures(params: dict, w_top_rad_s: float) -> str:
+    """A fitted Stribeck curve's shape in words: static against the Coulomb level, velocity against the top speed."""
+    c, st, v = params["coulomb_nm"], params.get("static_nm", float("nan")), params["stribeck_velocity_rad_s"]
+    return (f"static {st:.3g} N m = {st / c:.2f} x the Coulomb level, Stribeck velocity {v:.3g} rad/s = "
+            f"{v / w_top_rad_s:.3f} of the top motor speed")
 
 
 # how much worse than the curve the level may predict and still take its place (fifteenth session, on the
@@ -311,12 +316,10 @@ def _level_without_breakaway(found: list[str], shrink: float, pairs: list[PairRe
             or cand.error_after > LEVEL_ERROR_RATIO * now.error_after:
         return found, shrink, ""
     other = alt[1] if alt[0] == "coulomb_friction" else alt[0]
-    static = params.get("static_nm", float("nan"))
-    note = (f"stribeck_friction replaced by coulomb_friction: the fitted curve has no breakaway's shape (Stribeck "
-            f"velocity {v:.3g} rad/s = {v / w_top_rad_s:.2f} of the top motor speed, above {LEVEL_VELOCITY_SHARE:g}; "
-            f"static {static:.3g} N m = {static / c:.2f} x the Coulomb level), and the Coulomb level beside {other} "
-            f"holds on its own (t = {cand.significance:.1f}; held-out error {cand.error_after:.4g} against the "
-            f"curve's {now.error_after:.4g})")
+    note = (f"stribeck_friction replaced by coulomb_friction: the fitted curve has no breakaway's shape "
+            f"({_curve_figures(params, w_top_rad_s)}, above {LEVEL_VELOCITY_SHARE:g}), and the Coulomb level beside "
+            f"{other} holds on its own (t = {cand.significance:.1f}; held-out error {cand.error_after:.4g} against "
+            f"the curve's {now.error_after:.4g})")
     return [*alt, *found[2:]], cand.shrink, note
 
 
