@@ -4,7 +4,8 @@ usage: CODE=dir DUR=10 python mvcases.py OUT.jsonl GEN:SEED:I ...   (2 worker pr
 Diagnoses benchmark.make_case (18-case plans, DUR s) as diagnose-benchmark does and writes per case: the
 true effects and the viscous scale, the found effects, the warning of a pair kept out by the own-term
 objection (a viscous increase beside a Stribeck curve): its further shrink and t; the fitted (Stribeck,
-viscous) pair; the warning of motor_diagnose._level_without_breakaway when it fired."""
+viscous) pair; the warning of motor_diagnose._level_without_breakaway when it fired; the warnings of an effect
+dropped (e.g. a friction lead beside the detent, motor_diagnose._friction_beside_detent)."""
 import json, os, re, sys
 from multiprocessing import Pool
 
@@ -33,6 +34,7 @@ def one(spec):
                                                  t=sv[0].significance,
                                                  scale=sv[0].params.get("viscous_mismatch", {}).get("scale")),
                 level_rule=next((w for w in rep.warnings if "no breakaway's shape" in w), None),
+                dropped=[w for w in rep.warnings if " dropped: " in w],
                 best_single=rep.effects[0].name if rep.effects else None,
                 best_error=rep.effects[0].error_after if rep.effects else None)
 

@@ -217,3 +217,50 @@ def test_a_few_wild_torque_samples_do_not_drown_the_held_out_detent():
     y[[10, 50, 150]] += 1.0
     h = huber_weights(x, y, np.ones(200))
     assert h[[10, 50, 150]].max() < 0.05 and np.median(h) == 1.0
+
+
+def test_a_friction_lead_must_add_beside_the_torque_balance_detent_when_that_predicts_better():
+    """Run CI's bench 2801/14 (cogging alone answered Coulomb + cogging; sixteenth session): beside the predictor's
+    rough cogging fit the friction lead adds 40 %, beside the detent read off the torque balance (which predicts
+    better) it adds nothing, so it is dropped. Without a found detent the predictor's fit decides, as before."""
+    from types import SimpleNamespace as NS
+
+    from backend.analysis.diagnosis import motor_diagnose as MD
+
+    horizon = 10
+    rng = np.random.default_rng(4)
+    shape = rng.normal(size=(40, horizon)).ravel()
+
+    def res(scale):  # residuals (angle, current) of a model; per-segment noise keeps the paired t finite
+        r = scale * shape * (1 + 0.05 * rng.normal(size=shape.size))
+        return r, r
+
+    table = {("cogging_torque",): res(0.5), ("cogging_torque", "coulomb_friction"): res(0.52)}
+
+    class Pred:
+        drive = None
+
+        def __init__(self):
+            self.horizon = horizon
+
+        def residuals(self, effects, starts):
+            return table[tuple(sorted(e.name for e in effects))]
+
+    lead_fx = (NS(name="coulomb_friction"),)
+    fits = {"coulomb_friction": NS(effects=lead_fx, drive=None), "cogging_torque": NS(effects=("c",), drive=None)}
+    fitter = NS(drive0=None, fit_single=lambda name, base=(): NS(effects=lead_fx, drive=None))
+    detent = {"found": "yes", "periods_per_rev": 10.0, "amplitude_nm": 1.7e-4, "phase_rad": -3.04}
+
+    def run(det):
+        warnings: list[str] = []
+        after = {"cogging_torque": res(1.0)}
+        pair = {("coulomb_friction", "cogging_torque"): res(0.6)}
+        found = MD._friction_beside_detent(["coulomb_friction"], fits, fitter, Pred(), None, None, after, pair, {},
+                                           {}, warnings, det)
+        return found, warnings
+
+    found, warnings = run(detent)
+    assert found == [] and "torque balance's detent" in warnings[0]
+    assert run({"found": "no"})[0] == ["coulomb_friction"]
+    table[("cogging_torque",)] = res(1.5)  # a detent that predicts worse than the predictor's fit is not used
+    assert run(detent)[0] == ["coulomb_friction"]
