@@ -8,7 +8,7 @@ from collections.abc import Callable
 import numpy as np
 
 from api_schema.diagnosis import DcMotorGearModel, EffectResult, GapReport, HeldOutSplit, PairResult
-from sim.effects import CATALOG, make_effect
+from sim.effects import CATALOG
 
 from . import gap as G
 from .cogging import crawl_speed_rad_s, slow_share
@@ -143,33 +143,8 @@ def _joint_fit(key, fits, fitter, score_pred, score_starts, base_drive, pair_res
     score_pred.drive = base_drive
 
 
-def _balance_detent(detent: dict, fits, fitter, score_pred, score_starts, base_drive, lead: str):
-    """The detent torque read off the torque balance as a fixed cogging effect (its period count, the
-    fundamental's amplitude and phase; ``detent_evidence``), scored on the choice blocks alone and with
-    ``lead`` fitted beside it: (residuals alone, residuals with the lead), or None without such a detent.
-    The predictor's own cogging fit is rough in the detent's phase (detent.py), and beside a poor one any
-    friction adds (sixteenth session: run CI's bench 2801/14 and gear 2902/1, cogging alone answered
-    Coulomb + cogging: the curve the predictor chose for the detent's catch, turned into a level by the
-    veto, kept beside the predictor's cogging)."""
-    if detent.get("found") != "yes" or not all(isinstance(detent.get(k), float) for k in
-                                               ("periods_per_rev", "amplitude_nm", "phase_rad")):
-        return None
-    tb = make_effect("cogging_torque", amplitude_nm=detent["amplitude_nm"], phase_rad=detent["phase_rad"],
-                     periods_per_rev=int(round(detent["periods_per_rev"])))
-    drive = fits["cogging_torque"].drive or base_drive
-    score_pred.drive = drive
-    alone = _errs(score_pred, (tb,), score_starts)[3:]
-    fitter.drive0 = drive
-    beside = fitter.fit_single(lead, base=(tb,))
-    fitter.drive0 = base_drive
-    _use(score_pred, beside)
-    both = _errs(score_pred, (tb, *beside.effects), score_starts)[3:]
-    score_pred.drive = base_drive
-    return alone, both
-
-
 def _friction_beside_detent(found, fits, fitter, score_pred, score_starts, base_drive, after_res, pair_res,
-                            pair_fx, pair_drive, warnings, detent: dict | None = None) -> list[str]:
+                            pair_fx, pair_drive, warnings) -> list[str]:
     """With a detent torque established from the torque balance, a friction law the predictor chose
     as the lead must add beyond it: a detent that holds the motor and lets it go at its peak looks
     like breakaway friction to a short-horizon prediction (fifth session: cogging and Stribeck traded
@@ -182,19 +157,14 @@ def _friction_beside_detent(found, fits, fitter, score_pred, score_starts, base_
         return found
     key = (lead, "cogging_torque")
     _joint_fit(key, fits, fitter, score_pred, score_starts, base_drive, pair_res, pair_fx, pair_drive)
-    cog, with_lead = after_res["cogging_torque"], pair_res[key]
-    balance = _balance_detent(detent or {}, fits, fitter, score_pred, score_starts, base_drive, lead)
-    beside = "the predictor's cogging fit"
-    if balance is not None and combined_error(*balance[0]) < combined_error(*cog):
-        (cog, with_lead), beside = balance, "the torque balance's detent, which predicts better than that fit"
-    t = segment_t(cog, with_lead, score_pred.horizon)
-    gain = 1.0 - combined_error(*with_lead) / max(combined_error(*cog), 1e-300)
+    cog = after_res["cogging_torque"]
+    t = segment_t(cog, pair_res[key], score_pred.horizon)
+    gain = 1.0 - combined_error(*pair_res[key]) / max(combined_error(*cog), 1e-300)
     if t >= SINGLE_T and gain >= PAIR_GAIN:
         return found
     warnings.append(f"{lead} dropped: beside the detent torque read off the torque balance it adds a further "
                     f"{100 * gain:.0f} % of the choice-block error with t = {t:.1f} (needs {100 * PAIR_GAIN:.0f} % "
-                    f"and t >= {SINGLE_T:g}; beside {beside}); a detent that holds the motor looks like breakaway "
-                    "friction")
+                    f"and t >= {SINGLE_T:g}); a detent that holds the motor looks like breakaway friction")
     return [f for f in found if f != lead]
 
 
@@ -668,7 +638,7 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
         warnings += [why] if why else []
         found = _replaced_law_beside_lead(found, bool(why), pairs, objections, warnings)
         found = _friction_beside_detent(found, fits, fitter, score_pred, score_starts, base_drive, after_res,
-                                        pair_res, pair_fx, pair_drive, warnings, detent)
+                                        pair_res, pair_fx, pair_drive, warnings)
         found = [*found, "cogging_torque"]
         if len(found) >= 2:  # the found model's shrink, plots and drive are those of the pair, cogging included
             _joint_fit(tuple(found[:2]), fits, fitter, score_pred, score_starts, base_drive, pair_res, pair_fx,
