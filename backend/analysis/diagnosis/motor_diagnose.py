@@ -584,11 +584,10 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
                                     score_starts, base_drive, progress)
     found, explained, shrink = verdict(ranked, pairs, significance=t_first, baseline_error=eb, pair_t=SINGLE_T,
                                        pair_base_t=pair_base_t, objections=objections, every_better=every_better)
-    found, shrink, hump_note = _breakaway_by_shape(found, shrink, ranked, pairs, objections,
-                                                   top_motor_speed_rad_s(fit_pred))
+    w_top = top_motor_speed_rad_s(fit_pred)
+    found, shrink, hump_note = _breakaway_by_shape(found, shrink, ranked, pairs, objections, w_top)
     if not hump_note:
-        found, shrink, hump_note = _level_without_breakaway(found, shrink, pairs, objections,
-                                                            top_motor_speed_rad_s(fit_pred))
+        found, shrink, hump_note = _level_without_breakaway(found, shrink, pairs, objections, w_top)
     warnings, advice = alike_warnings(deltas, ranked)
     warnings = warnings_pre + warnings + pair_objection_warnings(pairs, objections, ranked[0], SINGLE_T)
     warnings += [hump_note] if hump_note else []

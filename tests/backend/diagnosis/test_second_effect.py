@@ -292,14 +292,14 @@ def test_a_stribeck_curve_without_a_breakaway_beside_a_play_gives_way_to_the_cou
     found, shrink, note = _level_without_breakaway(["stribeck_friction", "backlash"], pairs[0].shrink, pairs, {}, w_top)
     assert found == ["coulomb_friction", "backlash"] and shrink == pairs[1].shrink
     assert "no breakaway's shape" in note and "t = 16.0" in note
-    # a breakaway's shape stays, as does a curve whose level predicts far worse, or a level that is objected
-    hump = {"coulomb_nm": 1.4e-4, "static_nm": 5.0e-4, "stribeck_velocity_rad_s": 40.0}
     # bench 2022/14 (a true curve beside a saturation: 0.145 of the top speed, static 2.48 x the level, the level
     # 8 % worse) stays: the fifteenth session's form of the rule replaced it
     near = {"coulomb_nm": 1.36e-4, "static_nm": 3.37e-4, "stribeck_velocity_rad_s": 0.145 * w_top}
     assert _level_without_breakaway(["stribeck_friction", "backlash"], 0.5, [
         pairs[0].model_copy(update={"params": {"stribeck_friction": near, "backlash": play}}), pairs[1]], {},
         w_top)[0][0] == "stribeck_friction"
+    # a breakaway's shape stays, as does a curve whose level predicts far worse, or a level that is objected
+    hump = {"coulomb_nm": 1.4e-4, "static_nm": 5.0e-4, "stribeck_velocity_rad_s": 40.0}
     kept = [pairs[0].model_copy(update={"params": {"stribeck_friction": hump, "backlash": play}}), pairs[1]]
     assert _level_without_breakaway(["stribeck_friction", "backlash"], 0.5, kept, {}, w_top)[0][0] == \
         "stribeck_friction"
