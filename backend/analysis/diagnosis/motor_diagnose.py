@@ -323,6 +323,37 @@ def _level_without_breakaway(found: list[str], shrink: float, pairs: list[PairRe
     return [*alt, *found[2:]], cand.shrink, note
 
 
+def _level_and_slope(found: list[str], shrink: float, ranked: list[EffectResult], pairs: list[PairResult],
+                     objections, w_top_rad_s: float) -> tuple[list[str], float, str]:
+    """``_level_without_breakaway`` for a single answer: a Stribeck curve found alone whose fitted velocity
+    spans the speed range (a positive Coulomb level, velocity above LEVEL_VELOCITY_SHARE x the top motor
+    speed) is a level with a falling slope over the log's speeds, i.e. a Coulomb level beside a viscous
+    friction lower than the model's. That pair takes the curve's place when it holds on its own (fitted,
+    not objected, t >= SINGLE_T, its viscous scale below 1: the slope falls as the curve's does) and
+    predicts at most LEVEL_ERROR_RATIO x the curve's held-out error (seventeenth session: gear 3302/37 of
+    run CK, Coulomb + a viscous scale 0.64 answered as a curve alone at 0.70 of the top speed, static 1.74
+    x the level, whose error was 3 % above the pair's). Returns (found, shrink, warning or "")."""
+    if found[:1] != ["stribeck_friction"] or len(found) != 1:
+        return found, shrink, ""
+    curve = next((e for e in ranked if e.name == "stribeck_friction"), None)
+    params = curve.params if curve is not None else {}
+    c, v = params.get("coulomb_nm"), params.get("stribeck_velocity_rad_s")
+    if not (isinstance(c, float) and isinstance(v, float)) or c <= 0 or v <= LEVEL_VELOCITY_SHARE * w_top_rad_s:
+        return found, shrink, ""
+    alt = ("coulomb_friction", "viscous_mismatch")
+    cand = next((p for p in pairs if set(p.names) == set(alt) and tuple(p.names) not in (objections or {})), None)
+    scale = cand.params.get("viscous_mismatch", {}).get("scale") if cand is not None else None
+    if cand is None or cand.significance < SINGLE_T or not isinstance(scale, float) or scale >= 1.0 \
+            or cand.error_after > LEVEL_ERROR_RATIO * curve.error_after:
+        return found, shrink, ""
+    note = (f"stribeck_friction replaced by coulomb_friction + viscous_mismatch: the curve found alone has no "
+            f"breakaway's shape ({_curve_figures(params, w_top_rad_s)}, above {LEVEL_VELOCITY_SHARE:g}): a level "
+            f"with a falling slope, and the Coulomb level beside a viscous scale {scale:.3f} holds on its own "
+            f"(t = {cand.significance:.1f}; held-out error {cand.error_after:.4g} against the curve's "
+            f"{curve.error_after:.4g})")
+    return list(cand.names), cand.shrink, note
+
+
 # the crossed test of a near-miss pair (thirteenth session): tried when the pair verdict would take
 # fails only its second effect's t, which lies at least this high (two choice blocks of 1 s hold few
 # reversals: run CD's plays beside another effect had t 1.15-1.94 with the play fitted near its width)
@@ -588,6 +619,8 @@ def diagnose_motor(log, model: DcMotorGearModel, validate=None, *, horizon: int 
     found, shrink, hump_note = _breakaway_by_shape(found, shrink, ranked, pairs, objections, w_top)
     if not hump_note:
         found, shrink, hump_note = _level_without_breakaway(found, shrink, pairs, objections, w_top)
+    if not hump_note:
+        found, shrink, hump_note = _level_and_slope(found, shrink, ranked, pairs, objections, w_top)
     warnings, advice = alike_warnings(deltas, ranked)
     warnings = warnings_pre + warnings + pair_objection_warnings(pairs, objections, ranked[0], SINGLE_T)
     warnings += [hump_note] if hump_note else []

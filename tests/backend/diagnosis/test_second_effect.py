@@ -312,3 +312,36 @@ def test_a_stribeck_curve_without_a_breakaway_beside_a_play_gives_way_to_the_cou
     weak = [pairs[0], pairs[1].model_copy(update={"significance": 1.5})]
     assert _level_without_breakaway(["stribeck_friction", "backlash"], 0.5, weak, {}, w_top)[0][0] == \
         "stribeck_friction"
+
+
+def test_a_stribeck_curve_alone_spanning_the_speed_range_gives_way_to_coulomb_and_a_viscous_decrease():
+    """gear 3302/37 (issue 12, seventeenth session, run CK): Coulomb friction + a viscous friction 0.64 x the
+    model's answered as a Stribeck curve alone: static 1.74 x the level, Stribeck velocity 590 rad/s = 0.70 of the
+    top motor speed (a level with a falling slope), 3 % worse than the Coulomb + viscous pair (t = 11.3, scale
+    0.675). A curve with a breakaway's velocity stays, as does the curve where the pair is weak, objected, predicts
+    far worse, or raises the viscous friction (a slope the curve cannot have)."""
+    from backend.analysis.diagnosis.motor_diagnose import _level_and_slope
+
+    w_top = 843.0
+    wide = {"coulomb_nm": 1.176e-4, "static_nm": 2.049e-4, "stribeck_velocity_rad_s": 590.3}
+    curve = EffectResult(name="stribeck_friction", params=wide, error_before=1.0, error_after=0.003358,
+                         shrink=1 - 0.003358)
+    pairs = [_pair("coulomb_friction", "viscous_mismatch", 0.003262, 11.28, {"scale": 0.675})]
+    found, shrink, note = _level_and_slope(["stribeck_friction"], curve.shrink, [curve], pairs, {}, w_top)
+    assert found == ["coulomb_friction", "viscous_mismatch"] and shrink == pairs[0].shrink
+    assert "0.700 of the top motor speed" in note and "t = 11.3" in note
+
+    def stay(**kw):
+        return _level_and_slope(["stribeck_friction"], 0.5, [kw.get("curve", curve)], kw.get("pairs", pairs),
+                                kw.get("objections", {}), w_top)[0]
+
+    hump = curve.model_copy(update={"params": {**wide, "stribeck_velocity_rad_s": 0.2 * w_top}})
+    assert stay(curve=hump) == ["stribeck_friction"]
+    assert stay(pairs=[pairs[0].model_copy(update={"significance": 1.5})]) == ["stribeck_friction"]
+    assert stay(objections={("coulomb_friction", "viscous_mismatch"): "x"}) == ["stribeck_friction"]
+    assert stay(pairs=[pairs[0].model_copy(update={"error_after": 1.4 * 0.003358})]) == ["stribeck_friction"]
+    assert stay(pairs=[_pair("coulomb_friction", "viscous_mismatch", 0.003262, 11.28, {"scale": 1.3})]) == \
+        ["stribeck_friction"]
+    # a pair answer is _level_without_breakaway's, not this rule's
+    assert _level_and_slope(["stribeck_friction", "backlash"], 0.5, [curve], pairs, {}, w_top)[0] == \
+        ["stribeck_friction", "backlash"]
