@@ -286,6 +286,13 @@ LEVEL_ERROR_RATIO = 1.3
 LEVEL_VELOCITY_SHARE = 0.3
 
 
+def spans_speed_range(params: dict, w_top_rad_s: float) -> bool:
+    """Whether a fitted Stribeck curve (thesis eq 4.16) is no breakaway but a level with a slope: a positive
+    Coulomb level and a Stribeck velocity above LEVEL_VELOCITY_SHARE x the top motor speed."""
+    c, v = params.get("coulomb_nm"), params.get("stribeck_velocity_rad_s")
+    return isinstance(c, float) and isinstance(v, float) and c > 0 and v > LEVEL_VELOCITY_SHARE * w_top_rad_s
+
+
 def _level_without_breakaway(found: list[str], shrink: float, pairs: list[PairResult], objections,
                              w_top_rad_s: float) -> tuple[list[str], float, str]:
     """The other way of ``_breakaway_by_shape``, for a pair: a Stribeck curve in the verdict's pair whose
@@ -307,8 +314,7 @@ def _level_without_breakaway(found: list[str], shrink: float, pairs: list[PairRe
         return found, shrink, ""
     now = _pair_named(pairs, head)
     params = now.params.get("stribeck_friction", {}) if now is not None else {}
-    c, v = params.get("coulomb_nm"), params.get("stribeck_velocity_rad_s")
-    if not (isinstance(c, float) and isinstance(v, float)) or c <= 0 or v <= LEVEL_VELOCITY_SHARE * w_top_rad_s:
+    if not spans_speed_range(params, w_top_rad_s):
         return found, shrink, ""
     alt = tuple("coulomb_friction" if n == "stribeck_friction" else n for n in head)
     cand = _pair_named(pairs, alt)
@@ -337,8 +343,7 @@ def _level_and_slope(found: list[str], shrink: float, ranked: list[EffectResult]
         return found, shrink, ""
     curve = next((e for e in ranked if e.name == "stribeck_friction"), None)
     params = curve.params if curve is not None else {}
-    c, v = params.get("coulomb_nm"), params.get("stribeck_velocity_rad_s")
-    if not (isinstance(c, float) and isinstance(v, float)) or c <= 0 or v <= LEVEL_VELOCITY_SHARE * w_top_rad_s:
+    if not spans_speed_range(params, w_top_rad_s):
         return found, shrink, ""
     alt = ("coulomb_friction", "viscous_mismatch")
     cand = next((p for p in pairs if set(p.names) == set(alt) and tuple(p.names) not in (objections or {})), None)
