@@ -336,10 +336,11 @@ def _level_and_slope(found: list[str], shrink: float, ranked: list[EffectResult]
     speed) is a level with a falling slope over the log's speeds, i.e. a Coulomb level beside a viscous
     friction lower than the model's. That pair takes the curve's place when it holds on its own (fitted,
     not objected, t >= SINGLE_T, its viscous scale below 1: the slope falls as the curve's does) and
-    predicts at most LEVEL_ERROR_RATIO x the curve's held-out error (seventeenth session: gear 3302/37 of
-    run CK, Coulomb + a viscous scale 0.64 answered as a curve alone at 0.70 of the top speed, static 1.74
-    x the level, whose error was 3 % above the pair's). Returns (found, shrink, warning or "")."""
-    if found[:1] != ["stribeck_friction"] or len(found) != 1:
+    predicts at most LEVEL_ERROR_RATIO x the curve's held-out error (seventeenth session: bench 3020/1 of
+    run CJ and gear 3302/37 of run CK, Coulomb + a viscous scale 0.67 / 0.64 answered as a curve alone at
+    0.70 of the top speed, static 1.13 / 1.74 x the level, whose error was 8 % / 3 % above the pair's).
+    Returns (found, shrink, warning or "")."""
+    if found != ["stribeck_friction"]:
         return found, shrink, ""
     curve = next((e for e in ranked if e.name == "stribeck_friction"), None)
     params = curve.params if curve is not None else {}
