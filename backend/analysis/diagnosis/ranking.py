@@ -166,13 +166,15 @@ def second_effect_objection(lead: str, second: str, params: dict, at_bound: tupl
                             drive_tolerance: float = 0.0, z: float | None = None) -> str:
     """Why the second effect of a pair is not a physical departure of its own ("" when it is).
 
-    Four objections, each independent of how much the pair's error shrinks (issue 12, fourth
+    Five objections, each independent of how much the pair's error shrinks (issue 12, fourth
     session; looked at on run C's 430/3, 430/6, 430/11, 531/14 and run A's 411/15, 512/2):
 
     * a free parameter that cannot be told from a bound of its physical range (``at_bound``:
       within 2 sigma of it, e.g. a play's head with the minimum 3 % of the inertia): the data ask
       for a value outside the range, so the effect stands in for something else (a weightless
       head behind a play is a lag: 430/11, 512/2 beside an input delay) and is not identified;
+    * a play beside an input delay with a head lighter than ``LAG_HEAD_SHARE`` of the inertia: a lag
+      that takes up the delay's misfit (seventeenth session: gear 3311/7, 3312/8, 3322/1 of runs CK, CL);
     * its size not distinct from its absence: ``z`` = |size - absent| / 1-sigma < ``SIZE_Z``, the
       cluster-robust uncertainty of the joint fit on the fit blocks (430/3: a cogging of 8e-6 N m
       +- 5e-6 beside a play);
@@ -185,6 +187,10 @@ def second_effect_objection(lead: str, second: str, params: dict, at_bound: tupl
     if at_bound:
         vals = ", ".join(f"{k} = {params.get(k, float('nan')):.3g}" for k in at_bound)
         return f"fitted at a bound of its range within 2 sigma ({vals}): not identified"
+    head = params.get("head_inertia_fraction")
+    if lead == "input_delay" and second == "backlash" and isinstance(head, float) and head < LAG_HEAD_SHARE:
+        return (f"a play whose head carries {head:.0%} of the inertia (below {LAG_HEAD_SHARE:.0%}) beside an input "
+                "delay is a lag, not a play: it takes up the delay's misfit")
     if z is not None and z < SIZE_Z:
         k = SIZE[second][0]
         return f"its size {k} = {params.get(k, float('nan')):.3g} is only {z:.1f} sigma from its absence"
@@ -196,6 +202,13 @@ def second_effect_objection(lead: str, second: str, params: dict, at_bound: tupl
         return f"a viscous increase (scale {scale:.3f}) on top of a Stribeck curve is {OWN_TERM}"
     return ""
 
+
+# a play beside an input delay whose head carries less than this share of the inertia is a lag (seventeenth
+# session): the head barely lags the motor, so the gap acts as a dead time at each reversal and takes up what the
+# delay's fit leaves. On the 18 tuning cases of runs CI-CL with a delay, a play or both (docs/runs/s17/playdelay.py)
+# the spurious plays beside a true delay had 0.03-0.07 of the inertia at 1-3 mrad, the true plays beside a delay
+# 0.17-0.33 at 6-18 mrad; the range's bound is 0.03 (the at_bound objection catches a play at it within 2 sigma)
+LAG_HEAD_SHARE = 0.1
 
 OWN_TERM = "the curve's own viscous term m_v (thesis eq 4.16)"
 

@@ -47,6 +47,20 @@ def test_a_play_with_a_weightless_head_is_not_identified():
     assert second_effect_objection("input_delay", "backlash", {"head_inertia_fraction": 0.25}, (), 0.15) == ""
 
 
+def test_a_light_headed_play_beside_a_delay_is_a_lag():
+    """gear 3322/1 (issue 12, seventeenth session, run CL): an input delay alone answered delay + play; the play had
+    3 % of the inertia at its head (2 mrad), clear of its bound by more than 2 sigma, and took up the delay's misfit
+    (a further 32 %, t = 4.7). The true plays beside a delay of runs CI-CL carried 0.17-0.33 of the inertia."""
+    light = {"width_head_rad": 0.0021, "head_inertia_fraction": 0.07, "head_damping_fraction": 0.19}
+    why = second_effect_objection("input_delay", "backlash", light, (), 0.15)
+    assert "is a lag" in why and "7%" in why
+    # a head with its share of the inertia is a play; so is a light head beside anything but a delay, and a delay
+    # beside a play (the play's head is the lead's)
+    assert second_effect_objection("input_delay", "backlash", {**light, "head_inertia_fraction": 0.17}, (), 0.15) == ""
+    assert second_effect_objection("coulomb_friction", "backlash", light, (), 0.15) == ""
+    assert second_effect_objection("backlash", "input_delay", {"delay_s": 0.0005}, (), 0.15) == ""
+
+
 def test_a_drive_like_error_inside_the_tolerance_is_the_drive_own():
     assert "drive tolerance" in second_effect_objection("backlash", "inertia_mismatch", {"scale": 0.934}, (), 0.15)
     assert second_effect_objection("backlash", "inertia_mismatch", {"scale": 0.64}, (), 0.15) == ""
