@@ -51,9 +51,9 @@ def test_a_light_headed_play_beside_a_delay_is_a_lag():
     """gear 3322/1 (issue 12, seventeenth session, run CL): an input delay alone answered delay + play; the play had
     3 % of the inertia at its head (2 mrad), clear of its bound by more than 2 sigma, and took up the delay's misfit
     (a further 32 %, t = 4.7). The true plays beside a delay of runs CI-CL carried 0.17-0.33 of the inertia."""
-    light = {"width_head_rad": 0.0021, "head_inertia_fraction": 0.07, "head_damping_fraction": 0.19}
+    light = {"width_head_rad": 0.0021, "head_inertia_fraction": 0.034, "head_damping_fraction": 0.19}
     why = second_effect_objection("input_delay", "backlash", light, (), 0.15)
-    assert "is a lag" in why and "7%" in why
+    assert "is a lag" in why and "3%" in why
     # a head with its share of the inertia is a play; so is a light head beside anything but a delay, and a delay
     # beside a play (the play's head is the lead's)
     assert second_effect_objection("input_delay", "backlash", {**light, "head_inertia_fraction": 0.17}, (), 0.15) == ""
