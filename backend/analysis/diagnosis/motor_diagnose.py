@@ -293,6 +293,17 @@ def spans_speed_range(params: dict, w_top_rad_s: float) -> bool:
     return isinstance(c, float) and isinstance(v, float) and c > 0 and v > LEVEL_VELOCITY_SHARE * w_top_rad_s
 
 
+def _level_pair_holding(pairs: list[PairResult], names: tuple[str, ...], objections,
+                        curve_error: float) -> PairResult | None:
+    """The fitted pair of these names when it holds on its own in a curve's place: not objected, t >=
+    SINGLE_T, its held-out error at most LEVEL_ERROR_RATIO x the curve's; None otherwise."""
+    cand = _pair_named(pairs, names)
+    if cand is None or tuple(names) in (objections or {}) or cand.significance < SINGLE_T \
+            or cand.error_after > LEVEL_ERROR_RATIO * curve_error:
+        return None
+    return cand
+
+
 def _level_without_breakaway(found: list[str], shrink: float, pairs: list[PairResult], objections,
                              w_top_rad_s: float) -> tuple[list[str], float, str]:
     """The other way of ``_breakaway_by_shape``, for a pair: a Stribeck curve in the verdict's pair whose
@@ -317,9 +328,8 @@ def _level_without_breakaway(found: list[str], shrink: float, pairs: list[PairRe
     if not spans_speed_range(params, w_top_rad_s):
         return found, shrink, ""
     alt = tuple("coulomb_friction" if n == "stribeck_friction" else n for n in head)
-    cand = _pair_named(pairs, alt)
-    if cand is None or alt in (objections or {}) or cand.significance < SINGLE_T \
-            or cand.error_after > LEVEL_ERROR_RATIO * now.error_after:
+    cand = _level_pair_holding(pairs, alt, objections, now.error_after)
+    if cand is None:
         return found, shrink, ""
     other = alt[1] if alt[0] == "coulomb_friction" else alt[0]
     note = (f"stribeck_friction replaced by coulomb_friction: the fitted curve has no breakaway's shape "
@@ -346,11 +356,10 @@ def _level_and_slope(found: list[str], shrink: float, ranked: list[EffectResult]
     params = curve.params if curve is not None else {}
     if not spans_speed_range(params, w_top_rad_s):
         return found, shrink, ""
-    alt = ("coulomb_friction", "viscous_mismatch")
-    cand = next((p for p in pairs if set(p.names) == set(alt) and tuple(p.names) not in (objections or {})), None)
+    # the Coulomb law leads this pair (_falling_friction_pair, or forward selection from the Coulomb lead)
+    cand = _level_pair_holding(pairs, ("coulomb_friction", "viscous_mismatch"), objections, curve.error_after)
     scale = cand.params.get("viscous_mismatch", {}).get("scale") if cand is not None else None
-    if cand is None or cand.significance < SINGLE_T or not isinstance(scale, float) or scale >= 1.0 \
-            or cand.error_after > LEVEL_ERROR_RATIO * curve.error_after:
+    if not isinstance(scale, float) or scale >= 1.0:
         return found, shrink, ""
     note = (f"stribeck_friction replaced by coulomb_friction + viscous_mismatch: the curve found alone has no "
             f"breakaway's shape ({_curve_figures(params, w_top_rad_s)}, above {LEVEL_VELOCITY_SHARE:g}): a level "
